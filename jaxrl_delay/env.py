@@ -1,0 +1,397 @@
+"""The delayed-actuator structural-control environment, as pure JAX functions.
+
+gymnax-style: an :class:`Env` holds only static facts (shapes); everything physical lives in
+an :class:`EnvParams` pytree, so runs with different delays, force penalties or ground motions
+are one vmapped program.
+
+One environment step is one control step of ``control_dt`` seconds:
+
+1. the action picks a commanded force from ``force_levels`` [N];
+2. the command enters the delay line; the force applied over this step is the one commanded
+   ``delay`` steps ago (zero before any command has arrived);
+3. the structure advances exactly (matrix exponential) with that force held and the ground
+   acceleration linear (or held) between the record samples inside the step;
+4. the reward is computed from the monitored floor's response at the end of the step.
+
+Conventions: SI units; displacement is relative to the ground; a positive force acts in the
+positive displacement direction; the acceleration reported at the end of a step uses the
+force that acted during that step (its left limit). Episodes end only by the time limit
+(``truncated``), never by ``terminated``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from . import delay as delay_line
+from .ground_motion import GroundMotion, resample
+from .simulate import recurse
+from .structure import Structure, discretise
+
+FORCE_UNITS = {"N": 1.0, "kN": 1e3}
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Host-side environment settings. Defaults follow the paper where it is explicit.
+
+    control_dt [s]: the sensor/control interval (paper: 100 Hz). episode_steps: control steps
+    per episode (paper: 6000, i.e. 60 s; the record is padded with zeros, i.e. free
+    vibration, or trimmed). d_max_steps: the longest delay the program can hold (static).
+    force_max [N] and n_actions: evenly spaced force levels in [-force_max, force_max], unless
+    ``force_levels`` [N] lists them. reward_weights: weights of the displacement, velocity
+    and acceleration terms. force_penalty per ``force_unit`` of |force| (see README: the
+    paper's 0.005 per N outweighs the whole response reward at 600 N, so the default is per
+    kN). penalise: ``"applied"`` (the force acting on the structure, the paper's
+    "actuation force at time t") or ``"commanded"``. acceleration: ``"absolute"`` or
+    ``"relative"`` acceleration in the state and reward. ground_interpolation: ``"linear"``
+    or ``"hold"`` between record samples. observe_pending: append the commands in flight
+    (padded to d_max_steps, zero beyond the delay) to the observation. normalise_observation:
+    divide the observation by the uncontrolled peaks (the paper does not say; raw SI values
+    are ~1e-2 and train poorly).
+    """
+
+    control_dt: float = 0.01
+    episode_steps: int = 6000
+    d_max_steps: int = 1000
+    force_max: float = 10e3
+    n_actions: int = 11
+    force_levels: tuple[float, ...] | None = None
+    reward_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    force_penalty: float = 0.005
+    force_unit: str = "kN"
+    penalise: str = "applied"
+    acceleration: str = "relative"
+    ground_interpolation: str = "linear"
+    observe_pending: bool = False
+    normalise_observation: bool = True
+
+    def __post_init__(self):
+        def bad(field, value, why):
+            raise ValueError(f"env.{field}: {why}, got {value!r}")
+
+        if not (math.isfinite(self.control_dt) and self.control_dt > 0):
+            bad("control_dt", self.control_dt, "must be positive")
+        if int(self.episode_steps) != self.episode_steps or self.episode_steps < 1:
+            bad("episode_steps", self.episode_steps, "must be a positive whole number")
+        if int(self.d_max_steps) != self.d_max_steps or self.d_max_steps < 0:
+            bad("d_max_steps", self.d_max_steps, "must be a non-negative whole number")
+        if self.force_levels is not None:
+            if len(self.force_levels) == 0:
+                bad("force_levels", self.force_levels, "must list at least one force")
+            if not all(math.isfinite(f) for f in self.force_levels):
+                bad("force_levels", self.force_levels, "must be finite")
+        else:
+            if self.n_actions < 1:
+                bad("n_actions", self.n_actions, "must be at least 1")
+            if not (math.isfinite(self.force_max) and self.force_max >= 0):
+                bad("force_max", self.force_max, "must be non-negative")
+        if len(self.reward_weights) != 3:
+            bad("reward_weights", self.reward_weights, "needs 3 weights (displacement, velocity, acceleration)")
+        if not (math.isfinite(self.force_penalty) and self.force_penalty >= 0):
+            bad("force_penalty", self.force_penalty, "must be non-negative (it is a penalty)")
+        if self.force_unit not in FORCE_UNITS:
+            bad("force_unit", self.force_unit, f"must be one of {sorted(FORCE_UNITS)}")
+        if self.penalise not in ("applied", "commanded"):
+            bad("penalise", self.penalise, "must be 'applied' or 'commanded'")
+        if self.acceleration not in ("absolute", "relative"):
+            bad("acceleration", self.acceleration, "must be 'absolute' or 'relative'")
+        if self.ground_interpolation not in ("linear", "hold"):
+            bad("ground_interpolation", self.ground_interpolation, "must be 'linear' or 'hold'")
+
+    @property
+    def levels(self) -> np.ndarray:
+        """The force of each discrete action [N]."""
+        if self.force_levels is not None:
+            return np.asarray(self.force_levels, dtype=np.float64)
+        if self.n_actions == 1:
+            return np.zeros(1)
+        return np.linspace(-self.force_max, self.force_max, self.n_actions)
+
+    def delay_steps(self, delay_s: float) -> int:
+        """Convert a delay [s] to whole control steps, refusing impossible values."""
+        delay_s = float(delay_s)
+        steps = delay_s / self.control_dt
+        if not math.isfinite(delay_s) or delay_s < 0:
+            raise ValueError(f"delay: must be non-negative, got {delay_s!r} s")
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError(
+                f"delay: {delay_s!r} s is not a whole number of control steps of {self.control_dt} s"
+            )
+        steps = int(round(steps))
+        if steps >= self.episode_steps:
+            raise ValueError(
+                f"delay: {delay_s!r} s ({steps} steps) is not shorter than the episode "
+                f"({self.episode_steps} steps = {self.episode_steps * self.control_dt:g} s)"
+            )
+        if steps > self.d_max_steps:
+            raise ValueError(
+                f"delay: {delay_s!r} s ({steps} steps) exceeds env.d_max_steps = {self.d_max_steps}"
+            )
+        return steps
+
+
+@struct.dataclass
+class EnvParams:
+    """Everything physical about one environment, as arrays (a pytree; vmappable).
+
+    The structure advances over one control step as
+    ``x' = phi x + gamma_f f + gamma_g @ ground_windows[t]`` where ``ground_windows[t]`` holds
+    the record samples [m/s^2] inside control step t (both ends included).
+    """
+
+    phi: jnp.ndarray  # (2n, 2n)
+    gamma_f: jnp.ndarray  # (2n,) per N
+    gamma_g: jnp.ndarray  # (2n, S+1) per m/s^2
+    ground_windows: jnp.ndarray  # (T, S+1) m/s^2
+    out_x: jnp.ndarray  # (4, n, 2n): displacement, velocity, rel. acc., abs. acc. from x
+    out_f: jnp.ndarray  # (4, n) from the applied force
+    out_g: jnp.ndarray  # (4, n) from the ground acceleration
+    force_levels: jnp.ndarray  # (A,) N
+    delay: jnp.ndarray  # int32, control steps
+    response_max: jnp.ndarray  # (3,) uncontrolled peaks of u [m], v [m/s], a [m/s^2] (monitored floor)
+    obs_scale: jnp.ndarray  # (6,) divisors for (u, u-1, u-2, v, a, ag)
+    force_scale: jnp.ndarray  # N, divisor for the pending commands in the observation
+    reward_weights: jnp.ndarray  # (3,)
+    force_penalty_per_newton: jnp.ndarray  # reward lost per N of |force|
+    penalise_commanded: jnp.ndarray  # 1.0: penalise the command; 0.0: the applied force
+    monitored: int = struct.field(pytree_node=False, default=0)
+    acceleration_row: int = struct.field(pytree_node=False, default=3)
+
+
+@struct.dataclass
+class EnvState:
+    x: jnp.ndarray  # (2n,) [u, u'] of every floor
+    u_prev: jnp.ndarray  # (2,) monitored displacement one and two steps ago [m]
+    force_applied: jnp.ndarray  # N, the force that acted during the last step
+    line: delay_line.DelayLine
+    t: jnp.ndarray  # int32 control step
+
+
+@dataclasses.dataclass(frozen=True)
+class Env:
+    """Static facts about the environment: shapes only, hashable, safe as a jit static."""
+
+    n_dof: int
+    episode_steps: int
+    d_max_steps: int
+    n_actions: int
+    observe_pending: bool = False
+
+    @property
+    def observation_size(self) -> int:
+        return 6 + (self.d_max_steps if self.observe_pending else 0)
+
+    def reset(self, key, params: EnvParams):
+        del key  # the episode is deterministic given params
+        n2 = 2 * self.n_dof
+        state = EnvState(
+            x=jnp.zeros((n2,), params.phi.dtype),
+            u_prev=jnp.zeros((2,), params.phi.dtype),
+            force_applied=jnp.zeros((), params.phi.dtype),
+            line=delay_line.init(self.d_max_steps, params.phi.dtype),
+            t=jnp.zeros((), jnp.int32),
+        )
+        return self.observation(state, params), state
+
+    def responses(self, state: EnvState, params: EnvParams, ground_now):
+        """(4, n) array: displacement, velocity, relative and absolute acceleration."""
+        return (
+            params.out_x @ state.x
+            + params.out_f * state.force_applied
+            + params.out_g * ground_now
+        )
+
+    def _ground_now(self, state: EnvState, params: EnvParams):
+        # The sample at the start of step t; at the episode's end, the last window's far end.
+        t = jnp.minimum(state.t, self.episode_steps - 1)
+        row = params.ground_windows[t]
+        return jnp.where(state.t < self.episode_steps, row[0], row[-1])
+
+    def observation(self, state: EnvState, params: EnvParams):
+        ground = self._ground_now(state, params)
+        resp = self.responses(state, params, ground)
+        m = params.monitored
+        base = jnp.stack(
+            [
+                resp[0, m],
+                state.u_prev[0],
+                state.u_prev[1],
+                resp[1, m],
+                resp[params.acceleration_row, m],
+                ground,
+            ]
+        ) / params.obs_scale
+        if not self.observe_pending:
+            return base
+        pending = delay_line.pending(state.line, params.delay) / params.force_scale
+        return jnp.concatenate([base, pending])
+
+    def step(self, key, state: EnvState, action, params: EnvParams):
+        """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
+        del key
+        commanded = params.force_levels[action]
+        line = delay_line.push(state.line, commanded)
+        applied = delay_line.read(line, params.delay)
+        t = jnp.minimum(state.t, self.episode_steps - 1)
+        window = params.ground_windows[t]
+        x = params.phi @ state.x + params.gamma_f * applied + params.gamma_g @ window
+        m = params.monitored
+        new_state = EnvState(
+            x=x,
+            u_prev=jnp.stack([state.x[m], state.u_prev[0]]),
+            force_applied=applied,
+            line=line,
+            t=state.t + 1,
+        )
+        resp = self.responses(new_state, params, window[-1])
+        u, v, a = resp[0, m], resp[1, m], resp[params.acceleration_row, m]
+        closeness = 1.0 - jnp.abs(jnp.stack([u, v, a])) / params.response_max
+        penalised = jnp.where(params.penalise_commanded > 0, jnp.abs(commanded), jnp.abs(applied))
+        reward = params.reward_weights @ closeness - params.force_penalty_per_newton * penalised
+        truncated = new_state.t >= self.episode_steps
+        info = {
+            "displacement": resp[0],
+            "velocity": resp[1],
+            "relative_acceleration": resp[2],
+            "absolute_acceleration": resp[3],
+            "force_applied": applied,
+            "force_commanded": commanded,
+            "ground_acceleration": window[-1],
+        }
+        obs = self.observation(new_state, params)
+        return obs, new_state, reward, jnp.zeros((), bool), truncated, info
+
+
+def control_model(structure: Structure, record_dt: float, control_dt: float, interpolation: str):
+    """Exact map over one control step made of S record sub-steps.
+
+    Returns (substeps S, phi, gamma_f, gamma_g) with gamma_g of shape (2n, S+1): the weight of
+    each record sample inside the control step. All in float64.
+    """
+    ratio = control_dt / record_dt
+    substeps = max(1, int(round(ratio)))
+    if abs(ratio - substeps) > 1e-9 * ratio:
+        substeps = int(math.ceil(ratio))
+    sub = discretise(structure, control_dt / substeps, interpolation)
+    n2 = sub.phi.shape[0]
+    phi = np.eye(n2)
+    gamma_f = np.zeros(n2)
+    gamma_g = np.zeros((n2, substeps + 1))
+    for i in range(substeps):
+        gamma_f = sub.phi @ gamma_f + sub.gamma_f
+        gamma_g = sub.phi @ gamma_g
+        gamma_g[:, i] += sub.gamma_g0
+        gamma_g[:, i + 1] += sub.gamma_g1
+        phi = sub.phi @ phi
+    return substeps, phi, gamma_f, gamma_g
+
+
+def ground_windows(motion: GroundMotion, control_dt: float, substeps: int, episode_steps: int) -> np.ndarray:
+    """(T, S+1) record samples per control step, resampled to control_dt/S and zero-padded."""
+    dt = control_dt / substeps
+    if abs(motion.dt - dt) > 1e-12 * dt:
+        motion = resample(motion, dt)
+    need = episode_steps * substeps + 1
+    samples = np.zeros(need)
+    k = min(need, motion.n_samples)
+    samples[:k] = motion.acceleration[:k]
+    idx = np.arange(episode_steps)[:, None] * substeps + np.arange(substeps + 1)[None, :]
+    return samples[idx]
+
+
+def uncontrolled_peaks(phi, gamma_g, windows, out_x, out_g, monitored, acceleration_row):
+    """Peaks of |u|, |v|, |a| of the monitored floor at control steps, from rest, no force."""
+    x = recurse(phi, windows @ gamma_g.T)
+    ground = np.concatenate([windows[:, 0], windows[-1:, -1]])
+    resp = np.einsum("rnj,tj->trn", out_x, x) + out_g[None] * ground[:, None, None]
+    m = monitored
+    return np.array(
+        [np.abs(resp[:, 0, m]).max(), np.abs(resp[:, 1, m]).max(), np.abs(resp[:, acceleration_row, m]).max()]
+    )
+
+
+def make_params(
+    structure: Structure,
+    motion: GroundMotion,
+    config: EnvConfig,
+    delay_s: float = 0.0,
+    response_max: Sequence[float] | None = None,
+    dtype=jnp.float32,
+) -> EnvParams:
+    """Build validated EnvParams on the host.
+
+    ``response_max`` [m, m/s, m/s^2] overrides the reward normalisers; by default they are the
+    uncontrolled peaks of the monitored floor under ``motion`` (the paper's u_max, v_max,
+    a_max), computed here.
+    """
+    delay = config.delay_steps(delay_s)
+    substeps, phi, gamma_f, gamma_g = control_model(
+        structure, motion.dt, config.control_dt, config.ground_interpolation
+    )
+    windows = ground_windows(motion, config.control_dt, substeps, config.episode_steps)
+    outputs = structure.output_matrices()
+    names = ("displacement", "velocity", "relative_acceleration", "absolute_acceleration")
+    out_x = np.stack([outputs[k][0] for k in names])
+    out_f = np.stack([outputs[k][1] for k in names])
+    out_g = np.stack([outputs[k][2] for k in names])
+    acc_row = 3 if config.acceleration == "absolute" else 2
+    m = structure.monitored
+    if response_max is None:
+        response_max = uncontrolled_peaks(phi, gamma_g, windows, out_x, out_g, m, acc_row)
+    response_max = np.asarray(response_max, dtype=np.float64)
+    if response_max.shape != (3,) or not np.all(np.isfinite(response_max)) or np.any(response_max <= 0):
+        raise ValueError(
+            f"response_max: need 3 positive peaks (u, v, a); got {response_max.tolist()} "
+            "(a ground motion of all zeros gives zero uncontrolled peaks)"
+        )
+    pga = max(float(np.abs(windows).max()), 1e-12)
+    levels = config.levels
+    if config.normalise_observation:
+        obs_scale = np.array([response_max[0]] * 3 + [response_max[1], response_max[2], pga])
+        force_scale = max(float(np.abs(levels).max()), 1.0)
+    else:
+        obs_scale = np.ones(6)
+        force_scale = 1.0
+    as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
+    return EnvParams(
+        phi=as_array(phi),
+        gamma_f=as_array(gamma_f),
+        gamma_g=as_array(gamma_g),
+        ground_windows=as_array(windows),
+        out_x=as_array(out_x),
+        out_f=as_array(out_f),
+        out_g=as_array(out_g),
+        force_levels=as_array(levels),
+        delay=jnp.asarray(delay, jnp.int32),
+        response_max=as_array(response_max),
+        obs_scale=as_array(obs_scale),
+        force_scale=as_array(force_scale),
+        reward_weights=as_array(config.reward_weights),
+        force_penalty_per_newton=as_array(config.force_penalty / FORCE_UNITS[config.force_unit]),
+        penalise_commanded=as_array(1.0 if config.penalise == "commanded" else 0.0),
+        monitored=m,
+        acceleration_row=acc_row,
+    )
+
+
+def make_env(structure: Structure, config: EnvConfig) -> Env:
+    return Env(
+        n_dof=structure.n_dof,
+        episode_steps=int(config.episode_steps),
+        d_max_steps=int(config.d_max_steps),
+        n_actions=len(config.levels),
+        observe_pending=bool(config.observe_pending),
+    )
+
+
+def stack_params(params: Sequence[EnvParams]) -> EnvParams:
+    """Stack per-run EnvParams along a new leading run axis (for vmap)."""
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *params)

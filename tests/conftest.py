@@ -1,0 +1,32 @@
+import os
+from pathlib import Path
+
+import pytest
+
+# Tests run on the CPU with two host devices, so sharding code paths are exercised.
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+RECORDS = Path(__file__).resolve().parents[2] / "shared" / "data" / "records"
+LUCERNE_260 = RECORDS / "RSN879_LANDERS_LCN260.AT2"
+
+
+def require_records():
+    if not RECORDS.is_dir():
+        pytest.skip(f"real ground-motion records not found at {RECORDS} (../shared/data/records is absent)")
+    return sorted(RECORDS.glob("*.AT2"))
+
+
+@pytest.fixture(scope="session")
+def records():
+    return require_records()
+
+
+@pytest.fixture(scope="session")
+def lucerne():
+    require_records()
+    if not LUCERNE_260.exists():
+        pytest.skip(f"{LUCERNE_260} is absent")
+    from jaxrl_delay.ground_motion import read_at2
+
+    return read_at2(LUCERNE_260)
