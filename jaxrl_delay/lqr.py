@@ -1,0 +1,280 @@
+"""Classical baseline without learning: discrete-time LQR with full state feedback.
+
+Design
+------
+The gain comes from the exact zero-order-hold model of one control step,
+``x[k+1] = phi x[k] + gamma_f f[k]`` (:func:`jaxrl_delay.structure.discretise` at ``control_dt``),
+and the discrete algebraic Riccati equation (``scipy.linalg.solve_discrete_are``)::
+
+    minimise  sum_k  x[k]^T Q x[k] + R f[k]^2,       f[k] = -K x[k],
+    K = (R + gamma_f^T P gamma_f)^{-1} gamma_f^T P phi.
+
+Weights. The reward normalises the monitored floor's displacement and velocity by their
+uncontrolled peaks ``u_max`` and ``v_max``. The gain must not depend on the record, so the LQR
+uses the structure's own scales instead: a reference displacement ``u_ref``, the velocity
+``omega_1 u_ref`` of the fundamental mode at that amplitude (for the narrow-band response of a
+lightly damped structure ``v_max ~ omega_1 u_max``), and the force ``k_ref u_ref`` that holds
+the monitored floor statically at ``u_ref``. Here ``k_ref = 1 / (e_m^T K^{-1} L)`` is the static
+stiffness seen from the actuator at the monitored floor, and is ``k`` for an SDOF. The cost per step::
+
+    q_u (u_m / u_ref)^2 + q_v (v_m / (omega_1 u_ref))^2 + r (f / (k_ref u_ref))^2
+
+is dimensionless, and ``u_ref`` cancels out of the gain. So::
+
+    Q = k_ref^2 (q_u e_u e_u^T + q_v / omega_1^2 e_v e_v^T),     R = r.
+
+For an SDOF this is ``Q = k diag(q_u k, q_v m)``: twice the potential and kinetic energy, times
+``k``. ``r`` is then the price of a force equal to the static stiffness force ``k u``, relative to
+the displacement ``u`` itself. Only the monitored floor is weighted, for an MDOF structure too. A
+shear building's roof moves in every mode, so ``(phi, Q)`` is detectable and the Riccati solution
+stabilises the structure. A structure for which that fails makes scipy raise.
+
+Default ``r`` (:data:`DEFAULT_R_WEIGHT` = 1): on ``paper_matched`` under Lucerne 260 at zero
+delay the unsaturated, unquantised LQR force then peaks at 8.2 kN. That is of the order of
+``EnvConfig().force_max`` = 10 kN, so with the default action set the LQR never saturates at zero
+delay. For comparison, r = 0.3 gives 10.1 kN and r = 10 gives 5.5 kN. ``tests/test_lqr.py`` checks
+this figure.
+
+Rollout
+-------
+:func:`lqr_policy_rollout` runs one episode of the JAX environment. The controller gets the
+same discrete action set as the learners: the LQR force, clipped to ``force_max``, is rounded to
+the nearest of ``params.force_levels``. The state is known exactly (full state feedback). With a
+delay of ``d`` steps, the command issued now acts ``d`` steps later. With ``predictor=True`` the
+controller predicts the state at that time. It rolls ``phi, gamma_f`` forward through the ``d``
+commands already in the delay line, with zero ground motion in the prediction because the
+future earthquake is unknown::
+
+    x_hat = phi^d x + sum_{j<d} phi^(d-1-j) gamma_f p_j        (p_j acts j+1 steps from now)
+
+and commands ``-K x_hat``. This is the exact state ``d`` steps ahead when there is no ground
+motion. ``predictor=False`` commands ``-K x`` from the current state. The delay stays traced
+(one program for every delay, and vmap over params with different delays works): the powers
+``phi^k`` and ``phi^k gamma_f`` are computed up to ``env.d_max_steps`` and indexed by the delay.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.linalg
+
+from . import delay as delay_line
+from .env import Env, EnvConfig, EnvParams
+from .structure import Structure, discretise
+
+__all__ = [
+    "DEFAULT_R_WEIGHT",
+    "LQRController",
+    "lqr_weights",
+    "lqr_gain",
+    "make_lqr",
+    "predict_state",
+    "make_rollout",
+    "lqr_policy_rollout",
+    "peak_reductions",
+]
+
+# Dimensionless force weight r (see the module docstring).
+DEFAULT_R_WEIGHT = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class LQRController:
+    """A state-feedback law ``f = -gain @ x_hat`` with its prediction model.
+
+    Attributes:
+        gain: (2n,) [N per state unit: N/m for displacements, N s/m for velocities].
+        phi: (2n, 2n) one control step's state transition (float64).
+        gamma_f: (2n,) one control step's response to a held unit force [per N] (float64).
+        force_max: saturation [N].
+    """
+
+    gain: np.ndarray
+    phi: np.ndarray
+    gamma_f: np.ndarray
+    force_max: float
+
+    def __post_init__(self):
+        for name in ("gain", "phi", "gamma_f"):
+            value = np.array(getattr(self, name), dtype=np.float64, copy=True)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        n2 = self.phi.shape[0]
+        if self.phi.shape != (n2, n2) or self.gain.shape != (n2,) or self.gamma_f.shape != (n2,):
+            raise ValueError(
+                f"LQRController: need gain (2n,), phi (2n, 2n), gamma_f (2n,); got "
+                f"{self.gain.shape}, {self.phi.shape}, {self.gamma_f.shape}"
+            )
+        force_max = float(self.force_max)
+        if not (math.isfinite(force_max) and force_max >= 0):
+            raise ValueError(f"LQRController.force_max: must be non-negative [N], got {self.force_max!r}")
+        object.__setattr__(self, "force_max", force_max)
+
+    @property
+    def closed_loop(self) -> np.ndarray:
+        """phi - gamma_f gain^T, the delay-free closed-loop transition."""
+        return self.phi - np.outer(self.gamma_f, self.gain)
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.abs(np.linalg.eigvals(self.closed_loop)).max())
+
+
+def lqr_weights(structure: Structure, q_weights: Sequence[float] = (1.0, 1.0), r_weight: float | None = None):
+    """The (Q, R) of the module docstring: Q (2n, 2n) [N^2/m^2, N^2 s^2/m^2], R [-]."""
+    q_u, q_v = (float(q) for q in q_weights)
+    r = DEFAULT_R_WEIGHT if r_weight is None else float(r_weight)
+    if not (math.isfinite(q_u) and math.isfinite(q_v) and q_u >= 0 and q_v >= 0 and q_u + q_v > 0):
+        raise ValueError(f"lqr.q_weights: need two non-negative weights, not both zero, got {q_weights!r}")
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"lqr.r_weight: must be positive, got {r_weight!r}")
+    n = structure.n_dof
+    m = structure.monitored
+    flex = np.linalg.solve(structure.stiffness, structure.actuator)[m]
+    if not flex > 0:
+        raise ValueError(
+            "lqr: the actuator does not push the monitored floor statically in its own direction "
+            f"(flexibility {flex!r}); the weights' reference stiffness is undefined"
+        )
+    k_ref = 1.0 / flex
+    omega_1 = float(structure.natural_frequencies[0])
+    q = np.zeros((2 * n, 2 * n))
+    q[m, m] = q_u * k_ref**2
+    q[n + m, n + m] = q_v * k_ref**2 / omega_1**2
+    return q, r
+
+
+def lqr_gain(
+    structure: Structure,
+    control_dt: float,
+    q_weights: Sequence[float] = (1.0, 1.0),
+    r_weight: float | None = None,
+    interpolation: str = "linear",
+) -> np.ndarray:
+    """Discrete LQR gain K (2n,) with ``f = -K x`` on the exact model of one control step.
+
+    ``interpolation`` only affects the ground-motion terms of the model, not ``phi`` or
+    ``gamma_f``. It is accepted so callers can pass the env's setting through.
+    """
+    model = discretise(structure, control_dt, interpolation)
+    q, r = lqr_weights(structure, q_weights, r_weight)
+    b = model.gamma_f[:, None]
+    p = scipy.linalg.solve_discrete_are(model.phi, b, q, np.array([[r]]))
+    gain = np.linalg.solve(np.array([[r]]) + b.T @ p @ b, b.T @ p @ model.phi)
+    return gain[0]
+
+
+def make_lqr(structure: Structure, env_config: EnvConfig, **kw) -> LQRController:
+    """An LQR controller for ``structure`` at ``env_config``'s control step and force limit.
+
+    ``kw`` goes to :func:`lqr_gain` (``q_weights``, ``r_weight``, ``interpolation``; the last
+    defaults to the env's ``ground_interpolation``).
+    """
+    kw.setdefault("interpolation", env_config.ground_interpolation)
+    gain = lqr_gain(structure, env_config.control_dt, **kw)
+    model = discretise(structure, env_config.control_dt, kw["interpolation"])
+    force_max = float(np.abs(env_config.levels).max())
+    return LQRController(gain=gain, phi=model.phi, gamma_f=model.gamma_f, force_max=force_max)
+
+
+# --------------------------------------------------------------------------------------
+# Prediction and rollout (JAX)
+# --------------------------------------------------------------------------------------
+
+
+def _prediction_operators(phi, gamma_f, delay, d_max: int):
+    """(phi^delay, G) with G[j] = phi^(delay-1-j) gamma_f for j < delay, 0 otherwise; G (d_max, 2n)."""
+    n2 = phi.shape[0]
+
+    def power(p, _):
+        return phi @ p, p
+
+    _, pows = jax.lax.scan(power, jnp.eye(n2, dtype=phi.dtype), None, length=d_max + 1)  # phi^0..phi^d_max
+    impulse = pows[:d_max] @ gamma_f if d_max > 0 else jnp.zeros((0, n2), phi.dtype)  # phi^k gamma_f
+    j = jnp.arange(d_max)
+    lag = delay - 1 - j
+    g = jnp.where((j < delay)[:, None], impulse[jnp.clip(lag, 0, max(d_max - 1, 0))], 0.0)
+    return pows[jnp.clip(delay, 0, d_max)], g
+
+
+def predict_state(x, pending, phi, gamma_f, delay, d_max: int):
+    """State ``delay`` steps ahead of ``x`` after the ``pending`` commands, with no ground motion.
+
+    ``pending`` (d_max,): entry j acts during the (j+1)-th step from now (as
+    :func:`jaxrl_delay.delay.pending` returns it); entries j >= delay are ignored.
+    """
+    phi_d, g = _prediction_operators(phi, gamma_f, delay, d_max)
+    return phi_d @ x + pending @ g
+
+
+def make_rollout(env: Env, controller: LQRController, predictor: bool = True):
+    """A pure JAX function ``params -> info histories`` (each (T, ...)) for one episode.
+
+    It can be jitted and vmapped over params, including params with different delays.
+    """
+    predictor = bool(predictor)
+    d_max = int(env.d_max_steps)
+
+    def rollout(params: EnvParams):
+        dtype = params.phi.dtype
+        gain = jnp.asarray(controller.gain, dtype)
+        phi = jnp.asarray(controller.phi, dtype)
+        gamma_f = jnp.asarray(controller.gamma_f, dtype)
+        levels = params.force_levels
+        f_max = jnp.asarray(controller.force_max, dtype)
+        if predictor:
+            phi_d, g = _prediction_operators(phi, gamma_f, params.delay, d_max)
+        _, state = env.reset(jax.random.PRNGKey(0), params)
+
+        def body(state, _):
+            x = state.x
+            if predictor:
+                pend = delay_line.pending(state.line, params.delay)
+                x = phi_d @ x + pend @ g
+            force = jnp.clip(-gain @ x, -f_max, f_max)
+            action = jnp.argmin(jnp.abs(levels - force))
+            _, state, _, _, _, info = env.step(None, state, action, params)
+            return state, info
+
+        _, info = jax.lax.scan(body, state, None, length=env.episode_steps)
+        return info
+
+    return rollout
+
+
+def lqr_policy_rollout(env: Env, params: EnvParams, controller: LQRController, predictor: bool = True) -> dict:
+    """One episode under the quantised LQR law; numpy histories with env.step's info keys.
+
+    Each history is (T, ...). Params stacked along a leading run axis (e.g.
+    :func:`jaxrl_delay.env.stack_params`) run in one vmapped call and give (R, T, ...).
+    """
+    fn = make_rollout(env, controller, predictor)
+    batched = np.ndim(params.delay) == 1
+    if np.ndim(params.delay) > 1:
+        raise ValueError(f"lqr_policy_rollout: params.delay must be a scalar or 1-D, got shape {np.shape(params.delay)}")
+    fn = jax.jit(jax.vmap(fn) if batched else fn)
+    info = fn(params)
+    return {k: np.asarray(v) for k, v in info.items()}
+
+
+def peak_reductions(histories: dict, params: EnvParams) -> dict:
+    """1 - peak / uncontrolled peak for the monitored floor's u, v and the env's acceleration.
+
+    The uncontrolled peaks are ``params.response_max`` (the reward normalisers), computed at the
+    same control steps and with the same acceleration kind. Unbatched params and histories only.
+    """
+    rows = {2: "relative_acceleration", 3: "absolute_acceleration"}
+    m = params.monitored
+    ref = np.asarray(params.response_max, dtype=np.float64)
+    keys = ("displacement", "velocity", rows[params.acceleration_row])
+    out = {}
+    for name, key, r in zip(("displacement", "velocity", "acceleration"), keys, ref):
+        out[name] = 1.0 - float(np.abs(np.asarray(histories[key])[:, m]).max()) / float(r)
+    out["force"] = float(np.abs(np.asarray(histories["force_applied"])).max())
+    return out
