@@ -234,6 +234,17 @@ class Env:
         pending = delay_line.pending(state.line, params.delay) / params.force_scale
         return jnp.concatenate([base, pending])
 
+    def peak_summary(self, info, params: EnvParams) -> dict:
+        """Per-step magnitudes whose episode maxima the trainer logs (monitored floor)."""
+        m = params.monitored
+        return {
+            "displacement": jnp.abs(info["displacement"][m]),
+            "velocity": jnp.abs(info["velocity"][m]),
+            "absolute_acceleration": jnp.abs(info["absolute_acceleration"][m]),
+            "relative_acceleration": jnp.abs(info["relative_acceleration"][m]),
+            "force": jnp.abs(info["force_applied"]),
+        }
+
     def step(self, key, state: EnvState, action, params: EnvParams):
         """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
         del key
