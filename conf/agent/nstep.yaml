@@ -1,0 +1,7 @@
+# @package _global_
+agent:
+  name: nstep
+grid:
+  methods: [n_step]
+target:
+  n_step: 10

@@ -1,0 +1,11 @@
+# @package _global_
+# Train on a fresh synthetic motion every episode; score on real records never seen in training.
+defaults:
+  - override /ground_motion: synthetic
+name: generalisation
+protocol: held_out
+eval:
+  records:
+    - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN260.AT2
+    - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN345.AT2
+    - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN6_IMPVALL.I_I-ELC180.AT2

@@ -1,0 +1,3 @@
+seeds: [0]
+delays: [0.0]
+methods: [one_step]

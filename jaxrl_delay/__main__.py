@@ -1,0 +1,49 @@
+"""``python -m jaxrl_delay [overrides]``: the Hydra entry point.
+
+Without overrides it runs the paper's protocol (delays 0, 5, 10 s x one-step and filtered
+DQN x 5 seeds on the ``paper_matched`` structure) on the embedded synthetic motion, and
+writes its results into the Hydra run directory. ``experiment=smoke`` runs the same
+pipeline in about a minute.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+# XLA:CPU runs faster with the run axis split over two host devices on a 2-core machine
+# (measured: see DESIGN.md); this must be set before jax is imported.
+if "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "") and (os.cpu_count() or 1) > 1:
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={min(os.cpu_count(), 2)}").strip()
+
+import logging  # noqa: E402
+
+import hydra  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from .config import Config, ConfigError, register  # noqa: E402
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+register()
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from .runner import run_experiment
+
+    logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # "no TPU found" is not news
+
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    typed: Config = OmegaConf.to_object(cfg)
+    try:
+        run_experiment(typed, out_dir)
+    except (ConfigError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

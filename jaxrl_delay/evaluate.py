@@ -1,0 +1,98 @@
+"""Greedy rollouts of trained policies, the uncontrolled reference and response metrics.
+
+Evaluation never explores: the action is argmax Q. Metrics are those of structural
+control: the peak and RMS of the monitored floor's displacement [m], velocity [m/s] and
+acceleration [m/s^2] (absolute and relative), and the peak actuator force [N]; each also as
+the reduction against the uncontrolled response, in percent (positive = better).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .dqn import QNetwork
+from .env import Env, EnvParams
+
+RESPONSES = ("displacement", "velocity", "absolute_acceleration", "relative_acceleration")
+
+
+def history_metrics(info, monitored: int) -> dict:
+    """Peak and RMS of each response of the monitored floor, and the peak force.
+
+    ``info`` holds one episode's histories, time first: (T, n_dof) responses, (T,) force.
+    """
+    out = {}
+    for name in RESPONSES:
+        x = info[name][:, monitored]
+        out[f"peak_{name}"] = jnp.max(jnp.abs(x))
+        out[f"rms_{name}"] = jnp.sqrt(jnp.mean(x**2))
+    force = info["force_applied"]
+    out["peak_force"] = jnp.max(jnp.abs(force))
+    out["mean_abs_force"] = jnp.mean(jnp.abs(force))
+    return out
+
+
+def reductions(metrics: dict, uncontrolled: dict) -> dict:
+    """100 * (1 - controlled / uncontrolled) for every response metric (force excluded)."""
+    return {
+        k: 100.0 * (1.0 - np.asarray(v) / np.asarray(uncontrolled[k]))
+        for k, v in metrics.items()
+        if not k.endswith("force")
+    }
+
+
+def _rollout(env: Env, policy, params: EnvParams):
+    obs, state = env.reset(None, params)
+
+    def body(carry, _):
+        state, obs = carry
+        action = policy(obs)
+        obs, state, reward, _, _, info = env.step(None, state, action, params)
+        return (state, obs), (reward, info)
+
+    _, (rewards, info) = jax.lax.scan(body, (state, obs), None, length=env.episode_steps)
+    return rewards, info
+
+
+def make_greedy_rollout(env: Env, network: QNetwork):
+    """rollout(q_params, env_params) -> (rewards (T,), info histories (T, ...)) for ONE run."""
+
+    def rollout(q_params, params: EnvParams):
+        return _rollout(env, lambda obs: jnp.argmax(network.apply(q_params, obs)), params)
+
+    return rollout
+
+
+def uncontrolled_rollout(env: Env, params: EnvParams):
+    """The structure with the actuator switched off (every force level zero)."""
+    silent = params.replace(force_levels=jnp.zeros_like(params.force_levels))
+    return _rollout(env, lambda obs: jnp.zeros((), jnp.int32), silent)
+
+
+def make_evaluator(env: Env, network: QNetwork):
+    """jit(vmap) functions over runs: metrics of greedy policies, and full histories."""
+    rollout = make_greedy_rollout(env, network)
+
+    def metrics_one(q_params, params):
+        rewards, info = rollout(q_params, params)
+        m = history_metrics(info, params.monitored)
+        m["mean_reward"] = rewards.mean()
+        return m
+
+    def histories_one(q_params, params):
+        return rollout(q_params, params)[1]
+
+    return jax.jit(jax.vmap(metrics_one)), jax.jit(jax.vmap(histories_one))
+
+
+def uncontrolled_metrics(env: Env, params: EnvParams) -> dict:
+    """Metrics of the uncontrolled structure for a single (unbatched) EnvParams."""
+    _, info = jax.jit(lambda p: uncontrolled_rollout(env, p))(params)
+    return {k: float(v) for k, v in history_metrics(info, params.monitored).items()}
+
+
+def uncontrolled_history(env: Env, params: EnvParams) -> dict:
+    _, info = jax.jit(lambda p: uncontrolled_rollout(env, p))(params)
+    return {k: np.asarray(v) for k, v in info.items()}

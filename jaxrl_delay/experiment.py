@@ -1,0 +1,159 @@
+"""From a validated config to the objects one program trains: the run grid.
+
+Every combination of (method, delay, seed) in ``grid`` is one run. All runs share shapes,
+so their :class:`RunParams` stack along a leading axis. A method becomes data here: each
+run's :class:`TargetSpec` is built from its method name, its delay and (for the filtered
+method) the reward response filter probed through that delay.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import targets
+from .config import Config, validate
+from .dqn import DQNConfig
+from .env import Env, EnvConfig, EnvParams, make_env, make_params
+from .ground_motion import GroundMotion, load_motion, scale_to_pga, synthetic_motion
+from .response_filter import FilterWeights, build_filter
+from .structure import Structure, preset, sdof, sdof_from_period, shear_building
+from .train import RunParams, TrainSpec
+
+
+def build_structure(conf) -> Structure:
+    if conf.preset is not None:
+        return preset(conf.preset)
+    if conf.floor_masses is not None:
+        if conf.story_stiffnesses is None:
+            raise ValueError("structure.story_stiffnesses: required with structure.floor_masses")
+        return shear_building(
+            list(conf.floor_masses),
+            list(conf.story_stiffnesses),
+            damping_ratio=conf.damping_ratio if conf.damping_ratio is not None else 0.02,
+            damping=conf.building_damping,
+            actuator_floor=conf.actuator_floor,
+            name="custom_building",
+        )
+    if conf.mass is None:
+        raise ValueError("structure.preset: null needs structure.mass (SDOF) or structure.floor_masses")
+    if conf.period is not None:
+        if conf.damping_ratio is None:
+            raise ValueError("structure.damping_ratio: required with structure.period")
+        return sdof_from_period(conf.mass, conf.period, conf.damping_ratio, name="custom_sdof")
+    if conf.stiffness is None or conf.damping is None:
+        raise ValueError("structure.stiffness and structure.damping: required for a custom SDOF without period")
+    return sdof(conf.mass, conf.stiffness, conf.damping, name="custom_sdof")
+
+
+def build_motion(conf) -> GroundMotion:
+    """The training motion (for source=synthetic, the reference draw that fixes the normalisers)."""
+    if conf.source == "synthetic":
+        motion = synthetic_motion(seed=conf.seed)
+    else:
+        kw = {}
+        if conf.source != "default" and not str(conf.source).lower().endswith(".at2"):
+            kw = {"dt": conf.dt, "units": conf.units}
+        motion = load_motion(str(conf.source), **kw)
+    if conf.scale_to_pga is not None:
+        motion = scale_to_pga(motion, conf.scale_to_pga)
+    return motion
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    index: int
+    method: str
+    delay_s: float
+    seed: int
+
+    @property
+    def label(self) -> str:
+        return f"{self.method}|{self.delay_s:g}s|seed{self.seed}"
+
+
+@dataclasses.dataclass
+class Experiment:
+    cfg: Config
+    structure: Structure
+    motion: GroundMotion
+    env_config: EnvConfig
+    agent: DQNConfig
+    env: Env
+    runs: list[Run]
+    env_params: dict[float, EnvParams]  # per delay
+    filters: dict[float, FilterWeights]  # per delay (the filtered method's probe)
+    run_params: RunParams  # stacked over runs
+    l_max: int
+
+    @property
+    def train_spec(self) -> TrainSpec:
+        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.cfg.train.episodes)
+
+
+def method_spec(method: str, delay_steps: int, conf, gamma: float, flt: FilterWeights | None, l_max: int):
+    scale = conf.scaling
+    if method == "one_step":
+        return targets.one_step(gamma, l_max, scale=scale)
+    if method == "n_step":
+        return targets.n_step(conf.n_step, gamma, l_max, scale=scale)
+    if method == "delay_shifted":
+        return targets.delay_shifted(delay_steps, conf.n_step, gamma, l_max, scale=scale)
+    if method == "filtered":
+        if conf.filter_bootstrap == "after_cut":
+            return targets.filtered(flt.weights, l_max, bootstrap="after_cut",
+                                    after_cut_value=flt.after_cut_value, scale=scale)
+        return targets.filtered(flt.weights, l_max, bootstrap="geometric", gamma=gamma, scale=scale)
+    raise ValueError(f"grid.methods: unknown method {method!r}")
+
+
+def method_length(method: str, delay_steps: int, conf, flt: FilterWeights | None) -> int:
+    return {
+        "one_step": 1,
+        "n_step": conf.n_step,
+        "delay_shifted": delay_steps + conf.n_step,
+        "filtered": flt.length if flt is not None else 1,
+    }[method]
+
+
+def build(cfg: Config) -> Experiment:
+    """Validate ``cfg`` and build every run; raises ConfigError/ValueError naming the key."""
+    env_config, agent = validate(cfg)
+    structure = build_structure(cfg.structure)
+    motion = build_motion(cfg.ground_motion)
+    env = make_env(structure, env_config)
+    delays = [float(d) for d in cfg.grid.delays]
+    env_params = {d: make_params(structure, motion, env_config, d) for d in delays}
+    filters = {}
+    if "filtered" in cfg.grid.methods:
+        for d in delays:
+            filters[d] = build_filter(
+                env, env_params[d], threshold=cfg.target.filter_threshold,
+                interpolation=cfg.target.filter_interpolation,
+            )
+    steps = {d: env_config.delay_steps(d) for d in delays}
+    l_max = max(
+        method_length(m, steps[d], cfg.target, filters.get(d))
+        for m in cfg.grid.methods
+        for d in delays
+    )
+    runs, params = [], []
+    for i, (method, d, seed) in enumerate(itertools.product(cfg.grid.methods, delays, cfg.grid.seeds)):
+        runs.append(Run(i, method, d, int(seed)))
+        spec = method_spec(method, steps[d], cfg.target, agent.gamma, filters.get(d), l_max)
+        params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
+    run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+    return Experiment(cfg, structure, motion, env_config, agent, env, runs, env_params, filters, run_params, l_max)
+
+
+def load_eval_motions(paths) -> dict[str, GroundMotion]:
+    motions = {}
+    for p in paths:
+        motion = load_motion(str(p))
+        motions[motion.name or Path(p).stem] = motion
+    return motions

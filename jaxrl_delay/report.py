@@ -1,0 +1,298 @@
+"""Tables and figures from finished results. Reads results; never reaches into training.
+
+The results table follows the paper's layout (uncontrolled, controlled and improvement for
+peak displacement, velocity and acceleration, per method and delay) with, for every number
+over seeds, the mean and a 95 % bootstrap interval. Beside the final policy it gives the
+best of training (selected on the training record) and the chance level: the same best-of
+selection applied to as many untrained networks as there were evaluations.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+from . import stats
+
+# The paper's Tables 2-4 ("Original" = one-step DQN, "Enhanced" = filtered), in its units:
+# displacement cm, velocity m/s, acceleration m/s^2; improvement in percent.
+PAPER = {
+    ("one_step", 0.0): {"displacement": (4.39, 4.06, 7.1), "velocity": (0.91, 0.83, 8.7), "acceleration": (22.97, 16.84, 26.7)},
+    ("filtered", 0.0): {"displacement": (4.39, 2.36, 46.1), "velocity": (0.91, 0.54, 41.0), "acceleration": (22.97, 14.28, 37.8)},
+    ("one_step", 5.0): {"displacement": (4.39, 4.24, 3.4), "velocity": (0.91, 0.85, 6.5), "acceleration": (22.93, 20.0, 12.8)},
+    ("filtered", 5.0): {"displacement": (4.39, 3.06, 30.2), "velocity": (0.91, 0.62, 32.2), "acceleration": (22.93, 16.38, 28.5)},
+    ("one_step", 10.0): {"displacement": (4.39, 4.37, 0.41), "velocity": (0.91, 0.89, 1.81), "acceleration": (22.93, 22.31, 2.70)},
+    ("filtered", 10.0): {"displacement": (4.39, 3.15, 28.2), "velocity": (0.91, 0.66, 26.9), "acceleration": (22.93, 17.65, 23.0)},
+}
+
+METHOD_NAMES = {
+    "one_step": "one-step DQN (paper: original)",
+    "n_step": "n-step DQN",
+    "delay_shifted": "delay-shifted n-step DQN",
+    "filtered": "filtered DQN (paper: enhanced)",
+}
+
+# (label, metric key, display scale, unit)
+QUANTITIES = (
+    ("Peak Dis.", "displacement", 100.0, "cm"),
+    ("Peak Vel.", "velocity", 1.0, "m/s"),
+    ("Peak Acc.", "acceleration", 1.0, "m/s^2"),
+)
+
+
+def _metric(key: str, acceleration: str) -> str:
+    if key == "acceleration":
+        return f"peak_{acceleration}_acceleration"
+    return f"peak_{key}"
+
+
+def _interval(values, seed=0) -> stats.Interval:
+    return stats.bootstrap_ci(np.asarray(values, dtype=np.float64), seed=seed)
+
+
+def results_rows(results: dict) -> list[dict]:
+    """One row per (protocol/record, method, delay, quantity): the numbers of the table."""
+    rows = []
+    acc = results["acceleration"]
+    runs = results["runs"]
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    delays = list(dict.fromkeys(r["delay_s"] for r in runs))
+    for record, block in results["evaluations"].items():
+        unc = block["uncontrolled"]
+        for delay in delays:
+            for label, key, scale, unit in QUANTITIES:
+                metric = _metric(key, acc)
+                u = unc[metric]
+                for ctrl_name in ("lqr", "lqr_no_predictor"):
+                    if ctrl_name in block and str(delay) in block[ctrl_name]:
+                        c = block[ctrl_name][str(delay)][metric]
+                        rows.append(dict(record=record, protocol=block["protocol"], method=ctrl_name, delay_s=delay,
+                                         quantity=label, unit=unit, uncontrolled=u * scale,
+                                         controlled=c * scale, controlled_low=c * scale, controlled_high=c * scale,
+                                         improvement=100 * (1 - c / u), improvement_low=100 * (1 - c / u),
+                                         improvement_high=100 * (1 - c / u), n=1))
+                for method in methods:
+                    idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
+                    final = np.asarray(block["final"][metric])[idx]
+                    ci_c = _interval(final * scale)
+                    ci_i = _interval(100 * (1 - final / u))
+                    row = dict(record=record, protocol=block["protocol"], method=method, delay_s=delay,
+                               quantity=label, unit=unit, uncontrolled=u * scale,
+                               controlled=ci_c.mean, controlled_low=ci_c.low, controlled_high=ci_c.high,
+                               improvement=ci_i.mean, improvement_low=ci_i.low, improvement_high=ci_i.high,
+                               n=len(idx))
+                    if "best" in block:
+                        best = np.asarray(block["best"][metric])[idx]
+                        ci_b = _interval(100 * (1 - best / u))
+                        row.update(best=ci_b.mean, best_low=ci_b.low, best_high=ci_b.high,
+                                   best_selected_on=block["best_selected_on"])
+                    if "chance" in block:
+                        chance = np.asarray(block["chance"][metric])[idx]
+                        ci_ch = _interval(100 * (1 - chance / u))
+                        row.update(chance=ci_ch.mean, chance_low=ci_ch.low, chance_high=ci_ch.high)
+                    paper = PAPER.get((method, float(delay))) if block["protocol"] == "in_sample" else None
+                    if paper:
+                        pu, pc, pi = paper[key]
+                        row.update(paper_uncontrolled=pu, paper_controlled=pc, paper_improvement=pi)
+                    rows.append(row)
+    return rows
+
+
+def paired_rows(results: dict, baseline: str = "one_step", metric_key: str = "displacement") -> list[dict]:
+    """Each method against the baseline, paired by seed, on the final policy's reduction."""
+    out = []
+    acc = results["acceleration"]
+    runs = results["runs"]
+    metric = _metric(metric_key, acc)
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    delays = list(dict.fromkeys(r["delay_s"] for r in runs))
+    if baseline not in methods:
+        return out
+    for record, block in results["evaluations"].items():
+        u = block["uncontrolled"][metric]
+        for delay in delays:
+            def reduction(method):
+                pairs = sorted((r["seed"], i) for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay)
+                idx = [i for _, i in pairs]
+                return 100 * (1 - np.asarray(block["final"][metric])[idx] / u)
+
+            base = reduction(baseline)
+            for method in methods:
+                if method == baseline:
+                    continue
+                comp = stats.paired_comparison(reduction(method), base)
+                out.append(dict(record=record, protocol=block["protocol"], delay_s=delay, method=method,
+                                baseline=baseline, metric=metric, summary=comp.summary(method, baseline, unit="pp"),
+                                mean_difference=comp.mean_difference, low=comp.interval.low, high=comp.interval.high,
+                                p_sign_flip=comp.p_value, p_wilcoxon=comp.wilcoxon_p, n=comp.n,
+                                significant=comp.significant, direction=comp.direction))
+    return out
+
+
+def _fmt(mean, low, high, digits=2):
+    if mean is None or (isinstance(mean, float) and np.isnan(mean)):
+        return ""
+    if low == high:
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def markdown_table(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    records = list(dict.fromkeys((r["record"], r["protocol"]) for r in rows))
+    for record, protocol in records:
+        sel = [r for r in rows if r["record"] == record]
+        label = "in-sample (trained and scored on this record, the paper's protocol)" if protocol == "in_sample" \
+            else "held-out (never used in training or selection)"
+        buf.write(f"\n### {record} — {label}\n\n")
+        buf.write("| delay [s] | method | quantity | uncontrolled | controlled (final) | improvement % (final) "
+                  "| best of training % | chance level % | paper: unc. / ctrl. / impr. % |\n")
+        buf.write("|---|---|---|---|---|---|---|---|---|\n")
+        for r in sel:
+            paper = ""
+            if "paper_uncontrolled" in r:
+                paper = f"{r['paper_uncontrolled']:g} / {r['paper_controlled']:g} / {r['paper_improvement']:g}"
+            best = _fmt(r.get("best"), r.get("best_low"), r.get("best_high"), 1) if "best" in r else ""
+            chance = _fmt(r.get("chance"), r.get("chance_low"), r.get("chance_high"), 1) if "chance" in r else ""
+            buf.write(
+                f"| {r['delay_s']:g} | {METHOD_NAMES.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
+                f"| {r['uncontrolled']:.3g} | {_fmt(r['controlled'], r['controlled_low'], r['controlled_high'], 3)} "
+                f"| {_fmt(r['improvement'], r['improvement_low'], r['improvement_high'], 1)} | {best} | {chance} | {paper} |\n"
+            )
+    return buf.getvalue()
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def write_learning_curves(path: Path, runs: list[dict], history: dict) -> None:
+    """One row per (run, episode) with every logged metric."""
+    names = sorted(history)
+    n_runs, n_episodes = np.asarray(history[names[0]]).shape
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "method", "delay_s", "seed", "episode", *names])
+        for i in range(len(runs)):
+            r = runs[i]
+            for e in range(n_episodes):
+                w.writerow([i, r["method"], r["delay_s"], r["seed"], e,
+                            *(f"{float(history[k][i, e]):.6g}" for k in names)])
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure_training_reward(path: Path, runs: list[dict], history: dict) -> None:
+    """Average reward per episode during training, mean and 95 % band over seeds (paper Fig. 4)."""
+    plt = _plt()
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    delays = list(dict.fromkeys(r["delay_s"] for r in runs))
+    fig, axes = plt.subplots(1, len(delays), figsize=(4.5 * len(delays), 3.4), squeeze=False, sharey=True)
+    rewards = np.asarray(history["mean_reward"])
+    for ax, delay in zip(axes[0], delays):
+        for method in methods:
+            idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
+            curve = rewards[idx]
+            mean = curve.mean(axis=0)
+            lo, hi = np.percentile(curve, [2.5, 97.5], axis=0) if len(idx) > 1 else (mean, mean)
+            x = np.arange(1, curve.shape[1] + 1)
+            ax.plot(x, mean, label=METHOD_NAMES.get(method, method))
+            ax.fill_between(x, lo, hi, alpha=0.2)
+        ax.set_title(f"delay {delay:g} s")
+        ax.set_xlabel("episode")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("average reward per step")
+    axes[0][-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_responses(path: Path, time, uncontrolled, controlled: dict) -> None:
+    """Uncontrolled vs controlled roof displacement per method and delay (paper Fig. 5).
+
+    ``controlled`` maps (method, delay) to a displacement history [m].
+    """
+    plt = _plt()
+    keys = list(controlled)
+    methods = list(dict.fromkeys(m for m, _ in keys))
+    delays = list(dict.fromkeys(d for _, d in keys))
+    fig, axes = plt.subplots(len(delays), len(methods), figsize=(5 * len(methods), 2.6 * len(delays)),
+                             squeeze=False, sharex=True, sharey=True)
+    for i, delay in enumerate(delays):
+        for j, method in enumerate(methods):
+            ax = axes[i][j]
+            ax.plot(time, 100 * uncontrolled, color="0.6", lw=0.8, label="uncontrolled")
+            if (method, delay) in controlled:
+                ax.plot(time, 100 * controlled[(method, delay)], lw=0.8, label="controlled")
+            ax.set_title(f"{METHOD_NAMES.get(method, method)}, delay {delay:g} s", fontsize=9)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("roof displacement [cm]")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure_filters(path: Path, filters: dict, control_dt: float) -> None:
+    """The reward response filter (reflexive gamma weights) for each delay."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 3.4))
+    for delay, flt in filters.items():
+        w = np.asarray(flt["weights"])
+        ax.plot(np.arange(len(w)) * control_dt, w, label=f"delay {delay:g} s (n = {len(w)}, sum = {w.sum():.0f})")
+    ax.set_xlabel("time after the action [s]")
+    ax.set_ylabel("weight gamma_j")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_report(out_dir: Path, results: dict) -> dict:
+    """Write results.md and results.csv (and paired comparisons); returns the rows."""
+    out_dir = Path(out_dir)
+    rows = results_rows(results)
+    paired = paired_rows(results)
+    write_csv(out_dir / "results.csv", rows)
+    if paired:
+        write_csv(out_dir / "paired.csv", paired)
+    md = io.StringIO()
+    md.write(f"# Results: {results['name']}\n\n")
+    md.write(f"Structure `{results['structure']}`, training motion `{results['motion']}`, "
+             f"{results['n_seeds']} seeds, {results['episodes']} episodes. Means over seeds with 95 % bootstrap "
+             "intervals in brackets. Improvement = 100 (1 - controlled / uncontrolled) of the peak. "
+             f"Acceleration is the {results['acceleration']} acceleration. "
+             "'best of training' is the best greedy evaluation during training, selected on the peak displacement "
+             f"of `{results['best_selected_on']}`; 'chance level' is the same selection over as many untrained "
+             "networks. LQR rows use the known model (with a predictor through the delay line).\n")
+    md.write(markdown_table(rows))
+    if paired:
+        md.write("\n## Paired comparisons (final policy, peak displacement reduction, paired by seed)\n\n")
+        for p in paired:
+            md.write(f"- {p['record']}, delay {p['delay_s']:g} s: {p['summary']}\n")
+    md.write(f"\nWall time {results['timings']['total_s']:.0f} s "
+             f"(training {results['timings']['train_s']:.0f} s at {results['timings']['env_steps_per_s']:.0f} env-steps/s).\n")
+    (out_dir / "results.md").write_text(md.getvalue())
+    return {"rows": rows, "paired": paired}
