@@ -23,7 +23,7 @@ import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
-from .config import Config, ConfigError, register  # noqa: E402
+from .config import Config, ConfigError, check_known_keys, register  # noqa: E402
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
@@ -37,8 +37,9 @@ def main(cfg: DictConfig) -> None:
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # "no TPU found" is not news
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
-    typed: Config = OmegaConf.to_object(cfg)
     try:
+        check_known_keys(cfg)
+        typed: Config = OmegaConf.to_object(cfg)
         run_experiment(typed, out_dir)
     except (ConfigError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)

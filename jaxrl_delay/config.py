@@ -174,6 +174,20 @@ def validate_grid(grid: GridConf, env: EnvConf):
         _check(d < horizon, "grid.delays", d, f"a delay must be shorter than the episode ({horizon:g} s)")
 
 
+def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
+    """Refuse keys the schema does not have, also those added with Hydra's ``+key=value``
+    (which bypasses struct mode and would otherwise be silently ignored)."""
+    fields = {f.name: f for f in dataclasses.fields(schema)}
+    for key in cfg.keys():
+        path = f"{prefix}{key}"
+        if key not in fields:
+            raise ConfigError(f"{path}: unknown key (the schema {schema.__name__} has {sorted(fields)})")
+        sub = fields[key].type
+        sub = globals().get(sub, sub) if isinstance(sub, str) else sub
+        if dataclasses.is_dataclass(sub) and hasattr(cfg[key], "keys"):
+            check_known_keys(cfg[key], sub, prefix=f"{path}.")
+
+
 def validate(cfg: Config):
     """Refuse impossible values, naming the key. Returns the validated host objects."""
     from .dqn import DQNConfig

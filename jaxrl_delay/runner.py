@@ -171,10 +171,13 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
             history["eval_episode"] = np.append(history.get("eval_episode", np.zeros(0)), episodes_done)
         checkpoint.save(ckpt_path, state, {"episodes_done": episodes_done, "fingerprint": fingerprint},
                         history)
-        rate = steps_timed / time_timed if time_timed > 0 else n * env_steps * n_runs / dt
-        eta = (total_episodes - episodes_done) * env_steps * n_runs / rate
-        log(f"[{episodes_done}/{total_episodes} episodes] {rate:,.0f} env-steps/s | mean reward "
-            f"{metrics['mean_reward'][:, -1].mean():.3f} | elapsed {_fmt_time(time.time() - t_train)} | ETA {_fmt_time(eta)}")
+        if time_timed > 0:
+            rate = steps_timed / time_timed
+            speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time((total_episodes - episodes_done) * env_steps * n_runs / rate)}"
+        else:
+            speed = f"first chunk incl. compilation {dt:.1f} s"
+        log(f"[{episodes_done}/{total_episodes} episodes] {speed} | mean reward "
+            f"{metrics['mean_reward'][:, -1].mean():.3f} | elapsed {_fmt_time(time.time() - t_train)}")
     train_s = time.time() - t_train
 
     # ------------------------------------------------------------------ final evaluation

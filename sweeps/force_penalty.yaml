@@ -1,0 +1,10 @@
+# 0.005 per N is the paper's literal value; it outweighs the whole response reward at 600 N.
+defaults:
+  - config
+  - _self_
+name: sweep_force_penalty
+hydra:
+  sweeper:
+    params:
+      env.force_penalty: 0.0,0.005,0.05
+      env.force_unit: kN,N

@@ -1,0 +1,169 @@
+"""The main job end to end: smoke run, resume after a kill, no recomputation, config errors."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from jaxrl_delay.config import ConfigError, check_known_keys, register
+from jaxrl_delay.experiment import build
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = [
+    "experiment=smoke",
+    "env.episode_steps=200",
+    "grid.seeds=[0]",
+    "grid.delays=[0.0,0.5]",
+    "train.episodes=4",
+    "train.chunk_episodes=1",
+    "figures=false",
+]
+
+
+def run_main(args, out_dir, timeout=600, **kw):
+    cmd = [sys.executable, "-m", "jaxrl_delay", *args, f"hydra.run.dir={out_dir}"]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def final_numbers(out_dir):
+    results = json.loads((Path(out_dir) / "results.json").read_text())
+    return {rec: block["final"] for rec, block in results["evaluations"].items()}
+
+
+def test_smoke_experiment_writes_every_output(tmp_path):
+    out = tmp_path / "smoke"
+    proc = run_main(["experiment=smoke"], out)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "episodes]" in proc.stdout and "env-steps/s" in proc.stdout  # progress is shown
+    for name in ("config_resolved.yaml", "versions.json", "learning_curves.csv", "results.md", "results.csv",
+                 "results.json", "fig_responses.png", "fig_training_reward.png", "fig_filters.png"):
+        assert (out / name).stat().st_size > 0, name
+    resolved = OmegaConf.load(out / "config_resolved.yaml")
+    assert resolved.name == "smoke" and list(resolved.grid.methods) == ["one_step", "filtered"]
+    rows = (out / "results.csv").read_text().splitlines()
+    delays, methods, quantities = 3, 2 + 2, 3  # two learners + LQR with and without predictor
+    assert len(rows) - 1 == delays * methods * quantities
+    md = (out / "results.md").read_text()
+    for needle in ("Peak Dis.", "Peak Vel.", "Peak Acc.", "one-step DQN", "filtered DQN", "lqr", "chance level",
+                   "best of training", "4.39 / 2.36 / 46.1", "Paired comparisons"):
+        assert needle in md, needle
+    curves = (out / "learning_curves.csv").read_text().splitlines()
+    assert len(curves) - 1 == 12 * 6  # runs x episodes
+
+
+def test_finished_run_is_not_recomputed(tmp_path):
+    out = tmp_path / "done"
+    assert run_main(TINY, out).returncode == 0
+    stamp = (out / "results.json").stat().st_mtime_ns
+    proc = run_main(TINY, out)
+    assert proc.returncode == 0
+    assert "not recomputed" in proc.stdout
+    assert (out / "results.json").stat().st_mtime_ns == stamp
+
+
+def test_killed_run_resumes_to_identical_numbers(tmp_path):
+    reference = tmp_path / "uninterrupted"
+    assert run_main(TINY, reference).returncode == 0
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "jaxrl_delay", *TINY, f"hydra.run.dir={out}"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    checkpoint = out / "checkpoint.msgpack"
+    deadline = time.time() + 300
+    while not checkpoint.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert checkpoint.exists(), "no checkpoint appeared"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / "results.json").exists(), "the run finished before it could be killed"
+    resumed = run_main(TINY, out)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert "resumed from" in resumed.stdout
+    assert final_numbers(out) == final_numbers(reference)
+
+
+@pytest.fixture(scope="module")
+def hydra_compose():
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        yield lambda overrides: compose(config_name="config", overrides=overrides)
+
+
+def to_object(cfg):
+    check_known_keys(cfg)
+    return OmegaConf.to_object(cfg)
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["env.episode_steps=many"], "env.episode_steps"),
+        (["env.no_such_key=1"], "no_such_key"),
+        (["+agent.dropout=0.5"], "dropout"),
+    ],
+)
+def test_hydra_refuses_wrong_types_and_unknown_keys(hydra_compose, overrides, key):
+    with pytest.raises(Exception, match=key):
+        to_object(hydra_compose(overrides))
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["grid.delays=[0.0,100.0]"], "grid.delays"),
+        (["grid.delays=[0.005]"], "whole number"),
+        (["grid.seeds=[]"], "grid.seeds"),
+        (["grid.methods=[sarsa]"], "grid.methods"),
+        (["agent.train_every=7"], "agent.train_every"),
+        (["agent.batch_size=0"], "agent.batch_size"),
+        (["env.force_penalty=-1"], "env.force_penalty"),
+        (["target.filter_threshold=1.5"], "target.filter_threshold"),
+        (["structure.preset=null", "structure.mass=-5", "structure.period=0.3", "structure.damping_ratio=0.01"],
+         "structure.mass"),
+        (["structure.preset=null", "structure.mass=2000", "structure.stiffness=1e6", "structure.damping=-3"],
+         "structure.damping"),
+        (["env.n_actions=0"], "env.n_actions"),
+        (["train.episodes=0"], "train.episodes"),
+    ],
+)
+def test_impossible_values_are_refused_by_key(hydra_compose, overrides, key):
+    cfg = to_object(hydra_compose(["experiment=smoke", *overrides]))
+    with pytest.raises((ConfigError, ValueError), match=key.replace(".", r"\.")):
+        build(cfg)
+
+
+def test_bad_value_exits_with_a_message_before_compiling(tmp_path):
+    t0 = time.time()
+    proc = run_main(["experiment=smoke", "grid.delays=[0.0,50.0]"], tmp_path / "bad", timeout=120)
+    assert proc.returncode == 2
+    assert "grid.delays" in proc.stderr and "50.0" in proc.stderr
+    assert not (tmp_path / "bad" / "checkpoint.msgpack").exists()
+    assert time.time() - t0 < 60
+
+
+def test_malformed_record_is_refused_with_its_path(tmp_path):
+    bad = tmp_path / "broken.AT2"
+    bad.write_text("PEER\nx\nUNITS OF G\nNPTS= 3, DT= .01 SEC\n0.1 0.2\n")
+    proc = run_main(["experiment=smoke", f"ground_motion.source={bad}"], tmp_path / "out", timeout=120)
+    assert proc.returncode == 2
+    assert "broken.AT2" in proc.stderr and "3" in proc.stderr
+
+
+def test_submitit_local_runs_a_two_job_sweep(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    sweep_dir = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "jaxrl_delay", "-m", *TINY, "train.episodes=2", "grid.delays=[0.0]",
+           "eval.chance_level=false", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10",
+           "grid.seeds=[0],[1]", f"hydra.sweep.dir={sweep_dir}"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    results = sorted(sweep_dir.glob("*/results.json"))
+    assert len(results) == 2, list(sweep_dir.rglob("*"))
+    seeds = sorted(json.loads(p.read_text())["runs"][0]["seed"] for p in results)
+    assert seeds == [0, 1]
