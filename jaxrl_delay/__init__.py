@@ -1,0 +1,47 @@
+"""jaxrl_delay: reinforcement learning under action-effect delays, as one JAX program.
+
+The public API is imported lazily, so ``python -m jaxrl_delay`` can configure XLA (the number of
+host devices) before jax is first imported::
+
+    import jaxrl_delay as jd
+    gm = jd.read_at2(path)                               # GroundMotion: dt [s], acceleration [m/s^2]
+    s = jd.sdof(mass=2000.0, stiffness=7.9e6, damping=250e3)
+    r = jd.simulate(s, gm)                               # uncontrolled unless forces=... is given
+    r.displacement, r.velocity, r.absolute_acceleration  # (n_samples, n_dof) histories
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "structure": ["Structure", "sdof", "sdof_from_period", "shear_building", "preset", "discretise", "PRESETS"],
+    "ground_motion": [
+        "GroundMotion", "RecordFormatError", "read_at2", "read_text", "resample", "scale_to_pga", "fit_length",
+        "SyntheticMotionSpec", "synthetic_acceleration", "synthetic_motion", "default_motion", "load_motion",
+        "STANDARD_GRAVITY",
+    ],
+    "simulate": ["simulate", "Response"],
+    "env": ["Env", "EnvConfig", "EnvParams", "EnvState", "make_env", "make_params", "stack_params"],
+    "targets": ["TargetSpec"],
+    "response_filter": ["build_filter", "impulse_response", "reflexive_gamma", "FilterWeights"],
+    "dqn": ["DQNConfig", "QNetwork"],
+    "train": ["TrainSpec", "RunParams", "make_train", "make_batched"],
+    "lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'jaxrl_delay' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)
