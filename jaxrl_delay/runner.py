@@ -145,7 +145,8 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
             steps_timed += n * env_steps * n_runs
             time_timed += dt
         learning = np.arange(episodes_done, episodes_done + n) >= cfg.agent.learning_starts_episodes
-        for key in ("mean_reward", "loss", "q_mean"):
+        watched = ("mean_reward", "loss", "q_mean") if cfg.agent.updates_per_step > 0 else ("mean_reward",)
+        for key in watched:
             values = metrics[key][:, learning] if key != "mean_reward" else metrics[key]
             bad = ~np.isfinite(values)
             if bad.any():

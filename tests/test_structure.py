@@ -124,3 +124,15 @@ def test_simulate_shear_building_gives_one_column_per_floor(lucerne):
     assert r.displacement.shape == (lucerne.n_samples, 3)
     # The roof moves more than the first floor in the first mode.
     assert np.abs(r.displacement[:, 2]).max() > np.abs(r.displacement[:, 0]).max()
+
+
+def test_public_api_at_package_top_level(lucerne):
+    import jaxrl_delay as jd
+
+    s = jd.sdof(mass=2000.0, stiffness=7.9e6, damping=250e3)
+    r = jd.simulate(s, lucerne)
+    assert r.displacement.shape == (lucerne.n_samples, 1)
+    assert r.velocity.shape == r.absolute_acceleration.shape == r.displacement.shape
+    np.testing.assert_allclose(r.time[1], lucerne.dt)
+    with pytest.raises(AttributeError):
+        jd.no_such_thing
