@@ -204,7 +204,7 @@ class Env:
     def responses(self, state: EnvState, params: EnvParams, ground_now):
         """(4, n) array: displacement, velocity, relative and absolute acceleration."""
         return (
-            params.out_x @ state.x
+            _matvec(params.out_x, state.x)
             + params.out_f * state.force_applied
             + params.out_g * ground_now
         )
@@ -218,20 +218,16 @@ class Env:
     def observation(self, state: EnvState, params: EnvParams):
         ground = self._ground_now(state, params)
         resp = self.responses(state, params, ground)
+        return self._observe(resp, state.u_prev, ground, state.line, params)
+
+    def _observe(self, resp, u_prev, ground, line, params: EnvParams):
         m = params.monitored
         base = jnp.stack(
-            [
-                resp[0, m],
-                state.u_prev[0],
-                state.u_prev[1],
-                resp[1, m],
-                resp[params.acceleration_row, m],
-                ground,
-            ]
+            [resp[0, m], u_prev[0], u_prev[1], resp[1, m], resp[params.acceleration_row, m], ground]
         ) / params.obs_scale
         if not self.observe_pending:
             return base
-        pending = delay_line.pending(state.line, params.delay) / params.force_scale
+        pending = delay_line.pending(line, params.delay) / params.force_scale
         return jnp.concatenate([base, pending])
 
     def peak_summary(self, info, params: EnvParams) -> dict:
@@ -253,7 +249,7 @@ class Env:
         applied = delay_line.read(line, params.delay)
         t = jnp.minimum(state.t, self.episode_steps - 1)
         window = params.ground_windows[t]
-        x = params.phi @ state.x + params.gamma_f * applied + params.gamma_g @ window
+        x = _matvec(params.phi, state.x) + params.gamma_f * applied + _matvec(params.gamma_g, window)
         m = params.monitored
         new_state = EnvState(
             x=x,
@@ -266,7 +262,7 @@ class Env:
         u, v, a = resp[0, m], resp[1, m], resp[params.acceleration_row, m]
         closeness = 1.0 - jnp.abs(jnp.stack([u, v, a])) / params.response_max
         penalised = jnp.where(params.penalise_commanded > 0, jnp.abs(commanded), jnp.abs(applied))
-        reward = params.reward_weights @ closeness - params.force_penalty_per_newton * penalised
+        reward = _matvec(params.reward_weights, closeness) - params.force_penalty_per_newton * penalised
         truncated = new_state.t >= self.episode_steps
         info = {
             "displacement": resp[0],
@@ -277,8 +273,18 @@ class Env:
             "force_commanded": commanded,
             "ground_acceleration": window[-1],
         }
-        obs = self.observation(new_state, params)
+        # The step's own responses are the next observation's (ground_windows[t+1][0] == window[-1]).
+        obs = self._observe(resp, new_state.u_prev, window[-1], line, params)
         return obs, new_state, reward, jnp.zeros((), bool), truncated, info
+
+
+def _matvec(a, x):
+    """``a @ x`` over the last axis, written as a sum of columns: XLA:CPU runs these tiny
+    products as fused elementwise code, measured 1.3-1.6x faster than a dot (benchmarks/)."""
+    total = a[..., 0] * x[0]
+    for j in range(1, x.shape[0]):
+        total = total + a[..., j] * x[j]
+    return total
 
 
 def control_model(structure: Structure, record_dt: float, control_dt: float, interpolation: str):

@@ -1,0 +1,841 @@
+"""Environment throughput: env-steps/s of the JAX env against a plain NumPy step.
+
+What one timed call does (JAX): build the action block, reset every environment, then one jitted
+``lax.scan`` over K steps of ``vmap(env.step)``, summing each environment's reward and
+observation as it goes (so the observation and reward are computed, not dead-code eliminated;
+the ``info`` dict is not consumed and XLA drops it). The call is compiled ahead of time and
+warmed up once; compile time is reported separately. env-steps/s = n_envs * K / seconds.
+
+Actions are pre-generated on the device inside the same jitted call: one (K, n_envs) int32
+block from a counter-based integer hash of (seed, step, env) (``--actions hash``, the default;
+a few percent of the call). ``jax.random.randint`` for the same block (``--actions randint``)
+costs about as much as the whole 1000-env rollout on this CPU (threefry, ~0.2-0.3 s for 6M
+ints), so it would dominate the number. The generation cost of both is timed on its own and
+written to the JSON (``action_generation_s``) so it can be subtracted.
+
+The NumPy step (``NumpyEnvs.rollout``) is a plain vectorised implementation of the same step:
+the same phi/gamma matrices taken from the EnvParams, a (n_envs, d_max+1) ring buffer with
+one shared head (all environments step in lockstep), the same observation and reward. It uses
+the same hashed actions, and the script first asserts that it reproduces the JAX env's
+trajectory step by step for a few hundred steps (float32 tolerance) with several delays.
+
+Everything is timed interleaved (round-robin over the cases, best and median of the rounds),
+because this machine's speed drifts 2-3x over an hour: only ratios from one run mean anything.
+
+Variants (full mode, ``--no-variants`` to skip) are alternative step implementations written
+in this file, each checked against the env's sums, to show which change to env.py/delay.py
+would buy how much. See benchmarks/README.md.
+
+Usage:
+    python benchmarks/bench_env.py            # full: 6000-step episode, ~4 min
+    python benchmarks/bench_env.py --quick    # CI smoke, < 60 s
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import re
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ENV_COUNTS = (1, 30, 1000)
+DELAY_S = 5.0  # 500 control steps of 0.01 s
+EPISODE_STEPS = 6000
+D_MAX_STEPS = 1000
+TARGET_STEPS_PER_S = 12e6  # at 1000 environments
+TARGET_RATIO = 2.0  # JAX over NumPy
+CHECK_DELAYS_S = (0.0, 0.01, 0.03, 0.5, 2.5, 5.0)  # 0, 1, 3, 50, 250, 500 steps
+CHECK_STEPS = 600
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="CI smoke: 1000 steps, 3 rounds, no variants (< 60 s)")
+    ap.add_argument("--out", default=None,
+                    help="JSON path (default benchmarks/results/bench_env.json; with --quick, bench_env_quick.json)")
+    ap.add_argument("--devices", type=int, default=2, help="host devices (XLA_FLAGS device count), default 2")
+    ap.add_argument("--steps", type=int, default=None, help="steps per timed call K (default 6000, quick 1000)")
+    ap.add_argument("--repeats", type=int, default=None, help="timed rounds (default 7, quick 3)")
+    ap.add_argument("--actions", choices=("hash", "randint"), default="hash", help="how the action block is made")
+    ap.add_argument("--no-variants", action="store_true", help="skip the alternative-implementation variants")
+    args = ap.parse_args(argv)
+    if args.devices < 1:
+        ap.error("--devices must be at least 1")
+    args.steps = args.steps or (1000 if args.quick else EPISODE_STEPS)
+    args.repeats = args.repeats or (3 if args.quick else 7)
+    if not 1 <= args.steps <= EPISODE_STEPS:
+        ap.error(f"--steps must be in [1, {EPISODE_STEPS}]")
+    args.variants = not (args.quick or args.no_variants)
+    return args
+
+
+def configure_xla(devices: int) -> None:
+    """Ask XLA:CPU for ``devices`` host devices. Must run before jax is imported."""
+    if "jax" in sys.modules:
+        raise RuntimeError("configure_xla must run before jax is imported")
+    flag = f"--xla_force_host_platform_device_count={devices}"
+    flags = re.sub(r"--xla_force_host_platform_device_count=\S+", "", os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = (flags.strip() + " " + flag).strip()
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+
+if __name__ == "__main__":
+    ARGS = parse_args()
+    configure_xla(ARGS.devices)
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from jax import lax  # noqa: E402
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P  # noqa: E402
+
+from jaxrl_delay import delay as delay_line  # noqa: E402
+from jaxrl_delay.env import EnvConfig, EnvParams, EnvState, make_env, make_params, stack_params  # noqa: E402
+from jaxrl_delay.ground_motion import default_motion  # noqa: E402
+from jaxrl_delay.structure import preset  # noqa: E402
+
+try:  # jax >= 0.6
+    from jax import shard_map as _shard_map
+except ImportError:  # pragma: no cover
+    from jax.experimental.shard_map import shard_map as _shard_map
+
+
+# --------------------------------------------------------------------------------------------
+# Set-up
+# --------------------------------------------------------------------------------------------
+
+CONFIG = EnvConfig(episode_steps=EPISODE_STEPS, d_max_steps=D_MAX_STEPS)
+STRUCTURE = preset("paper_matched")
+ENV = make_env(STRUCTURE, CONFIG)
+
+
+def batched_params(n_envs: int, delays_s=None) -> EnvParams:
+    """EnvParams with a leading env axis; every environment holds its own copy of every array.
+
+    With ``delays_s`` each environment gets its own delay (and its own make_params call);
+    otherwise all have DELAY_S and one make_params result is copied n_envs times.
+    """
+    motion = default_motion()
+    if delays_s is not None:
+        return stack_params([make_params(STRUCTURE, motion, CONFIG, d) for d in delays_s])
+    one = make_params(STRUCTURE, motion, CONFIG, DELAY_S)
+    return jax.tree_util.tree_map(lambda x: jnp.array(np.broadcast_to(np.asarray(x), (n_envs,) + x.shape)), one)
+
+
+# --------------------------------------------------------------------------------------------
+# Actions: the same (K, n_envs) block in JAX and NumPy
+# --------------------------------------------------------------------------------------------
+
+_H1, _H2 = 0x7FEB352D, 0x846CA68B  # an integer-mixing hash (xor-shift-multiply, 32 bit)
+
+
+def hash_actions_jax(seed, steps: int, n_envs: int, n_actions: int):
+    """(steps, n_envs) int32 actions in [0, n_actions) from a hash of (seed, step, env)."""
+    i = jnp.arange(steps, dtype=jnp.uint32)[:, None] * jnp.uint32(n_envs) + jnp.arange(n_envs, dtype=jnp.uint32)
+    x = i ^ seed.astype(jnp.uint32)
+    x = (x ^ (x >> 16)) * jnp.uint32(_H1)
+    x = (x ^ (x >> 15)) * jnp.uint32(_H2)
+    x = x ^ (x >> 16)
+    return ((x >> 8) % jnp.uint32(n_actions)).astype(jnp.int32)
+
+
+def hash_actions_np(seed: int, steps: int, n_envs: int, n_actions: int) -> np.ndarray:
+    i = np.arange(steps, dtype=np.uint32)[:, None] * np.uint32(n_envs) + np.arange(n_envs, dtype=np.uint32)
+    x = i ^ np.uint32(seed)
+    x = (x ^ (x >> np.uint32(16))) * np.uint32(_H1)
+    x = (x ^ (x >> np.uint32(15))) * np.uint32(_H2)
+    x = x ^ (x >> np.uint32(16))
+    return ((x >> np.uint32(8)) % np.uint32(n_actions)).astype(np.int32)
+
+
+def make_actions(mode: str, seed, steps: int, n_envs: int):
+    if mode == "hash":
+        return hash_actions_jax(seed, steps, n_envs, ENV.n_actions)
+    return jax.random.randint(jax.random.key(seed), (steps, n_envs), 0, ENV.n_actions)
+
+
+# --------------------------------------------------------------------------------------------
+# JAX rollouts. Each core(actions (K, n), params) -> (reward_sum (n,), obs_sum (n, 6)).
+# --------------------------------------------------------------------------------------------
+
+def core_env(unroll: int = 1, lockstep: bool | str = False, windows_time_major: bool = False):
+    """vmap(env.step) exactly as the package ships it (the headline).
+
+    ``lockstep``: the caller vmaps with the delay line's head and the step counter unbatched
+    (in_axes None), as all environments step together; env.py is unchanged. ``"t"``: only the
+    step counter unbatched (the head stays batched).
+    ``windows_time_major``: params.ground_windows is stored (T, n_envs, S+1) and vmapped on axis
+    1 (see ``time_major_windows``); env.py is unchanged.
+    """
+    if lockstep:
+        head = 0 if lockstep == "t" else None
+        axes = EnvState(x=0, u_prev=0, force_applied=0, line=delay_line.DelayLine(buffer=0, head=head), t=None)
+    else:
+        axes = 0
+
+    def core(actions, params):
+        n = actions.shape[1]
+        key = jax.random.key(0)  # unused by the env (deterministic)
+        p_axes = 0
+        if windows_time_major:
+            p_axes = jax.tree_util.tree_map(lambda _: 0, params).replace(ground_windows=1)
+        reset = jax.vmap(ENV.reset, in_axes=(None, p_axes), out_axes=(0, axes))
+        step = jax.vmap(ENV.step, in_axes=(None, axes, 0, p_axes), out_axes=(0, axes, 0, 0, 0, 0))
+        _, state = reset(key, params)
+
+        def body(carry, a):
+            state, rsum, osum = carry
+            obs, state, reward, _, _, _ = step(key, state, a, params)
+            return (state, rsum + reward, osum + obs), None
+
+        init = (state, jnp.zeros((n,), jnp.float32), jnp.zeros((n, 6), jnp.float32))
+        (_, rsum, osum), _ = lax.scan(body, init, actions, unroll=unroll)
+        return rsum, osum
+
+    return core
+
+
+def time_major_windows(p: EnvParams) -> EnvParams:
+    return p.replace(ground_windows=jnp.moveaxis(p.ground_windows, 0, 1))
+
+
+def time_major_windows_spec(p: EnvParams):
+    specs = jax.tree_util.tree_map(env_first_spec, p)
+    return specs.replace(ground_windows=P(None, "e"))
+
+
+def flat_params(p: EnvParams) -> dict:
+    """Env-major arrays for the rewritten steps, incl. the ground drive gamma_g @ window per step.
+
+    The drive is what make_params could store instead of (or beside) ground_windows; it is
+    prepared here once, outside the timed call, as make_params would.
+    """
+    m, acc = p.monitored, p.acceleration_row
+    return dict(
+        phi=p.phi, gamma_f=p.gamma_f, gamma_g=p.gamma_g, windows=p.ground_windows,
+        drive=jnp.einsum("ntk,nik->nti", p.ground_windows, p.gamma_g),  # (n, T, 2n)
+        ground_end=p.ground_windows[..., -1],  # (n, T)
+        levels=p.force_levels, delay=p.delay,
+        acc_x=p.out_x[:, acc, m, :], acc_f=p.out_f[:, acc, m], acc_g=p.out_g[:, acc, m],
+        response_max=p.response_max, obs_scale=p.obs_scale, reward_weights=p.reward_weights,
+        penalty=p.force_penalty_per_newton, penalise_commanded=p.penalise_commanded,
+    )
+
+
+def unrolled_sum(a, b, axis: int):
+    """sum_k a[..k..] * b[k..] over a small static axis, written as explicit adds.
+
+    ``a`` is indexed along ``axis``; ``b`` along its first axis. XLA:CPU turns these into one
+    fused elementwise loop, where a ``reduce`` over a size-2 or size-3 axis is emitted slowly.
+    """
+    k = b.shape[0]
+    terms = [lax.index_in_dim(a, i, axis % a.ndim, keepdims=False) * b[i] for i in range(k)]
+    out = terms[0]
+    for t in terms[1:]:
+        out = out + t
+    return out
+
+
+def core_rewrite(matmul: str = "dot", ground: str = "window", lockstep: bool = False, unroll: int = 1):
+    """A per-environment step written here (same maths as env.step), vmapped over envs.
+
+    Unlike env.step it builds the observation from the response already computed for the reward
+    (the ground sample at the start of step t+1 is the end of window t), instead of calling
+    ``observation(new_state)``, which gathers the ground row again and redoes the responses; and
+    it computes only the acceleration row it needs (env.py computes all four, then drops three).
+
+    matmul: ``dot`` (``phi @ x``, as env.py), ``elementwise`` (``jnp.sum(phi * x, -1)``) or
+    ``adds`` (the contraction written out, ``phi[:, 0] * x[0] + phi[:, 1] * x[1] + ...``: the
+    contraction sizes, 2n and S+1, are static and tiny). It applies to phi @ x, gamma_g @ w,
+    the acceleration row and the reward weights. ground: ``window`` (gamma_g @
+    window every step, as env.py) or ``drive`` (the product precomputed per step). lockstep:
+    the ring-buffer head and step counter are unbatched.
+    """
+    n_dof, m = ENV.n_dof, STRUCTURE.monitored
+
+    def mv(a, b):
+        if matmul == "dot":
+            return a @ b
+        if matmul == "elementwise":
+            return jnp.sum(a * b, axis=-1)
+        return unrolled_sum(a, b, axis=-1)
+
+    def step(x, u_prev, buf, head, t, action, q):
+        size = buf.shape[0]
+        commanded = q["levels"][action]
+        head = (head + 1) % size
+        buf = buf.at[head].set(commanded)
+        applied = buf[(head - q["delay"]) % size]
+        tt = jnp.minimum(t, EPISODE_STEPS - 1)
+        if ground == "window":
+            w = q["windows"][tt]
+            drive, g_end = mv(q["gamma_g"], w), w[-1]
+        else:
+            drive, g_end = q["drive"][tt], q["ground_end"][tt]
+        x_new = mv(q["phi"], x) + q["gamma_f"] * applied + drive
+        u, v = x_new[m], x_new[n_dof + m]
+        a = mv(q["acc_x"], x_new) + q["acc_f"] * applied + q["acc_g"] * g_end
+        u_prev_new = jnp.stack([x[m], u_prev[0]])
+        obs = jnp.stack([u, u_prev_new[0], u_prev_new[1], v, a, g_end]) / q["obs_scale"]
+        closeness = 1.0 - jnp.abs(jnp.stack([u, v, a])) / q["response_max"]
+        penalised = jnp.where(q["penalise_commanded"] > 0, jnp.abs(commanded), jnp.abs(applied))
+        reward = mv(q["reward_weights"], closeness) - q["penalty"] * penalised
+        return x_new, u_prev_new, buf, head, t + 1, reward, obs
+
+    h = None if lockstep else 0
+    vstep = jax.vmap(step, in_axes=(0, 0, 0, h, h, 0, 0), out_axes=(0, 0, 0, h, h, 0, 0))
+
+    def core(actions, q):
+        n = actions.shape[1]
+        zi = jnp.zeros((), jnp.int32) if lockstep else jnp.zeros((n,), jnp.int32)
+        init = (jnp.zeros((n, 2 * n_dof)), jnp.zeros((n, 2)), jnp.zeros((n, D_MAX_STEPS + 1)), zi, zi,
+                jnp.zeros((n,)), jnp.zeros((n, 6)))
+
+        def body(c, a):
+            x, up, buf, head, t, rsum, osum = c
+            x, up, buf, head, t, r, o = vstep(x, up, buf, head, t, a, q)
+            return (x, up, buf, head, t, rsum + r, osum + o), None
+
+        c, _ = lax.scan(body, init, actions, unroll=unroll)
+        return c[5], c[6]
+
+    return core
+
+
+def soa_params(q: dict) -> dict:
+    """Env axis last (structure of arrays, time-major ring buffer and ground drive)."""
+    return dict(
+        phi=jnp.moveaxis(q["phi"], 0, -1), gamma_f=q["gamma_f"].T,
+        gamma_g=jnp.moveaxis(q["gamma_g"], 0, -1),  # (2n, S+1, n)
+        windows=jnp.moveaxis(q["windows"], 0, -1),  # (T, S+1, n)
+        drive=jnp.moveaxis(q["drive"], 0, -1),  # (T, 2n, n)
+        ground_end=q["ground_end"].T,  # (T, n)
+        levels=q["levels"].T, delay=q["delay"], acc_x=q["acc_x"].T, acc_f=q["acc_f"], acc_g=q["acc_g"],
+        response_max=q["response_max"].T, obs_scale=q["obs_scale"].T, reward_weights=q["reward_weights"].T,
+        penalty=q["penalty"], penalise_commanded=q["penalise_commanded"],
+    )
+
+
+def core_soa(read: str = "gather", ground: str = "drive", reduce: str = "adds"):
+    """Hand-batched step, env axis last: the buffer is (d_max+1, n) with one shared head, so the
+    push is one contiguous row write; the read is a per-env gather (``gather``) or a one-hot
+    sum over the whole buffer (``onehot``). ground: ``drive`` (precomputed gamma_g @ window,
+    (T, 2n, n)) or ``window`` (gamma_g @ window each step from (T, S+1, n) windows). reduce: the
+    small contractions as ``jnp.sum`` over the axis (``sum``) or as explicit adds (``adds``)."""
+    n_dof, m, size = ENV.n_dof, STRUCTURE.monitored, D_MAX_STEPS + 1
+
+    def contract(a, b):  # a (r, k, n) or (k, n), b (k, n) -> sum over k
+        if reduce == "sum":
+            return jnp.sum(a * b[None] if a.ndim == 3 else a * b, axis=a.ndim - 2)
+        return unrolled_sum(a, b, axis=a.ndim - 2)
+
+    def core(actions, q):
+        n = actions.shape[1]
+        cols = jnp.arange(n)
+
+        def body(c, a):
+            x, up, buf, head, t, rsum, osum = c
+            commanded = jnp.take_along_axis(q["levels"], a[None], axis=0)[0]
+            head = (head + 1) % size
+            buf = lax.dynamic_update_slice(buf, commanded[None], (head, jnp.int32(0)))
+            idx = (head - q["delay"]) % size
+            if read == "gather":
+                applied = buf[idx, cols]
+            else:
+                applied = jnp.sum(jnp.where(jnp.arange(size)[:, None] == idx[None], buf, 0.0), axis=0)
+            tt = jnp.minimum(t, EPISODE_STEPS - 1)
+            if ground == "drive":
+                drive = lax.dynamic_index_in_dim(q["drive"], tt, 0, keepdims=False)
+                g_end = lax.dynamic_index_in_dim(q["ground_end"], tt, 0, keepdims=False)
+            else:
+                w = lax.dynamic_index_in_dim(q["windows"], tt, 0, keepdims=False)  # (S+1, n)
+                drive = contract(q["gamma_g"], w)
+                g_end = w[-1]
+            x_new = contract(q["phi"], x) + q["gamma_f"] * applied + drive
+            u, v = x_new[m], x_new[n_dof + m]
+            acc = contract(q["acc_x"], x_new) + q["acc_f"] * applied + q["acc_g"] * g_end
+            up_new = jnp.stack([x[m], up[0]])
+            obs = jnp.stack([u, up_new[0], up_new[1], v, acc, g_end]) / q["obs_scale"]
+            closeness = 1.0 - jnp.abs(jnp.stack([u, v, acc])) / q["response_max"]
+            penalised = jnp.where(q["penalise_commanded"] > 0, jnp.abs(commanded), jnp.abs(applied))
+            reward = contract(q["reward_weights"], closeness) - q["penalty"] * penalised
+            return (x_new, up_new, buf, head, t + 1, rsum + reward, osum + obs), None
+
+        z = jnp.zeros((), jnp.int32)
+        init = (jnp.zeros((2 * n_dof, n)), jnp.zeros((2, n)), jnp.zeros((size, n)), z, z,
+                jnp.zeros((n,)), jnp.zeros((6, n)))
+        c, _ = lax.scan(body, init, actions)
+        return c[5], c[6].T
+
+    return core
+
+
+def env_last_spec(x) -> P:
+    return P(*([None] * (x.ndim - 1) + ["e"])) if x.ndim else P()
+
+
+def env_first_spec(x) -> P:
+    return P("e") if x.ndim else P()
+
+
+def build(core, params, n: int, steps: int, sharding: str, actions: str, env_last: bool = False, specs=None):
+    """Compile ``seed -> core(actions, params)`` ahead of time; returns (call, info).
+
+    info: compile_s (lower + compile), collectives found in the compiled HLO (none expected),
+    first_call_s (the warm-up call) and result (the outputs of the warm-up call, on the host).
+
+    sharding: ``none``; ``gspmd`` (jit with NamedSharding over a 1-D mesh of all devices on the
+    env axis; XLA partitions the program); ``shard_map`` (each device runs core on its slice).
+    """
+    spec_of = env_last_spec if env_last else env_first_spec
+
+    def whole(seed, p, inner):
+        return inner(make_actions(actions, seed, steps, n), p)
+
+    info = {}
+    if sharding == "none":
+        fn = jax.jit(lambda seed, p: whole(seed, p, core))
+        args_params = params
+    else:
+        mesh = Mesh(np.array(jax.devices()), ("e",))
+        if specs is None:
+            specs = jax.tree_util.tree_map(spec_of, params)
+        shard = jax.tree_util.tree_map(lambda s: NamedSharding(mesh, s), specs)
+        args_params = jax.device_put(params, shard)
+        out_sh = (NamedSharding(mesh, P("e")), NamedSharding(mesh, P("e")))
+        if sharding == "gspmd":
+            inner = core
+        else:
+            inner = _shard_map(core, mesh=mesh, in_specs=(P(None, "e"), specs), out_specs=(P("e"), P("e")),
+                               check_vma=False)
+        fn = jax.jit(lambda seed, p: whole(seed, p, inner),
+                     in_shardings=(NamedSharding(mesh, P()), shard), out_shardings=out_sh)
+    seed = jnp.uint32(12345)
+    t0 = time.perf_counter()
+    compiled = fn.lower(seed, args_params).compile()
+    info["compile_s"] = time.perf_counter() - t0
+    hlo = compiled.as_text() or ""
+    collectives = r"\b(all-gather|all-reduce|all-to-all|collective-permute|reduce-scatter)\b"
+    info["collectives"] = sorted(set(re.findall(collectives, hlo)))
+
+    def call():
+        return jax.block_until_ready(compiled(seed, args_params))
+
+    t0 = time.perf_counter()
+    out = call()  # warm-up
+    info["first_call_s"] = time.perf_counter() - t0
+    info["result"] = tuple(np.asarray(o) for o in out)
+    return call, info
+
+
+def time_action_generation(mode: str, steps: int, n: int) -> float:
+    fn = jax.jit(lambda seed: make_actions(mode, seed, steps, n).sum())
+    seed = jnp.uint32(7)
+    fn(seed).block_until_ready()
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        fn(seed).block_until_ready()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+# --------------------------------------------------------------------------------------------
+# NumPy: the same step, vectorised over environments
+# --------------------------------------------------------------------------------------------
+
+class NumpyEnvs:
+    """The env's step in plain NumPy (float32), batched over environments, lockstep head."""
+
+    def __init__(self, p: EnvParams):
+        f = lambda v: np.array(v, dtype=np.float32)  # noqa: E731
+        m, acc = p.monitored, p.acceleration_row
+        self.m, self.n_dof = m, STRUCTURE.n_dof
+        self.phi, self.gamma_f, self.gamma_g = f(p.phi), f(p.gamma_f), f(p.gamma_g)
+        self.windows = f(p.ground_windows)
+        self.levels, self.delay = f(p.force_levels), np.array(p.delay, dtype=np.int64)
+        self.acc_x, self.acc_f, self.acc_g = f(p.out_x[:, acc, m, :]), f(p.out_f[:, acc, m]), f(p.out_g[:, acc, m])
+        self.response_max, self.obs_scale = f(p.response_max), f(p.obs_scale)
+        self.reward_weights, self.penalty = f(p.reward_weights), f(p.force_penalty_per_newton)
+        self.commanded_penalised = np.asarray(p.penalise_commanded) > 0
+        self.n = self.phi.shape[0]
+
+    def rollout(self, actions: np.ndarray, record: bool = False):
+        """Run len(actions) steps from reset. Returns (reward_sum, obs_sum) or, with ``record``,
+        per-step dict of obs, reward, applied force and state x."""
+        n, m, nd = self.n, self.m, self.n_dof
+        size = D_MAX_STEPS + 1
+        rows = np.arange(n)
+        x = np.zeros((n, 2 * nd), np.float32)
+        u_prev = np.zeros((n, 2), np.float32)
+        buf = np.zeros((n, size), np.float32)
+        head = 0
+        rsum = np.zeros(n, np.float32)
+        osum = np.zeros((n, 6), np.float32)
+        hist = {"obs": [], "reward": [], "applied": [], "x": []}
+        phi, gf, gg, win = self.phi, self.gamma_f, self.gamma_g, self.windows
+        for t in range(actions.shape[0]):
+            commanded = self.levels[rows, actions[t]]
+            head = (head + 1) % size
+            buf[:, head] = commanded
+            applied = buf[rows, (head - self.delay) % size]
+            w = win[:, min(t, EPISODE_STEPS - 1)]
+            g_end = w[:, -1]
+            x_new = np.einsum("nij,nj->ni", phi, x) + gf * applied[:, None] + np.einsum("nij,nj->ni", gg, w)
+            u, v = x_new[:, m], x_new[:, nd + m]
+            a = np.einsum("ni,ni->n", self.acc_x, x_new) + self.acc_f * applied + self.acc_g * g_end
+            u_prev = np.stack([x[:, m], u_prev[:, 0]], axis=1)
+            obs = np.stack([u, u_prev[:, 0], u_prev[:, 1], v, a, g_end], axis=1) / self.obs_scale
+            closeness = 1.0 - np.abs(np.stack([u, v, a], axis=1)) / self.response_max
+            penalised = np.where(self.commanded_penalised, np.abs(commanded), np.abs(applied))
+            reward = np.einsum("nk,nk->n", self.reward_weights, closeness) - self.penalty * penalised
+            x = x_new
+            if record:
+                hist["obs"].append(obs)
+                hist["reward"].append(reward)
+                hist["applied"].append(applied)
+                hist["x"].append(x)
+            else:
+                rsum += reward
+                osum += obs
+        if record:
+            return {k: np.stack(v) for k, v in hist.items()}
+        return rsum, osum
+
+
+# --------------------------------------------------------------------------------------------
+# Checks
+# --------------------------------------------------------------------------------------------
+
+def check_numpy_against_env(steps: int = CHECK_STEPS) -> dict:
+    """Step-by-step trajectory of the JAX env vs NumPy, several delays, hashed random actions."""
+    params = batched_params(len(CHECK_DELAYS_S), CHECK_DELAYS_S)
+    n = len(CHECK_DELAYS_S)
+    actions = hash_actions_np(2024, steps, n, ENV.n_actions)
+    step = jax.vmap(ENV.step, in_axes=(None, 0, 0, 0))
+
+    @jax.jit
+    def run(actions, p):
+        key = jax.random.key(0)
+        _, state = jax.vmap(ENV.reset, in_axes=(None, 0))(key, p)
+
+        def body(state, a):
+            obs, state, reward, _, _, info = step(key, state, a, p)
+            return state, dict(obs=obs, reward=reward, applied=info["force_applied"], x=state.x)
+
+        return lax.scan(body, state, actions)[1]
+
+    ref = {k: np.asarray(v) for k, v in run(jnp.asarray(actions), params).items()}
+    got = NumpyEnvs(params).rollout(actions, record=True)
+    errors = {}
+    for k in ref:
+        scale = float(np.abs(ref[k]).max())
+        errors[k] = float(np.abs(got[k] - ref[k]).max() / max(scale, 1e-30))
+        np.testing.assert_allclose(got[k], ref[k], rtol=1e-4, atol=1e-4 * scale,
+                                   err_msg=f"NumPy step disagrees with the JAX env on {k!r}")
+    assert np.all(np.abs(ref["applied"]).max(axis=0) > 0), "the check must see a force arrive at every delay"
+    return {"steps": steps, "delays_steps": [CONFIG.delay_steps(d) for d in CHECK_DELAYS_S],
+            "max_error_relative_to_peak": errors, "rtol": 1e-4, "atol_relative_to_peak": 1e-4}
+
+
+def rel_err(a, b) -> float:
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-30))
+
+
+# --------------------------------------------------------------------------------------------
+# Timing
+# --------------------------------------------------------------------------------------------
+
+class Case:
+    def __init__(self, name: str, call, work: int, info: dict | None = None):
+        self.name, self.call, self.work, self.info = name, call, work, info or {}
+        self.samples: list[float] = []
+        self.inner = 1
+
+    def calibrate(self, min_sample_s: float):
+        t0 = time.perf_counter()
+        self.call()
+        dt = time.perf_counter() - t0
+        self.inner = max(1, int(np.ceil(min_sample_s / max(dt, 1e-9))))
+
+    def sample(self):
+        t0 = time.perf_counter()
+        for _ in range(self.inner):
+            self.call()
+        self.samples.append((time.perf_counter() - t0) / self.inner)
+
+    def summary(self) -> dict:
+        best, med = min(self.samples), statistics.median(self.samples)
+        out = {"steps_per_s_best": self.work / best, "steps_per_s_median": self.work / med,
+               "call_s_best": best, "call_s_median": med, "rounds": len(self.samples), "calls_per_round": self.inner}
+        for k in ("compile_s", "first_call_s", "collectives", "sharding", "devices_used"):
+            if k in self.info:
+                out[k] = self.info[k]
+        return out
+
+
+def run_interleaved(cases: list[Case], rounds: int, min_sample_s: float):
+    for c in cases:
+        c.calibrate(min_sample_s)
+    for _ in range(rounds):
+        for c in cases:
+            c.sample()
+
+
+def fmt_rate(r: float) -> str:
+    return f"{r / 1e6:8.2f}M" if r >= 1e6 else f"{r / 1e3:8.1f}k"
+
+
+def machine_info() -> dict:
+    model = ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        import jaxlib
+
+        jaxlib_version = jaxlib.__version__
+    except Exception:  # pragma: no cover
+        jaxlib_version = None
+    return {
+        "cpu_count": os.cpu_count(),
+        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "cpu_model": model,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "jax": jax.__version__,
+        "jaxlib": jaxlib_version,
+        "numpy": np.__version__,
+        "backend": jax.default_backend(),
+        "devices": [str(d) for d in jax.devices()],
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "loadavg_start": list(os.getloadavg()),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Main
+# --------------------------------------------------------------------------------------------
+
+VARIANTS = [
+    # name, description, core factory, params layout ("env" | "env_tw" | "flat" | "soa"), largest n_envs
+    ("env", "vmap(env.step) as shipped", lambda: core_env(), "env", None),
+    ("env_unroll2", "as shipped, lax.scan unroll=2", lambda: core_env(unroll=2), "env", None),
+    ("env_unroll4", "as shipped, lax.scan unroll=4", lambda: core_env(unroll=4), "env", 30),
+    ("env_lockstep", "env.step unchanged; caller vmaps line.head and t unbatched (in_axes None)",
+     lambda: core_env(lockstep=True), "env", None),
+    ("env_lockstep_t", "env.step unchanged; caller vmaps t unbatched, line.head batched",
+     lambda: core_env(lockstep="t"), "env", None),
+    ("env_lockstep_tw", "env_lockstep + ground_windows stored (T, n, S+1), vmapped on axis 1",
+     lambda: core_env(lockstep=True, windows_time_major=True), "env_tw", None),
+    ("rw_dot", "rewrite of env.step in this file: same ops as env.py (@, batched head/t), except that the "
+     "observation reuses the step's own response and ground sample",
+     lambda: core_rewrite("dot", "window"), "flat", None),
+    ("rw_elementwise", "rewrite, every small a @ b as jnp.sum(a * b, -1)",
+     lambda: core_rewrite("elementwise", "window"), "flat", None),
+    ("rw_adds", "rewrite, every small a @ b written out as explicit adds",
+     lambda: core_rewrite("adds", "window"), "flat", None),
+    ("rw_adds_drive", "rw_adds + gamma_g @ window precomputed per step (params.drive)",
+     lambda: core_rewrite("adds", "drive"), "flat", None),
+    ("rw_adds_lockstep", "rw_adds + unbatched head/t", lambda: core_rewrite("adds", "window", lockstep=True),
+     "flat", None),
+    ("rw_adds_drive_lockstep", "rw_adds + drive + unbatched head/t",
+     lambda: core_rewrite("adds", "drive", lockstep=True), "flat", None),
+    ("soa_sum_window", "hand-batched, env axis last, (d_max+1, n) buffer, shared head, gather read, "
+     "jnp.sum contractions, window per step", lambda: core_soa("gather", "window", "sum"), "soa", None),
+    ("soa_adds_window", "soa_sum_window with explicit adds", lambda: core_soa("gather", "window", "adds"), "soa",
+     None),
+    ("soa_adds_drive", "soa_adds_window with the ground drive precomputed",
+     lambda: core_soa("gather", "drive", "adds"), "soa", None),
+    ("soa_adds_onehot", "soa_adds_drive with a one-hot read over the whole buffer",
+     lambda: core_soa("onehot", "drive", "adds"), "soa", None),
+]
+
+
+def main(args) -> dict:
+    t_start = time.perf_counter()
+    default_name = "bench_env_quick.json" if args.quick else "bench_env.json"
+    out_path = Path(args.out) if args.out else Path(__file__).resolve().parent / "results" / default_name
+    K, rounds = args.steps, args.repeats
+    min_sample = 0.01 if args.quick else 0.05
+    n_dev = len(jax.devices())
+    print(f"bench_env: K={K} steps/call, {rounds} rounds, devices={n_dev}, actions={args.actions}, "
+          f"mode={'quick' if args.quick else 'full'}")
+
+    result = {"benchmark": "bench_env", "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+              "mode": "quick" if args.quick else "full", "machine": machine_info()}
+    result["settings"] = {
+        "structure": STRUCTURE.name, "motion": "default_motion() (synthetic)",
+        "delay_steps": CONFIG.delay_steps(DELAY_S),
+        "episode_steps": EPISODE_STEPS, "d_max_steps": D_MAX_STEPS, "steps_per_call": K, "rounds": rounds,
+        "actions": args.actions, "dtype": "float32",
+        "timed_call_includes": "action block generation on device, reset, K-step lax.scan of the step, "
+                               "per-env reward and observation sums; not: compile, host transfer of params",
+        "numpy_call_includes": "action block (NumPy: the same hash, or Generator.integers with --actions randint), "
+                               "reset, K-step Python loop of the vectorised step, sums",
+        "n_devices": len(jax.devices()),
+    }
+
+    # 1. The NumPy step reproduces the JAX env.
+    t0 = time.perf_counter()
+    result["check"] = check_numpy_against_env()
+    print(f"check: NumPy == JAX env over {CHECK_STEPS} steps, delays {result['check']['delays_steps']} "
+          f"(max err/peak {max(result['check']['max_error_relative_to_peak'].values()):.2e}) "
+          f"[{time.perf_counter() - t0:.1f} s]")
+
+    # 2. Action generation alone.
+    result["action_generation_s"] = {
+        str(n): {m: time_action_generation(m, K, n) for m in ("hash", "randint")} for n in ENV_COUNTS}
+
+    # 3. Main table: JAX env (sharded where divisible, plus unsharded) and NumPy, interleaved.
+    seed_np = int(np.uint32(12345))
+    cases, configs = [], []
+    for n in ENV_COUNTS:
+        params = batched_params(n)
+        entry = {"n_envs": n, "jax": {}, "numpy": None}
+        shardings = ["none"]
+        if n_dev > 1 and n % n_dev == 0:
+            shardings = ["gspmd", "none"]
+        ref = None
+        for sh in shardings:
+            call, info = build(core_env(), params, n, K, sh, args.actions)
+            info["sharding"], info["devices_used"] = sh, (n_dev if sh != "none" else 1)
+            if ref is None:
+                ref = info["result"]
+            else:
+                info["max_rel_diff_vs_sharded"] = max(rel_err(a, b) for a, b in zip(info["result"], ref))
+            case = Case(f"jax[{sh}] n={n}", call, n * K, info)
+            cases.append(case)
+            entry["jax"][sh] = case
+        npe = NumpyEnvs(params)
+
+        def np_call(npe=npe, n=n):
+            if args.actions == "hash":
+                acts = hash_actions_np(seed_np, K, n, ENV.n_actions)
+            else:
+                acts = np.random.default_rng(seed_np).integers(0, ENV.n_actions, size=(K, n), dtype=np.int32)
+            return npe.rollout(acts)
+
+        np_out = np_call()
+        if args.actions == "hash":
+            entry["numpy_vs_jax_sums_rel_err"] = err = max(rel_err(a, b) for a, b in zip(np_out, ref))
+            assert err < 1e-3, f"NumPy and JAX sums disagree at n={n} (rel err {err:.2e})"
+        case = Case(f"numpy n={n}", np_call, n * K)
+        cases.append(case)
+        entry["numpy"] = case
+        configs.append(entry)
+        print(f"built n={n} [{time.perf_counter() - t_start:.1f} s]")
+    run_interleaved(cases, rounds, min_sample)
+
+    result["configs"] = []
+    print()
+    hdr = f"{'n_envs':>6} {'sharding':>9} {'JAX best':>10} {'JAX med':>10} {'NumPy best':>11} {'NumPy med':>10} " \
+          f"{'ratio':>6} {'compile s':>9}"
+    print(hdr)
+    print("-" * len(hdr))
+    for e in configs:
+        nps = e["numpy"].summary()
+        row = {"n_envs": e["n_envs"], "numpy": nps, "jax": {}}
+        if "numpy_vs_jax_sums_rel_err" in e:
+            row["numpy_vs_jax_sums_rel_err"] = e["numpy_vs_jax_sums_rel_err"]
+        for sh, case in e["jax"].items():
+            s = case.summary()
+            if "max_rel_diff_vs_sharded" in case.info:
+                s["max_rel_diff_vs_sharded"] = case.info["max_rel_diff_vs_sharded"]
+            s["ratio_vs_numpy_best"] = s["steps_per_s_best"] / nps["steps_per_s_best"]
+            s["ratio_vs_numpy_median"] = s["steps_per_s_median"] / nps["steps_per_s_median"]
+            row["jax"][sh] = s
+            print(f"{e['n_envs']:>6} {sh:>9} {fmt_rate(s['steps_per_s_best']):>10} "
+                  f"{fmt_rate(s['steps_per_s_median']):>10} {fmt_rate(nps['steps_per_s_best']):>11} "
+                  f"{fmt_rate(nps['steps_per_s_median']):>10} "
+                  f"{s['ratio_vs_numpy_best']:>6.2f} {s['compile_s']:>9.2f}")
+        headline = row["jax"].get("gspmd", row["jax"]["none"])
+        row["headline_sharding"] = "gspmd" if "gspmd" in row["jax"] else "none"
+        row["steps_per_s_jax"] = headline["steps_per_s_best"]
+        row["steps_per_s_numpy"] = nps["steps_per_s_best"]
+        row["ratio"] = headline["ratio_vs_numpy_best"]
+        row["compile_s"] = headline["compile_s"]
+        result["configs"].append(row)
+    big = next(r for r in result["configs"] if r["n_envs"] == max(ENV_COUNTS))
+    best_big = max(big["jax"].values(), key=lambda s: s["steps_per_s_best"])
+    result["targets"] = {
+        "steps_per_s_at_1000": TARGET_STEPS_PER_S, "ratio_vs_numpy": TARGET_RATIO,
+        "measured_steps_per_s_at_1000_best_of_shardings": best_big["steps_per_s_best"],
+        "measured_ratio_at_1000": best_big["ratio_vs_numpy_best"],
+        "meets_steps_per_s": best_big["steps_per_s_best"] >= TARGET_STEPS_PER_S,
+        "meets_ratio": best_big["ratio_vs_numpy_best"] >= TARGET_RATIO,
+    }
+    print(f"\ntargets at 1000 envs: >= {TARGET_STEPS_PER_S / 1e6:.0f}M steps/s: "
+          f"{'MET' if result['targets']['meets_steps_per_s'] else 'NOT MET'} "
+          f"({best_big['steps_per_s_best'] / 1e6:.2f}M); >= {TARGET_RATIO:.0f}x NumPy: "
+          f"{'MET' if result['targets']['meets_ratio'] else 'NOT MET'} ({best_big['ratio_vs_numpy_best']:.2f}x)")
+    ag = result["action_generation_s"][str(max(ENV_COUNTS))]
+    print(f"action block alone at 1000 envs: hash {ag['hash'] * 1e3:.1f} ms, randint {ag['randint'] * 1e3:.1f} ms "
+          f"(timed call: {big['jax'][big['headline_sharding']]['call_s_best'] * 1e3:.1f} ms)")
+
+    # 4. Variants, side by side (each against the shipped env in the same rounds).
+    if args.variants:
+        result["variants"] = run_variants(args, K, rounds, min_sample, n_dev)
+
+    result["machine"]["loadavg_end"] = list(os.getloadavg())
+    result["wall_s"] = time.perf_counter() - t_start
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(result, indent=2, default=float) + "\n")
+    print(f"\nwrote {out_path} [{result['wall_s']:.1f} s]")
+    return result
+
+
+def run_variants(args, K, rounds, min_sample, n_dev) -> list[dict]:
+    rows = []
+    for n in (30, 1000):
+        params = batched_params(n)
+        flat = flat_params(params)
+        soa = soa_params(flat)
+        layouts = {"env": (params, False), "env_tw": (time_major_windows(params), False),
+                   "flat": (flat, False), "soa": (soa, True)}
+        shardings = ["none"] + (["shard_map"] if n_dev > 1 and n % n_dev == 0 else [])
+        cases, ref = [], {}
+        for sh in shardings:
+            for name, desc, factory, layout, max_n in VARIANTS:
+                if max_n is not None and n > max_n:
+                    continue
+                p, env_last = layouts[layout]
+                specs = time_major_windows_spec(p) if layout == "env_tw" else None
+                call, info = build(factory(), p, n, K, sh, args.actions, env_last=env_last, specs=specs)
+                info["sharding"] = sh
+                if name == "env":
+                    ref[sh] = info["result"]
+                err = max(rel_err(a, b) for a, b in zip(info["result"], ref[sh]))
+                assert err < 1e-3, f"variant {name} disagrees with the env (rel err {err:.2e})"
+                info["rel_err_vs_env"] = err
+                cases.append((name, desc, sh, Case(f"{name}[{sh}] n={n}", call, n * K, info)))
+        print(f"variants n={n}: {len(cases)} compiled")
+        run_interleaved([c for *_, c in cases], max(3, rounds - 2), min_sample)
+        base = {sh: c.summary() for name, _, sh, c in cases if name == "env"}
+        print(f"\nvariants at {n} envs (speed-up vs the shipped env, same sharding, same rounds)")
+        print(f"{'variant':>24} {'sharding':>9} {'best':>10} {'median':>10} {'x env':>6} {'compile':>8}")
+        for name, desc, sh, c in cases:
+            s = c.summary()
+            s.update(name=name, description=desc, n_envs=n, rel_err_vs_env=c.info["rel_err_vs_env"],
+                     speedup_vs_env_best=s["steps_per_s_best"] / base[sh]["steps_per_s_best"],
+                     speedup_vs_env_median=s["steps_per_s_median"] / base[sh]["steps_per_s_median"])
+            rows.append(s)
+            print(f"{name:>24} {sh:>9} {fmt_rate(s['steps_per_s_best']):>10} {fmt_rate(s['steps_per_s_median']):>10} "
+                  f"{s['speedup_vs_env_median']:>6.2f} {s['compile_s']:>8.2f}")
+    return rows
+
+
+if __name__ == "__main__":
+    main(ARGS)
