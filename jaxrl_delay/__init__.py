@@ -23,7 +23,7 @@ _EXPORTS = {
         "SyntheticMotionSpec", "synthetic_acceleration", "synthetic_motion", "default_motion", "load_motion",
         "STANDARD_GRAVITY",
     ],
-    "simulate": ["simulate", "Response"],
+    "simulation": ["simulate", "Response"],
     "env": ["Env", "EnvConfig", "EnvParams", "EnvState", "make_env", "make_params", "stack_params"],
     "targets": ["TargetSpec"],
     "response_filter": ["build_filter", "impulse_response", "reflexive_gamma", "FilterWeights"],

@@ -32,7 +32,7 @@ from flax import struct
 
 from . import delay as delay_line
 from .ground_motion import GroundMotion, resample
-from .simulate import recurse
+from .simulation import recurse
 from .structure import Structure, discretise
 
 FORCE_UNITS = {"N": 1.0, "kN": 1e3}

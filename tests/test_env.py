@@ -10,7 +10,7 @@ import pytest
 from jaxrl_delay import delay as delay_line
 from jaxrl_delay.env import EnvConfig, make_env, make_params, stack_params
 from jaxrl_delay.ground_motion import GroundMotion, fit_length
-from jaxrl_delay.simulate import simulate
+from jaxrl_delay.simulation import simulate
 from jaxrl_delay.structure import preset
 
 SMALL = EnvConfig(episode_steps=300, d_max_steps=40)

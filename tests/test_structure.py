@@ -5,7 +5,7 @@ import pytest
 import scipy.signal
 
 from jaxrl_delay.ground_motion import GroundMotion, read_at2
-from jaxrl_delay.simulate import simulate
+from jaxrl_delay.simulation import simulate
 from jaxrl_delay.structure import discretise, preset, sdof, sdof_from_period, shear_building
 
 
