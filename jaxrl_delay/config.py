@@ -117,6 +117,7 @@ class TrainConf:
     episodes: int = 1000
     chunk_episodes: int = 10  # episodes per compiled call; progress, evaluation and checkpoints between
     devices: Optional[int] = None  # null: all local devices
+    checkpoint_every_chunks: int = 1
 
 
 @dataclass
@@ -197,6 +198,8 @@ def validate(cfg: Config):
     _check(cfg.protocol in ("in_sample", "held_out"), "protocol", cfg.protocol, "must be in_sample or held_out")
     _check(cfg.train.episodes >= 1, "train.episodes", cfg.train.episodes, "must be at least 1")
     _check(cfg.train.chunk_episodes >= 1, "train.chunk_episodes", cfg.train.chunk_episodes, "must be at least 1")
+    _check(cfg.train.checkpoint_every_chunks >= 1, "train.checkpoint_every_chunks",
+           cfg.train.checkpoint_every_chunks, "must be at least 1")
     _check(cfg.eval.every_chunks >= 1, "eval.every_chunks", cfg.eval.every_chunks, "must be at least 1")
     t = cfg.target
     _check(t.n_step >= 1, "target.n_step", t.n_step, "must be at least 1")

@@ -145,8 +145,10 @@ def markdown_table(rows: list[dict]) -> str:
     records = list(dict.fromkeys((r["record"], r["protocol"]) for r in rows))
     for record, protocol in records:
         sel = [r for r in rows if r["record"] == record]
-        label = "in-sample (trained and scored on this record, the paper's protocol)" if protocol == "in_sample" \
-            else "held-out (never used in training or selection)"
+        label = {
+            "in_sample": "in-sample (trained and scored on this record, the paper's protocol)",
+            "training_reference": "a reference draw from the synthetic training distribution (selection record)",
+        }.get(protocol, "held-out (never used in training or selection)")
         buf.write(f"\n### {record} — {label}\n\n")
         buf.write("| delay [s] | method | quantity | uncontrolled | controlled (final) | improvement % (final) "
                   "| best of training % | chance level % | paper: unc. / ctrl. / impr. % |\n")

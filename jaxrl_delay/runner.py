@@ -27,6 +27,8 @@ from omegaconf import OmegaConf
 from . import checkpoint, evaluate, lqr, report, stats
 from .env import make_params
 from .experiment import Experiment, build, load_eval_motions
+from .ground_motion import SyntheticMotionSpec
+from .motion_sampler import WindowSampler
 from .train import make_batched, pad_runs, run_key
 
 CHECKPOINT = "checkpoint.msgpack"
@@ -127,8 +129,13 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
         state = jax.device_put(state, jax.tree.map(lambda x: x.sharding, init(run_params)))
         log(f"resumed from {ckpt_path} at episode {episodes_done}/{total_episodes}")
 
-    train_env = exp.run_params.env
-    padded_env = run_params.env
+    padded_env = run_params.env  # the reference motion: evaluation and best-of selection use it
+    draw_windows = None
+    if cfg.ground_motion.source == "synthetic":
+        # The generalisation protocol: a fresh synthetic motion for every chunk of episodes, drawn
+        # from (seed, first episode of the chunk), so a resumed run draws the same motions.
+        sampler = WindowSampler(SyntheticMotionSpec(), exp.env_config.control_dt, env_steps)
+        draw_windows = jax.jit(jax.vmap(lambda seed, episode: sampler(run_key(seed, episode, 7)), in_axes=(0, None)))
     t_train = time.time()
     compile_s = None
     chunks_done = episodes_done // chunk_episodes
@@ -136,6 +143,9 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
     while episodes_done < total_episodes:
         n = min(chunk_episodes, total_episodes - episodes_done)
         t0 = time.time()
+        if draw_windows is not None:
+            windows = draw_windows(run_params.seed, jnp.asarray(episodes_done))
+            run_params = run_params.replace(env=run_params.env.replace(ground_windows=windows))
         state, metrics = chunk(state, run_params, episodes_done, n)
         metrics = {k: np.asarray(v)[:n_runs] for k, v in jax.device_get(metrics).items()}
         dt = time.time() - t0
@@ -170,8 +180,9 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
                 hk = f"eval_{k}"
                 history[hk] = np.concatenate([history[hk], v], axis=1) if hk in history else v
             history["eval_episode"] = np.append(history.get("eval_episode", np.zeros(0)), episodes_done)
-        checkpoint.save(ckpt_path, state, {"episodes_done": episodes_done, "fingerprint": fingerprint},
-                        history)
+        if chunks_done % cfg.train.checkpoint_every_chunks == 0 or episodes_done == total_episodes:
+            checkpoint.save(ckpt_path, state, {"episodes_done": episodes_done, "fingerprint": fingerprint},
+                            history)
         if time_timed > 0:
             rate = steps_timed / time_timed
             speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time((total_episodes - episodes_done) * env_steps * n_runs / rate)}"
@@ -186,7 +197,8 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
     acc = cfg.env.acceleration
     params_final = state.learner.params
     evaluations = {}
-    motions = {exp.motion.name or "training motion": ("in_sample", padded_env)}
+    reference = exp.motion.name or "training motion"
+    motions = {reference: ("in_sample" if draw_windows is None else "training_reference", padded_env)}
     unc_params_by_record = {exp.motion.name or "training motion": exp.env_params}
     for name, motion in load_eval_motions(cfg.eval.records).items():
         # Held-out motions keep the training normalisers: the policy must not see the test record's peaks.

@@ -167,3 +167,27 @@ def test_submitit_local_runs_a_two_job_sweep(tmp_path):
     assert len(results) == 2, list(sweep_dir.rglob("*"))
     seeds = sorted(json.loads(p.read_text())["runs"][0]["seed"] for p in results)
     assert seeds == [0, 1]
+
+
+def test_generalisation_protocol_trains_on_fresh_draws_and_scores_held_out(tmp_path):
+    from conftest import require_records
+
+    require_records()
+    out = tmp_path / "gen"
+    args = ["experiment=generalisation", "env.episode_steps=200", "grid.seeds=[0]", "grid.delays=[0.0]",
+            "grid.methods=[one_step]", "train.episodes=3", "agent.buffer_transitions=400", "figures=false",
+            "eval.chance_level=false", "eval.lqr=false", "agent.epsilon_start=0.0", "agent.epsilon_end=0.0",
+            "agent.learning_starts_episodes=5"]
+    proc = run_main(args, out, env={**os.environ, "JAXRL_DELAY_RECORDS": str(ROOT.parent / "shared" / "data" / "records")})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    results = json.loads((out / "results.json").read_text())
+    protocols = sorted(b["protocol"] for b in results["evaluations"].values())
+    assert protocols == ["held_out"] * 3 + ["training_reference"]
+    assert "held-out (never used in training or selection)" in (out / "results.md").read_text()
+    # No exploration and no learning: the same greedy policy every episode, so episodes differ only
+    # if their motions do.
+    import csv
+
+    rows = list(csv.DictReader(open(out / "learning_curves.csv")))
+    peaks = {row["peak_displacement"] for row in rows}
+    assert len(peaks) == 3
