@@ -9,8 +9,9 @@ the same loss.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import flax.linen as nn
 import jax
@@ -157,3 +158,174 @@ def update(state: LearnerState, batch: Batch, network: QNetwork, optimizer, conf
     updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
     return state.replace(params=params, opt_state=opt_state), loss, q_mean
+
+
+# --------------------------------------------------------------------------
+# The trainer's fast path (see jaxrl_delay.train): the same loss and step as td_loss and
+# update, arranged for XLA:CPU.
+#
+# * The target net's part of each target does not depend on the online parameters (except
+#   through the double-DQN argmax), so the trainer computes it before the update loop.
+# * The last layer is evaluated for the taken action only: each sample meets its action's
+#   row of the transposed last kernel (a gather) instead of a (batch, hidden) x (hidden,
+#   actions) matmul; its gradient is a scatter-add into those rows.
+# * Inside the loop the online parameters and the optimiser's moments are flat vectors
+#   (:class:`FlatParams`), so clipping and the optimiser are one elementwise pass each
+#   instead of one per array.
+# --------------------------------------------------------------------------
+
+
+def dense_layers(params) -> list:
+    """``[(kernel, bias), ...]`` of a :class:`QNetwork`'s params, from input to output."""
+    layers = params["params"]
+    return [(layers[name]["kernel"], layers[name]["bias"]) for name in _layer_names(params)]
+
+
+def _layer_names(params):
+    return sorted(params["params"], key=lambda name: int(name.rsplit("_", 1)[1]))
+
+
+def _hidden(layers, obs, activation: str):
+    act = ACTIVATIONS[activation]
+    x = obs
+    for kernel, bias in layers[:-1]:
+        x = act(x @ kernel + bias)
+    return x
+
+
+def q_values(layers, obs, activation: str, last_transposed: bool = False):
+    """All actions' Q-values, as ``QNetwork.apply`` computes them (layers from :func:`dense_layers`,
+    or from :meth:`FlatParams.layers` with ``last_transposed``)."""
+    kernel, bias = layers[-1]
+    h = _hidden(layers, obs, activation)
+    return (h @ kernel.T if last_transposed else h @ kernel) + bias
+
+
+def max_q(layers, obs, activation: str):
+    """``max_a Q(obs, a)`` for a large batch of observations (the trainer's target table).
+
+    The max over actions is written as an elementwise maximum of the action columns, not a
+    reduce: with a reduce at its root, XLA:CPU (jaxlib 0.10) hands the whole MLP to one YNNPACK
+    fusion, which ran the table about twice as slowly as separate matmuls (benchmarks/README.md).
+    """
+    q = q_values(layers, obs, activation)
+    return functools.reduce(jnp.maximum, [q[..., k] for k in range(q.shape[-1])])
+
+
+@dataclasses.dataclass(frozen=True)
+class FlatParams:
+    """A QNetwork's params (or a tree shaped like them) as one vector, and back.
+
+    Layer by layer: the kernel (row-major), then the bias; the LAST kernel is stored
+    transposed, (actions, hidden), so that the rows the taken actions select are contiguous.
+    """
+
+    names: tuple
+    shapes: tuple  # ((kernel shape, bias shape), ...) as in the params
+
+    @classmethod
+    def of(cls, params) -> "FlatParams":
+        names = tuple(_layer_names(params))
+        layers = params["params"]
+        return cls(names, tuple((tuple(layers[n]["kernel"].shape), tuple(layers[n]["bias"].shape)) for n in names))
+
+    def _pieces(self, tree):
+        out = []
+        for i, name in enumerate(self.names):
+            kernel, bias = tree["params"][name]["kernel"], tree["params"][name]["bias"]
+            out += [(kernel.T if i == len(self.names) - 1 else kernel).reshape(-1), bias.reshape(-1)]
+        return out
+
+    def pack(self, tree):
+        return jnp.concatenate(self._pieces(tree))
+
+    @staticmethod
+    def concat(layers):
+        """Inverse of :meth:`layers`: ``[(kernel, bias), ...]`` (last kernel transposed) as one vector."""
+        return jnp.concatenate([x.reshape(-1) for layer in layers for x in layer])
+
+    def layers(self, flat):
+        """``[(kernel, bias), ..., (last kernel transposed, bias)]`` as views of ``flat``."""
+        out, offset = [], 0
+        for i, (k_shape, b_shape) in enumerate(self.shapes):
+            if i == len(self.shapes) - 1:
+                k_shape = k_shape[::-1]
+            k_size, b_size = math.prod(k_shape), math.prod(b_shape)
+            kernel = flat[offset:offset + k_size].reshape(k_shape)
+            bias = flat[offset + k_size:offset + k_size + b_size].reshape(b_shape)
+            out.append((kernel, bias))
+            offset += k_size + b_size
+        return out
+
+    def unpack(self, flat, like):
+        """The tree ``like`` (params, or a params-shaped tree) with its arrays taken from ``flat``."""
+        layers = self.layers(flat)
+        kernel, bias = layers[-1]
+        layers[-1] = (kernel.T, bias)
+        by_name = dict(zip(self.names, layers))
+
+        def leaf(path, _):
+            name, part = path[-2].key, path[-1].key
+            return by_name[name][0 if part == "kernel" else 1]
+
+        return jax.tree_util.tree_map_with_path(leaf, like)
+
+    def _is_tree(self, x):
+        return (
+            isinstance(x, Mapping)
+            and set(x) == {"params"}
+            and isinstance(x["params"], Mapping)
+            and tuple(sorted(x["params"])) == tuple(sorted(self.names))
+        )
+
+    def pack_state(self, opt_state):
+        """Every params-shaped subtree of an optimiser state (Adam's moments, ...) as a vector."""
+        return jax.tree.map(lambda x: self.pack(x) if self._is_tree(x) else x, opt_state, is_leaf=self._is_tree)
+
+    def unpack_state(self, flat_state, like):
+        """Inverse of :meth:`pack_state`; ``like`` is a state of the original structure."""
+        return jax.tree.map(
+            lambda ref, x: self.unpack(x, ref) if self._is_tree(ref) else x, like, flat_state, is_leaf=self._is_tree
+        )
+
+
+def _element_loss(error, config: DQNConfig):
+    if config.loss == "huber":
+        return optax.huber_loss(error, delta=config.huber_delta)
+    return 0.5 * error**2
+
+
+def q_taken(layers, obs, actions, activation: str):
+    """Q(s, a) for the given actions only; ``layers`` from :meth:`FlatParams.layers`."""
+    kernel_t, bias = layers[-1]
+    h = _hidden(layers, obs, activation)
+    return jnp.sum(h * kernel_t[actions], axis=-1) + bias[actions]
+
+
+def flat_update(theta, opt_state, flat: FlatParams, obs, actions, target, optimizer, config: DQNConfig):
+    """One gradient step on ``mean loss(Q(obs, actions) - target)`` with a precomputed target.
+
+    The same step as :func:`update` (which computes the target from the batch itself), on the
+    flat parameters ``theta`` and the flat optimiser state (:meth:`FlatParams.pack_state`).
+    Returns ``(theta, opt_state, loss, mean Q of the taken actions)``.
+    """
+
+    def loss_fn(layers):
+        q = q_taken(layers, obs, actions, config.activation)
+        return jnp.mean(_element_loss(q - target, config)), jnp.mean(q)
+
+    # Differentiate with respect to the layers (views of theta) and concatenate their
+    # gradients: differentiating through the slicing instead would assemble the flat
+    # gradient from padded copies.
+    (loss, q_mean), grads = jax.value_and_grad(loss_fn, has_aux=True)(flat.layers(theta))
+    grads = flat.concat(grads)
+    updates, opt_state = optimizer.update(grads, opt_state, theta)
+    return optax.apply_updates(theta, updates), opt_state, loss, q_mean
+
+
+def double_target(online_layers, partial_return, bootstrap_weight, q_target_next, bootstrap_obs, activation: str):
+    """Double-DQN target from the target net's Q-values at the bootstrap states (computed earlier);
+    ``online_layers`` from :meth:`FlatParams.layers`."""
+    best = jnp.argmax(q_values(online_layers, bootstrap_obs, activation, last_transposed=True), axis=-1)
+    next_value = jnp.take_along_axis(q_target_next, best[:, None], axis=-1)[:, 0]
+    return jax.lax.stop_gradient(partial_return + bootstrap_weight * next_value)

@@ -84,3 +84,56 @@ def sample(replay: EpisodeReplay, key, batch_size: int) -> Batch:
         bootstrap_weight=replay.bootstrap_weight[e, t],
         bootstrap_obs=replay.obs[e, boot],
     )
+
+
+# --------------------------------------------------------------------------
+# The trainer's fast path (see jaxrl_delay.train): a whole episode's samples are drawn at
+# once, as flat transition indices ``e * T + t``, and served from tables built once per
+# episode. The distribution is that of :func:`sample`: uniform over the stored transitions.
+# --------------------------------------------------------------------------
+
+
+def draw_transitions(replay: EpisodeReplay, key, shape) -> jnp.ndarray:
+    """Flat indices ``e * T + t`` (int32, of the given shape), uniform over the filled episodes."""
+    capacity, steps = replay.actions.shape
+    filled = jnp.clip(replay.count, 1, capacity)
+    return jax.random.randint(key, shape, 0, filled * steps)
+
+
+def batch_at(replay: EpisodeReplay, index) -> Batch:
+    """The :class:`Batch` of the flat transition indices ``index`` (as :func:`sample` builds it)."""
+    steps = replay.actions.shape[1]
+    e, t = index // steps, index % steps
+    return Batch(
+        obs=replay.obs[e, t],
+        actions=replay.actions[e, t],
+        partial_return=replay.partial_return[e, t],
+        bootstrap_weight=replay.bootstrap_weight[e, t],
+        bootstrap_obs=replay.obs[e, replay.bootstrap_index[e, t]],
+    )
+
+
+def flat_obs(replay: EpisodeReplay) -> jnp.ndarray:
+    """The observations as one ``(E * (T + 1), obs_dim)`` table."""
+    return replay.obs.reshape((-1,) + replay.obs.shape[2:])
+
+
+def obs_index(replay: EpisodeReplay, index):
+    """Row of :func:`flat_obs` holding s_t for the flat transition index ``e * T + t``."""
+    return index + index // replay.actions.shape[1]
+
+
+def bootstrap_obs_index(replay: EpisodeReplay) -> jnp.ndarray:
+    """``(E * T,)`` rows of :func:`flat_obs` holding each transition's bootstrap state."""
+    capacity, steps = replay.actions.shape
+    start = (jnp.arange(capacity, dtype=jnp.int32) * (steps + 1))[:, None]
+    return (start + replay.bootstrap_index).reshape(-1)
+
+
+def per_episode(fn, replay: EpisodeReplay):
+    """``fn(obs, bootstrap_index, partial_return, bootstrap_weight)`` over the episode slots, one
+    at a time (``lax.map``: the intermediates stay one episode large); returns the stacked results."""
+    return jax.lax.map(
+        lambda xs: fn(*xs),
+        (replay.obs, replay.bootstrap_index, replay.partial_return, replay.bootstrap_weight),
+    )
