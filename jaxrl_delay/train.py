@@ -104,6 +104,8 @@ def make_train(spec: TrainSpec):
     ``train_chunk(state, run_params, first_episode, n_episodes)`` runs ``n_episodes``
     (static) episodes starting at the unbatched integer ``first_episode`` and returns the new
     state and per-episode metrics. vmap both over runs with ``in_axes=(0, 0, None, None)``.
+    ``train_chunk.check_step(learner, replay, index)`` is one update of the same program on the
+    flat transition indices ``index``, for comparison with :func:`jaxrl_delay.dqn.update`.
     """
     env, cfg = spec.env, spec.agent
     network = spec.network
@@ -113,7 +115,8 @@ def make_train(spec: TrainSpec):
     obs_size = env.observation_size
     act = cfg.activation
     pack_obs = obs_size <= _PACK_OBS_MAX
-    flat = dqn.FlatParams.of(jax.eval_shape(network.init, jax.random.PRNGKey(0), jnp.zeros((obs_size,), jnp.float32)))
+    params_shape = jax.eval_shape(network.init, jax.random.PRNGKey(0), jnp.zeros((obs_size,), jnp.float32))
+    flat = dqn.FlatParams.of(params_shape)
 
     def init(run: RunParams) -> RunState:
         key = run_key(run.seed, 0, _INIT)
