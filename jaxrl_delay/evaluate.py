@@ -87,12 +87,13 @@ def make_evaluator(env: Env, network: QNetwork):
     return jax.jit(jax.vmap(metrics_one)), jax.jit(jax.vmap(histories_one))
 
 
-def uncontrolled_metrics(env: Env, params: EnvParams) -> dict:
-    """Metrics of the uncontrolled structure for a single (unbatched) EnvParams."""
-    _, info = jax.jit(lambda p: uncontrolled_rollout(env, p))(params)
-    return {k: float(v) for k, v in history_metrics(info, params.monitored).items()}
-
-
 def uncontrolled_history(env: Env, params: EnvParams) -> dict:
+    """Response histories of the uncontrolled structure for a single (unbatched) EnvParams."""
     _, info = jax.jit(lambda p: uncontrolled_rollout(env, p))(params)
     return {k: np.asarray(v) for k, v in info.items()}
+
+
+def uncontrolled_metrics(env: Env, params: EnvParams) -> dict:
+    """Metrics of the uncontrolled structure for a single (unbatched) EnvParams."""
+    info = uncontrolled_history(env, params)
+    return {k: float(v) for k, v in history_metrics(info, params.monitored).items()}

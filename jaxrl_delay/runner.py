@@ -39,10 +39,9 @@ class TrainingDiverged(RuntimeError):
     pass
 
 
-def _fingerprint(cfg) -> str:
+def _fingerprint(cfg: dict) -> str:
     """What must match for a checkpoint to be resumed (everything but output-only keys)."""
-    data = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True) if not isinstance(cfg, dict) else cfg
-    data = {k: v for k, v in data.items() if k not in ("figures", "resume", "paper_reference")}
+    data = {k: v for k, v in cfg.items() if k not in ("figures", "resume", "paper_reference")}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -65,10 +64,6 @@ def _versions(devices) -> dict:
         "backend": jax.default_backend(),
         "devices": [str(d) for d in devices],
     }
-
-
-def _select(tree, n):
-    return jax.tree.map(lambda x: x[:n], tree)
 
 
 def _untrained_params(exp: Experiment, seeds, k: int):
@@ -199,7 +194,7 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
     evaluations = {}
     reference = exp.motion.name or "training motion"
     motions = {reference: ("in_sample" if draw_windows is None else "training_reference", padded_env)}
-    unc_params_by_record = {exp.motion.name or "training motion": exp.env_params}
+    unc_params_by_record = {reference: exp.env_params}
     for name, motion in load_eval_motions(cfg.eval.records).items():
         # Held-out motions keep the training normalisers: the policy must not see the test record's peaks.
         per_delay = {
@@ -211,7 +206,7 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
         stacked, _ = pad_runs(stacked, len(devices))
         motions[name] = ("held_out", stacked)
         unc_params_by_record[name] = per_delay
-    selection_record = exp.motion.name or "training motion"
+    selection_record = reference
     for record, (protocol, env_batch) in motions.items():
         final = {k: np.asarray(v)[:n_runs] for k, v in metrics_fn(params_final, env_batch).items()}
         first_delay = next(iter(unc_params_by_record[record]))
@@ -242,8 +237,8 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
         _, chance_idx = stats.best_of(scores["peak_displacement"], axis=1, higher_is_better=False)
         block["chance"] = {key: v[np.arange(n_runs), chance_idx] for key, v in scores.items()}
     if cfg.eval.lqr:
+        controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=cfg.eval.lqr_r_weight)
         for record, per_delay in unc_params_by_record.items():
-            controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=cfg.eval.lqr_r_weight)
             for key, predictor in (("lqr", True), ("lqr_no_predictor", False)):
                 out = {}
                 for d, p in per_delay.items():

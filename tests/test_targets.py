@@ -7,7 +7,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_delay import targets
 from jaxrl_delay.targets import (
     compute_target,
     delay_shifted,
