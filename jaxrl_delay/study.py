@@ -19,7 +19,6 @@ import sys
 import time
 from pathlib import Path
 
-
 from . import report
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,34 +35,45 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
     seed_list = "[" + ",".join(str(s) for s in range(seeds)) + "]"
     common = [f"grid.seeds={seed_list}", f"train.episodes={episodes}"]
     held = "eval.records=[" + ",".join(held_out) + "]"
-    ablation = ["experiment=paper_matched", *common, "grid.delays=[0.0,5.0]", "grid.methods=[one_step,filtered]",
-                "eval.lqr=false"]
+    two_delays = "grid.delays=[0.0,5.0]"
+    # Ablations that change both learners run both; those that only touch the filtered target run the
+    # filtered learner alone: its one-step partner would repeat the `methods` part's run (random streams
+    # depend on the seed alone, train.run_key), so the report pairs it with that run instead.
+    both = ["experiment=paper_matched", *common, two_delays, "grid.methods=[one_step,filtered]", "eval.lqr=false"]
+    filtered_only = ["experiment=paper_matched", *common, two_delays, "grid.methods=[filtered]", "eval.lqr=false"]
     return {
-        "methods": dict(
-            about="paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
+        "methods": {
+            "about": "paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
                   "every learner that shares one program",
-            overrides=["experiment=paper_matched", *common, "grid.methods=[one_step,n_step,delay_shifted,filtered]",
-                       held]),
-        "delay_aware": dict(
-            about="one-step DQN that observes the forces in flight (a separate program: 1000 more inputs)",
-            overrides=["experiment=paper_matched", *common, "agent=delay_aware", held, "eval.lqr=false"]),
-        "paper_structure": dict(
-            about="the structure exactly as the paper states it (T = 0.1 s, damping ratio 0.994), delay 0",
-            overrides=["experiment=paper", *common, "grid.delays=[0.0]", "grid.methods=[one_step,filtered]"]),
-        "synthetic_training": dict(
-            about="held-out protocol: trained on a fresh synthetic motion every episode, scored on real records",
-            overrides=["experiment=generalisation", *common, "grid.methods=[one_step,filtered]"]),
-        "ablation_sync50": dict(about="target network synced every 50 episodes (the paper) instead of every episode",
-                                overrides=[*ablation, "agent.target_period_episodes=50"]),
-        "ablation_unscaled": dict(about="target weights not divided by their sum (the paper's literal target)",
-                                  overrides=[*ablation, "target.scaling=none"]),
-        "ablation_p05": dict(about="filter threshold p = 5 %", overrides=[*ablation, "target.filter_threshold=0.05"]),
-        "ablation_p30": dict(about="filter threshold p = 30 %", overrides=[*ablation, "target.filter_threshold=0.30"]),
-        "ablation_geometric_bootstrap": dict(about="gamma_(n+1) = 0.99^(n+1) instead of the filter value after the cut",
-                                             overrides=[*ablation, "target.filter_bootstrap=geometric"]),
-        "ablation_penalty_per_N": dict(about="the paper's literal force penalty, 0.005 per N",
-                                       overrides=[*ablation, "env.force_unit=N"]),
-        "ablation_no_penalty": dict(about="no force penalty", overrides=[*ablation, "env.force_penalty=0.0"]),
+            "overrides": ["experiment=paper_matched", *common, "grid.methods=[one_step,n_step,delay_shifted,filtered]",
+                       held]},
+        "paper_structure": {
+            "about": "the structure exactly as the paper states it (T = 0.1 s, damping ratio 0.994), delay 0",
+            "overrides": ["experiment=paper", *common, "grid.delays=[0.0]", "grid.methods=[one_step,filtered]"]},
+        "synthetic_training": {
+            "about": "held-out protocol: trained on a fresh synthetic motion every episode, scored on real records",
+            "overrides": ["experiment=generalisation", *common, two_delays, "grid.methods=[one_step,filtered]"]},
+        "delay_aware": {
+            "about": "one-step DQN that observes the forces in flight (a separate program: 1000 more inputs); "
+                  "at delay 0 nothing is in flight, so it runs at 5 and 10 s only",
+            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.delays=[5.0,10.0]", held,
+                       "eval.lqr=false"],
+            "against": {"part": "methods", "method": "one_step"}},
+        "ablation_sync50": {"about": "target network synced every 50 episodes (the paper) instead of every episode",
+                                "overrides": [*both, "agent.target_period_episodes=50"], "against": {"part": "methods"}},
+        "ablation_penalty_per_N": {"about": "the paper's literal force penalty, 0.005 per N",
+                                       "overrides": [*both, "env.force_unit=N"], "against": {"part": "methods"}},
+        "ablation_no_penalty": {"about": "no force penalty", "overrides": [*both, "env.force_penalty=0.0"],
+                                    "against": {"part": "methods"}},
+        "ablation_unscaled": {"about": "target weights not divided by their sum (the paper's literal target)",
+                                  "overrides": [*filtered_only, "target.scaling=none"], "against": {"part": "methods"}},
+        "ablation_p05": {"about": "filter threshold p = 5 %", "overrides": [*filtered_only, "target.filter_threshold=0.05"],
+                             "against": {"part": "methods"}},
+        "ablation_p30": {"about": "filter threshold p = 30 %", "overrides": [*filtered_only, "target.filter_threshold=0.30"],
+                             "against": {"part": "methods"}},
+        "ablation_geometric_bootstrap": {"about": "gamma_(n+1) = 0.99^(n+1) instead of the filter value after the cut",
+                                             "overrides": [*filtered_only, "target.filter_bootstrap=geometric"],
+                                             "against": {"part": "methods"}},
     }
 
 
@@ -102,8 +112,8 @@ def write_study(out: Path, spec: dict, walls: dict) -> Path:
         wall = results["timings"]["total_s"]
         total += wall
         md += [f"## {name}", "", f"_{part['about']}_", "",
-               f"Overrides: `{' '.join(part['overrides'])}`. Wall time {wall / 60:.1f} min "
-               f"({results['n_seeds']} seeds, {results['episodes']} episodes).", "",
+               (f"Overrides: `{' '.join(part['overrides'])}`. Wall time {wall / 60:.1f} min "
+               f"({results['n_seeds']} seeds, {results['episodes']} episodes)."), "",
                "Peak displacement improvement, % (final policy; mean and 95 % bootstrap interval over seeds):", "",
                "| record | protocol | delay [s] | method | final (best of training, chance level) |",
                "|---|---|---|---|---|", *_headline(results), ""]
