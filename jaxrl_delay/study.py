@@ -56,7 +56,7 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
         "delay_aware": {
             "about": "one-step DQN that observes the forces in flight (a separate program: 1000 more inputs); "
                   "at delay 0 nothing is in flight, so it runs at 5 and 10 s only",
-            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.delays=[5.0,10.0]", held,
+            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.methods=[one_step]", "grid.delays=[5.0,10.0]", held,
                        "eval.lqr=false"],
             "against": {"part": "methods", "method": "one_step"}},
         "ablation_sync50": {"about": "target network synced every 50 episodes (the paper) instead of every episode",
