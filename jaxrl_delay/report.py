@@ -101,34 +101,76 @@ def results_rows(results: dict) -> list[dict]:
     return rows
 
 
+def final_reductions(results: dict, record: str, method: str, delay: float,
+                     metric_key: str = "displacement") -> dict[int, float]:
+    """Each seed's final-policy peak improvement (%) of ``method`` at ``delay`` on ``record``."""
+    block = results["evaluations"][record]
+    metric = _metric(metric_key, results["acceleration"])
+    final = np.asarray(block["final"][metric])
+    u = block["uncontrolled"][metric]
+    return {r["seed"]: float(100 * (1 - final[i] / u)) for i, r in enumerate(results["runs"])
+            if r["method"] == method and r["delay_s"] == delay}
+
+
+def _paired_row(record, protocol, delay, method, baseline, metric, a: dict, b: dict) -> dict | None:
+    """Pair ``a`` and ``b`` (seed -> value) on their common seeds; None if they share none."""
+    seeds = sorted(set(a) & set(b))
+    if not seeds:
+        return None
+    comp = stats.paired_comparison([a[s] for s in seeds], [b[s] for s in seeds])
+    return dict(record=record, protocol=protocol, delay_s=delay, method=method, baseline=baseline, metric=metric,
+                summary=comp.summary(method, baseline, unit="pp"), mean_difference=comp.mean_difference,
+                low=comp.interval.low, high=comp.interval.high, p_sign_flip=comp.p_value,
+                p_wilcoxon=comp.wilcoxon_p, n=comp.n, significant=comp.significant, direction=comp.direction)
+
+
 def paired_rows(results: dict, baseline: str = "one_step", metric_key: str = "displacement") -> list[dict]:
     """Each method against the baseline, paired by seed, on the final policy's reduction."""
     out = []
-    acc = results["acceleration"]
     runs = results["runs"]
-    metric = _metric(metric_key, acc)
     methods = list(dict.fromkeys(r["method"] for r in runs))
     delays = list(dict.fromkeys(r["delay_s"] for r in runs))
     if baseline not in methods:
         return out
+    metric = _metric(metric_key, results["acceleration"])
     for record, block in results["evaluations"].items():
-        u = block["uncontrolled"][metric]
         for delay in delays:
-            def reduction(method):
-                pairs = sorted((r["seed"], i) for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay)
-                idx = [i for _, i in pairs]
-                return 100 * (1 - np.asarray(block["final"][metric])[idx] / u)
-
-            base = reduction(baseline)
+            base = final_reductions(results, record, baseline, delay, metric_key)
             for method in methods:
                 if method == baseline:
                     continue
-                comp = stats.paired_comparison(reduction(method), base)
-                out.append(dict(record=record, protocol=block["protocol"], delay_s=delay, method=method,
-                                baseline=baseline, metric=metric, summary=comp.summary(method, baseline, unit="pp"),
-                                mean_difference=comp.mean_difference, low=comp.interval.low, high=comp.interval.high,
-                                p_sign_flip=comp.p_value, p_wilcoxon=comp.wilcoxon_p, n=comp.n,
-                                significant=comp.significant, direction=comp.direction))
+                row = _paired_row(record, block["protocol"], delay, method, baseline, metric,
+                                  final_reductions(results, record, method, delay, metric_key), base)
+                if row:
+                    out.append(row)
+    return out
+
+
+def paired_across(results: dict, reference: dict, label: str, reference_label: str,
+                  reference_method: str | None = None, metric_key: str = "displacement") -> list[dict]:
+    """Runs of one job against runs of another (an ablation against the default), paired by seed.
+
+    Every (record, delay, method) of ``results`` that ``reference`` also has is compared with the
+    reference's ``reference_method`` (the same method if None) on the seeds both ran. Seeds share
+    their random streams across jobs (``train.run_key``), so the pairs differ only in the ablated
+    setting.
+    """
+    out = []
+    metric = _metric(metric_key, results["acceleration"])
+    methods = list(dict.fromkeys(r["method"] for r in results["runs"]))
+    delays = list(dict.fromkeys(r["delay_s"] for r in results["runs"]))
+    for record, block in results["evaluations"].items():
+        if record not in reference["evaluations"]:
+            continue
+        for delay in delays:
+            for method in methods:
+                ref_method = reference_method or method
+                row = _paired_row(record, block["protocol"], delay, f"{method} ({label})",
+                                  f"{ref_method} ({reference_label})", metric,
+                                  final_reductions(results, record, method, delay, metric_key),
+                                  final_reductions(reference, record, ref_method, delay, metric_key))
+                if row:
+                    out.append(row)
     return out
 
 

@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import report
+from . import report, stats
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -85,47 +85,146 @@ def run_part(name: str, overrides: list[str], out: Path) -> float:
     return time.time() - t0
 
 
-def _headline(results: dict, metric: str = "displacement") -> list[str]:
-    """Final-policy peak-displacement improvement per method and delay, with best-of and chance."""
-    lines = []
-    rows = [r for r in report.results_rows(results) if r["quantity"] == "Peak Dis."]
-    for r in rows:
-        extra = ""
-        if "best" in r:
-            extra = (f"; best of training {r['best']:.1f} [{r['best_low']:.1f}, {r['best_high']:.1f}]"
-                     f", chance level {r['chance']:.1f} [{r['chance_low']:.1f}, {r['chance_high']:.1f}]"
-                     if "chance" in r else f"; best of training {r['best']:.1f}")
-        lines.append(f"| {r['record']} | {r['protocol']} | {r['delay_s']:g} | {r['method']} | "
-                     f"{r['improvement']:.1f} [{r['improvement_low']:.1f}, {r['improvement_high']:.1f}]{extra} |")
-    return lines
+FIGURES = ("fig_responses.png", "fig_training_reward.png", "fig_filters.png")
 
 
-def write_study(out: Path, spec: dict, walls: dict) -> Path:
-    md = ["# jaxrl_delay study", ""]
-    total = 0.0
-    for name, part in spec.items():
-        path = out / name / "results.json"
-        if not path.exists():
-            md += [f"## {name}", "", f"_{part['about']}_", "", "not run (no results.json)", ""]
+def _ci(mean, low, high) -> str:
+    return f"{mean:.1f} [{low:.1f}, {high:.1f}]"
+
+
+def _method_label(part: dict, method: str) -> str:
+    return part.get("method_label", report.METHOD_NAMES.get(method, method))
+
+
+def _displacement_rows(results: dict) -> list[dict]:
+    return [r for r in report.results_rows(results) if r["quantity"] == "Peak Dis."]
+
+
+def _row_cells(r: dict) -> list[str]:
+    final = _ci(r["improvement"], r["improvement_low"], r["improvement_high"])
+    best = _ci(r["best"], r["best_low"], r["best_high"]) if "best" in r else ""
+    chance = _ci(r["chance"], r["chance_low"], r["chance_high"]) if "chance" in r else ""
+    paper = f"{r['paper_improvement']:g}" if "paper_improvement" in r else ""
+    return [final, best, chance, paper]
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(str(c) for c in row) + " |" for row in rows), ""]
+
+
+def _baseline_table(loaded: dict, spec: dict) -> list[str]:
+    """Every controller on the paper's record and structure, in-sample, in one table."""
+    rows = []
+    for name in ("methods", "delay_aware"):
+        if name not in loaded:
             continue
-        results = json.loads(path.read_text())
-        wall = results["timings"]["total_s"]
-        total += wall
-        md += [f"## {name}", "", f"_{part['about']}_", "",
-               (f"Overrides: `{' '.join(part['overrides'])}`. Wall time {wall / 60:.1f} min "
-               f"({results['n_seeds']} seeds, {results['episodes']} episodes)."), "",
-               "Peak displacement improvement, % (final policy; mean and 95 % bootstrap interval over seeds):", "",
-               "| record | protocol | delay [s] | method | final (best of training, chance level) |",
-               "|---|---|---|---|---|", *_headline(results), ""]
-        paired = report.paired_rows(results)
-        if paired:
-            md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", ""]
-            md += [f"- {p['record']}, delay {p['delay_s']:g} s: {p['summary']}" for p in paired]
-            md.append("")
-        md += [f"Full table: [`{name}/results.md`]({name}/results.md)", ""]
-    md.insert(2, f"Measured wall time of all parts: {total / 60:.1f} min on this machine.\n")
+        for r in _displacement_rows(loaded[name]):
+            if r["protocol"] != "in_sample" or (name != "methods" and r["method"].startswith("lqr")):
+                continue
+            label = r["method"] if r["method"].startswith("lqr") else _method_label(spec[name], r["method"])
+            rows.append((r["delay_s"], [f"{r['delay_s']:g}", label, f"{r['uncontrolled']:.2f}", *_row_cells(r)]))
+    rows.sort(key=lambda t: t[0])
+    return _table(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
+                   "best of training %", "chance level %", "paper %"], [r for _, r in rows])
+
+
+def _held_out_table(loaded: dict, spec: dict) -> list[str]:
+    rows = []
+    for name in ("methods", "synthetic_training", "delay_aware"):
+        if name not in loaded:
+            continue
+        trained_on = loaded[name]["motion"]
+        for r in _displacement_rows(loaded[name]):
+            lqr_row = r["method"].startswith("lqr")
+            if r["protocol"] != "held_out" or (lqr_row and name != "methods"):
+                continue
+            label = f"{r['method']} (model-based, not trained)" if lqr_row else _method_label(spec[name], r["method"])
+            rows.append([r["record"], "—" if lqr_row else trained_on, f"{r['delay_s']:g}", label,
+                         _ci(r["improvement"], r["improvement_low"], r["improvement_high"])])
+    return _table(["scored on (never trained or selected on)", "trained on", "delay [s]", "method",
+                   "final improvement %"], rows)
+
+
+def _paired_lines(rows: list[dict]) -> list[str]:
+    return [f"- {p['record']}, delay {p['delay_s']:g} s: {p['summary']}" for p in rows] + [""]
+
+
+def _ablation_table(loaded: dict, spec: dict) -> list[str]:
+    """Each ablation against the default, paired by seed, with Holm's correction over the family."""
+    rows = []
+    for name, part in spec.items():
+        against = part.get("against")
+        if not name.startswith("ablation") or name not in loaded or not against or against["part"] not in loaded:
+            continue
+        for p in report.paired_across(loaded[name], loaded[against["part"]], name, against["part"],
+                                      against.get("method")):
+            if p["protocol"] == "in_sample":
+                rows.append((name, p))
+    if not rows:
+        return ["No ablation has finished yet.", ""]
+    reject = stats.holm_bonferroni([p["p_sign_flip"] for _, p in rows])
+    cells = [[name.removeprefix("ablation_"), spec[name]["about"], f"{p['delay_s']:g}", p["method"].split(" (")[0],
+              f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
+              f"{p['p_wilcoxon']:.3g}", "yes" if rej else "no"]
+             for (name, p), rej in zip(rows, reject)]
+    return _table(["ablation", "change", "delay [s]", "method", "ablated − default, pp", "p (sign-flip)",
+                   "p (Wilcoxon)", "significant after Holm (family of all rows)"], cells)
+
+
+def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
+    wall = results["timings"]["total_s"]
+    md = [f"### {name}", "", f"_{part['about']}_", "",
+          (f"Overrides: `{' '.join(part['overrides'])}`. Wall time {wall / 60:.1f} min "
+           f"({results['n_seeds']} seeds, {results['episodes']} episodes)."), ""]
+    rows = [[r["record"], r["protocol"], f"{r['delay_s']:g}", _method_label(part, r["method"]), *_row_cells(r)]
+            for r in _displacement_rows(results)]
+    md += _table(["record", "protocol", "delay [s]", "method", "final %", "best of training %", "chance level %",
+                  "paper %"], rows)
+    paired = report.paired_rows(results)
+    if paired:
+        md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", ""]
+        md += _paired_lines(paired)
+    md += [f"Full table (velocity and acceleration too): [`{name}/results.md`]({name}/results.md)", ""]
+    md += [f"![{name}: {fig}]({name}/{fig})" for fig in FIGURES if (out / name / fig).exists()] + [""]
+    return md
+
+
+def write_study(out: Path, spec: dict) -> Path:
+    """``out/study.md`` from every part that has finished (a part not yet run is listed as such)."""
+    loaded = {name: json.loads((out / name / "results.json").read_text())
+              for name in spec if (out / name / "results.json").exists()}
+    total = sum(r["timings"]["total_s"] for r in loaded.values())
+    some = next(iter(loaded.values()), None)
+    md = ["# jaxrl_delay study", "",
+          f"Measured wall time of all parts: {total / 60:.1f} min on this machine"
+          + (f"; {some['n_seeds']} seeds, {some['episodes']} episodes per run." if some else "."), "",
+          "All numbers are peak-displacement improvements, 100 (1 − controlled / uncontrolled) %, as mean and "
+          "95 % bootstrap interval over seeds. 'Final' is the policy at the end of training; 'best of training' "
+          "is the best greedy evaluation during training, selected on the training record; 'chance level' is "
+          "that same selection over as many untrained networks. Paired tests: sign-flip permutation (exact) and "
+          "Wilcoxon signed-rank on the per-seed differences.", "",
+          "## Every controller, in-sample (paper_matched, trained and scored on Lucerne 260)", "",
+          *_baseline_table(loaded, spec),
+          "## Held-out records", "", *_held_out_table(loaded, spec),
+          "## Paired comparisons", ""]
+    if "methods" in loaded:
+        md += ["Against one-step DQN, same seeds:", "", *_paired_lines(report.paired_rows(loaded["methods"]))]
+    if "delay_aware" in loaded and "methods" in loaded:
+        md += ["Delay-aware DQN against one-step DQN, same seeds:", "",
+               *_paired_lines(report.paired_across(loaded["delay_aware"], loaded["methods"], "delay-aware",
+                                                   "methods", "one_step"))]
+    md += ["## Ablations (each against the default run of the same seeds, in-sample)", "",
+           *_ablation_table(loaded, spec), "## Parts", ""]
+    for name, part in spec.items():
+        if name in loaded:
+            md += _part_section(name, part, loaded[name], out)
+        else:
+            md += [f"### {name}", "", f"_{part['about']}_", "", "not run yet (no results.json)", ""]
     path = out / "study.md"
-    path.write_text("\n".join(md))
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(md))
+    tmp.replace(path)
     return path
 
 
@@ -145,13 +244,12 @@ def main(argv=None):
     unknown = set(args.only or []) - set(spec)
     if unknown:
         ap.error(f"--only: unknown parts {sorted(unknown)}; choose from {sorted(spec)}")
-    walls = {}
     if not args.report_only:
         for name, part in spec.items():
             if args.only and name not in args.only:
                 continue
-            walls[name] = run_part(name, part["overrides"], out)
-    print(f"report: {write_study(out, spec, walls)}")
+            run_part(name, part["overrides"], out)
+    print(f"report: {write_study(out, spec)}")
 
 
 if __name__ == "__main__":

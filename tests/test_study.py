@@ -1,0 +1,109 @@
+"""The study orchestrator: its parts are valid configs, and its report pairs runs by seed across jobs."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.stats
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from jaxrl_delay import report, study
+from jaxrl_delay.config import check_known_keys, register, validate
+
+ROOT = Path(__file__).resolve().parents[1]
+METRICS = ("peak_displacement", "peak_velocity", "peak_relative_acceleration")
+
+
+@pytest.fixture(scope="module")
+def composed_parts():
+    register()
+    spec = study.parts(seeds=10, episodes=7)
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfgs = {name: compose(config_name="config", overrides=part["overrides"]) for name, part in spec.items()}
+    return spec, cfgs
+
+
+def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
+    spec, cfgs = composed_parts
+    for name, cfg in cfgs.items():
+        check_known_keys(cfg)
+        obj = OmegaConf.to_object(cfg)
+        validate(obj)
+        assert list(obj.grid.seeds) == list(range(10)), name
+        assert obj.train.episodes == 7, name
+    assert {0.0, 5.0, 10.0} <= set(cfgs["methods"].grid.delays)
+    assert cfgs["paper_structure"].structure.preset == "paper"
+    assert list(cfgs["paper_structure"].grid.delays) == [0.0]
+
+
+def test_parts_run_what_their_description_says(composed_parts):
+    spec, cfgs = composed_parts
+    # The experiment group sets grid.methods after the agent group: the part must override it again.
+    assert list(cfgs["delay_aware"].grid.methods) == ["one_step"]
+    assert cfgs["delay_aware"].env.observe_pending is True
+    assert set(cfgs["methods"].grid.methods) == {"one_step", "n_step", "delay_shifted", "filtered"}
+    for name in ("ablation_unscaled", "ablation_p05", "ablation_p30", "ablation_geometric_bootstrap"):
+        assert list(cfgs[name].grid.methods) == ["filtered"], name
+        assert spec[name]["against"]["part"] == "methods"
+    assert cfgs["ablation_sync50"].agent.target_period_episodes == 50
+    assert cfgs["ablation_p05"].target.filter_threshold == pytest.approx(0.05)
+    assert cfgs["synthetic_training"].protocol == "held_out"
+
+
+def fake_results(per_seed: dict, order: list[int], record="rec", protocol="in_sample", uncontrolled=0.04):
+    """results.json as the runner writes it, for runs given as {(method, delay): {seed: peak_displacement}}."""
+    runs, final = [], {m: [] for m in METRICS}
+    for (method, delay), values in per_seed.items():
+        for seed in order:
+            runs.append({"method": method, "delay_s": delay, "seed": seed})
+            for m in METRICS:
+                final[m].append(values[seed])
+    block = {"protocol": protocol, "final": final, "uncontrolled": dict.fromkeys(METRICS, uncontrolled)}
+    return {"name": "fake", "structure": "s", "motion": "m", "acceleration": "relative", "episodes": 7,
+            "n_seeds": len(order), "runs": runs, "evaluations": {record: block}, "timings": {"total_s": 60.0}}
+
+
+def test_paired_across_pairs_by_seed_not_by_position():
+    rng = np.random.default_rng(0)
+    base = {s: 0.02 + 0.01 * rng.random() for s in range(8)}
+    ablated = {s: base[s] * (0.8 + 0.05 * rng.random()) for s in range(8)}
+    reference = fake_results({("filtered", 0.0): base}, order=list(range(8)))
+    # Same seeds, listed in another order, and one seed the reference never ran.
+    ablated[9] = 0.001
+    results = fake_results({("filtered", 0.0): ablated}, order=[9, 3, 1, 7, 0, 5, 2, 6, 4])
+    (row,) = report.paired_across(results, reference, "ablated", "default")
+    seeds = range(8)
+    diff = [100 * (1 - ablated[s] / 0.04) - 100 * (1 - base[s] / 0.04) for s in seeds]
+    assert row["n"] == 8
+    assert row["mean_difference"] == pytest.approx(np.mean(diff))
+    assert row["p_wilcoxon"] == pytest.approx(scipy.stats.wilcoxon(diff).pvalue)
+    assert row["direction"] == "a > b" and row["significant"]
+    assert row["method"] == "filtered (ablated)" and row["baseline"] == "filtered (default)"
+
+
+def test_paired_across_compares_with_a_named_reference_method():
+    reference = fake_results({("one_step", 5.0): {0: 0.05, 1: 0.06, 2: 0.07},
+                              ("filtered", 5.0): {0: 0.01, 1: 0.01, 2: 0.01}}, order=[0, 1, 2])
+    results = fake_results({("one_step", 5.0): {0: 0.04, 1: 0.05, 2: 0.06}}, order=[0, 1, 2])
+    (row,) = report.paired_across(results, reference, "delay-aware", "methods", reference_method="one_step")
+    assert row["mean_difference"] == pytest.approx(100 * 0.01 / 0.04)
+
+
+def test_study_report_collects_finished_parts_and_names_missing_ones(tmp_path):
+    spec = study.parts(seeds=4, episodes=7)
+    seeds = [0, 1, 2, 3]
+    default = {("one_step", 0.0): {s: 0.010 + 0.001 * s for s in seeds},
+               ("filtered", 0.0): {s: 0.020 + 0.001 * s for s in seeds}}
+    ablated = {("filtered", 0.0): {s: 0.015 + 0.001 * s for s in seeds}}
+    for name, per_seed in (("methods", default), ("ablation_p05", ablated)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.json").write_text(json.dumps(fake_results(per_seed, seeds)))
+    text = study.write_study(tmp_path, spec).read_text()
+    assert "Measured wall time of all parts: 2.0 min" in text
+    # The ablation row: filtered with p = 5 % against the default filtered run, +12.5 pp on every seed.
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("| p05 |")]
+    assert "+12.5 [12.5, 12.5]" in line and "| 0.125 |" in line
+    assert "not run yet (no results.json)" in text.split("### delay_aware")[1].split("###")[0]
+    assert "filtered DQN (paper: enhanced)" in text
