@@ -4,6 +4,11 @@ defaults:
   - _self_
 name: sweep_delays
 hydra:
+  # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
+  callbacks:
+    sweep_table:
+      _target_: jaxrl_delay.sweep_table.SweepTable
+      reference: null
   sweeper:
     params:
       grid.delays: "[0.0],[2.5],[5.0],[7.5],[10.0]"

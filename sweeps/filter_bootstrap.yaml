@@ -4,6 +4,11 @@ defaults:
 name: sweep_filter_bootstrap
 grid: {methods: [filtered]}
 hydra:
+  # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
+  callbacks:
+    sweep_table:
+      _target_: jaxrl_delay.sweep_table.SweepTable
+      reference: "target.filter_bootstrap=after_cut"
   sweeper:
     params:
       target.filter_bootstrap: after_cut,geometric

@@ -5,6 +5,11 @@ defaults:
 name: sweep_filter_threshold
 grid: {methods: [filtered]}
 hydra:
+  # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
+  callbacks:
+    sweep_table:
+      _target_: jaxrl_delay.sweep_table.SweepTable
+      reference: "target.filter_threshold=0.15"
   sweeper:
     params:
       target.filter_threshold: 0.05,0.15,0.30

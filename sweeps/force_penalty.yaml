@@ -4,6 +4,11 @@ defaults:
   - _self_
 name: sweep_force_penalty
 hydra:
+  # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
+  callbacks:
+    sweep_table:
+      _target_: jaxrl_delay.sweep_table.SweepTable
+      reference: "env.force_penalty=0.005;env.force_unit=kN"
   sweeper:
     params:
       env.force_penalty: 0.0,0.005,0.05

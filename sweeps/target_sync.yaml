@@ -3,6 +3,11 @@ defaults:
   - _self_
 name: sweep_target_sync
 hydra:
+  # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
+  callbacks:
+    sweep_table:
+      _target_: jaxrl_delay.sweep_table.SweepTable
+      reference: "agent.target_period_episodes=1"
   sweeper:
     params:
       agent.target_period_episodes: 1,50

@@ -155,18 +155,22 @@ def test_malformed_record_is_refused_with_its_path(tmp_path):
     assert "broken.AT2" in proc.stderr and "3" in proc.stderr
 
 
-def test_submitit_local_runs_a_two_job_sweep(tmp_path):
+def test_submitit_local_runs_a_ready_sweep_and_writes_its_table(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     sweep_dir = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "jaxrl_delay", "-m", *TINY, "train.episodes=2", "grid.delays=[0.0]",
-           "eval.chance_level=false", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10",
-           "grid.seeds=[0],[1]", f"hydra.sweep.dir={sweep_dir}"]
+    cmd = [sys.executable, "-m", "jaxrl_delay", "-m", "--config-dir", "sweeps", "--config-name", "target_scaling",
+           *TINY, "train.episodes=2", "grid.delays=[0.0]", "grid.methods=[filtered]", "eval.chance_level=false",
+           "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10", f"hydra.sweep.dir={sweep_dir}"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     results = sorted(sweep_dir.glob("*/results.json"))
     assert len(results) == 2, list(sweep_dir.rglob("*"))
-    seeds = sorted(json.loads(p.read_text())["runs"][0]["seed"] for p in results)
-    assert seeds == [0, 1]
+    scalings = sorted(OmegaConf.load(p.parent / "config_resolved.yaml").target.scaling for p in results)
+    assert scalings == ["none", "sum"]
+    # The sweep's callback collected both jobs into one table, paired against target.scaling=sum.
+    table = (sweep_dir / "sweep.md").read_text()
+    assert "2 of 2 jobs finished" in table and "reference job `target.scaling=sum`" in table
+    assert sum(line.startswith("| target.scaling=") for line in table.splitlines()) == 2
 
 
 def test_generalisation_protocol_trains_on_fresh_draws_and_scores_held_out(tmp_path):
