@@ -230,6 +230,27 @@ def test_training_in_chunks_equals_one_chunk(seed_training):
     assert_trees_equal(metrics, chunked_metrics)
 
 
+def test_runs_trained_in_sequential_groups_match_runs_trained_at_once(monkeypatch):
+    """The path a device takes with more than _GROUP_MAX runs (lax.map over groups) changes no number."""
+    import jaxrl_delay.train as train_module
+
+    seeds = SEEDS * 2  # 8 runs: 4 per device with 2 devices, 8 with one
+    env_params = P.params_for([11] * len(seeds))
+    runs = make_runs(env_params, [targets.one_step(0.5, 2)] * len(seeds), seeds)
+
+    def trained():
+        init, chunk = make_batched(SEED_SPEC)  # a fresh trace: _groups is read while tracing
+        return jax.device_get(chunk(init(runs), runs, 0, SEED_SPEC.n_episodes))
+
+    at_once = trained()
+    monkeypatch.setattr(train_module, "_GROUP_MAX", 2)
+    assert train_module._groups(len(seeds) // N_DEVICES) >= 2
+    grouped = trained()
+    for a, b in zip(leaves(at_once), leaves(grouped)):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(at_once[0].replay.actions, grouped[0].replay.actions)
+
+
 def test_replay_holds_the_episodes_as_played(seed_training):
     """Alignment of (s_t, a_t, r_t, s_{t+1}) as stored by the trainer, checked against the env.
 
