@@ -101,12 +101,16 @@ def results_rows(results: dict) -> list[dict]:
     return rows
 
 
-def final_reductions(results: dict, record: str, method: str, delay: float,
-                     metric_key: str = "displacement") -> dict[int, float]:
-    """Each seed's final-policy peak improvement (%) of ``method`` at ``delay`` on ``record``."""
+def seed_reductions(results: dict, record: str, method: str, delay: float,
+                    metric_key: str = "displacement", column: str = "final") -> dict[int, float]:
+    """Each seed's peak improvement (%) of ``method`` at ``delay`` on ``record``.
+
+    ``column``: ``final`` (the policy at the end of training), ``best`` (best of training) or
+    ``chance`` (the same best-of selection over untrained networks).
+    """
     block = results["evaluations"][record]
     metric = _metric(metric_key, results["acceleration"])
-    final = np.asarray(block["final"][metric])
+    final = np.asarray(block[column][metric])
     u = block["uncontrolled"][metric]
     return {r["seed"]: float(100 * (1 - final[i] / u)) for i, r in enumerate(results["runs"])
             if r["method"] == method and r["delay_s"] == delay}
@@ -135,12 +139,31 @@ def paired_rows(results: dict, baseline: str = "one_step", metric_key: str = "di
     metric = _metric(metric_key, results["acceleration"])
     for record, block in results["evaluations"].items():
         for delay in delays:
-            base = final_reductions(results, record, baseline, delay, metric_key)
+            base = seed_reductions(results, record, baseline, delay, metric_key)
             for method in methods:
                 if method == baseline:
                     continue
                 row = _paired_row(record, block["protocol"], delay, method, baseline, metric,
-                                  final_reductions(results, record, method, delay, metric_key), base)
+                                  seed_reductions(results, record, method, delay, metric_key), base)
+                if row:
+                    out.append(row)
+    return out
+
+
+def best_vs_chance_rows(results: dict, metric_key: str = "displacement") -> list[dict]:
+    """Best of training against the chance level, paired by seed: is a best-of number more than luck?"""
+    out = []
+    metric = _metric(metric_key, results["acceleration"])
+    methods = list(dict.fromkeys(r["method"] for r in results["runs"]))
+    delays = list(dict.fromkeys(r["delay_s"] for r in results["runs"]))
+    for record, block in results["evaluations"].items():
+        if "best" not in block or "chance" not in block:
+            continue
+        for delay in delays:
+            for method in methods:
+                row = _paired_row(record, block["protocol"], delay, f"{method} best of training", "chance level",
+                                  metric, seed_reductions(results, record, method, delay, metric_key, "best"),
+                                  seed_reductions(results, record, method, delay, metric_key, "chance"))
                 if row:
                     out.append(row)
     return out
@@ -167,8 +190,8 @@ def paired_across(results: dict, reference: dict, label: str, reference_label: s
                 ref_method = reference_method or method
                 row = _paired_row(record, block["protocol"], delay, f"{method} ({label})",
                                   f"{ref_method} ({reference_label})", metric,
-                                  final_reductions(results, record, method, delay, metric_key),
-                                  final_reductions(reference, record, ref_method, delay, metric_key))
+                                  seed_reductions(results, record, method, delay, metric_key),
+                                  seed_reductions(reference, record, ref_method, delay, metric_key))
                 if row:
                     out.append(row)
     return out

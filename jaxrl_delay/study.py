@@ -88,11 +88,16 @@ def run_part(name: str, overrides: list[str], out: Path) -> float:
 FIGURES = ("fig_responses.png", "fig_training_reward.png", "fig_filters.png")
 
 
+LQR_LABELS = {"lqr": "LQR (known model, predictor through the delay)", "lqr_no_predictor": "LQR without predictor"}
+
+
 def _ci(mean, low, high) -> str:
-    return f"{mean:.1f} [{low:.1f}, {high:.1f}]"
+    return f"{mean:.1f}" if low == high else f"{mean:.1f} [{low:.1f}, {high:.1f}]"
 
 
 def _method_label(part: dict, method: str) -> str:
+    if method in LQR_LABELS:
+        return LQR_LABELS[method]
     return part.get("method_label", report.METHOD_NAMES.get(method, method))
 
 
@@ -122,32 +127,53 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
         for r in _displacement_rows(loaded[name]):
             if r["protocol"] != "in_sample" or (name != "methods" and r["method"].startswith("lqr")):
                 continue
-            label = r["method"] if r["method"].startswith("lqr") else _method_label(spec[name], r["method"])
-            rows.append((r["delay_s"], [f"{r['delay_s']:g}", label, f"{r['uncontrolled']:.2f}", *_row_cells(r)]))
+            rows.append((r["delay_s"], [f"{r['delay_s']:g}", _method_label(spec[name], r["method"]), f"{r['uncontrolled']:.2f}", *_row_cells(r)]))
     rows.sort(key=lambda t: t[0])
     return _table(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
                    "best of training %", "chance level %", "paper %"], [r for _, r in rows])
 
 
 def _held_out_table(loaded: dict, spec: dict) -> list[str]:
-    rows = []
+    """Final improvement on each record never used in training or selection (one column each)."""
+    cells, records = {}, []
     for name in ("methods", "synthetic_training", "delay_aware"):
         if name not in loaded:
             continue
-        trained_on = loaded[name]["motion"]
         for r in _displacement_rows(loaded[name]):
             lqr_row = r["method"].startswith("lqr")
             if r["protocol"] != "held_out" or (lqr_row and name != "methods"):
                 continue
-            label = f"{r['method']} (model-based, not trained)" if lqr_row else _method_label(spec[name], r["method"])
-            rows.append([r["record"], "—" if lqr_row else trained_on, f"{r['delay_s']:g}", label,
-                         _ci(r["improvement"], r["improvement_low"], r["improvement_high"])])
-    return _table(["scored on (never trained or selected on)", "trained on", "delay [s]", "method",
-                   "final improvement %"], rows)
+            if r["record"] not in records:
+                records.append(r["record"])
+            key = ("— (model-based)" if lqr_row else loaded[name]["motion"], r["delay_s"],
+                   _method_label(spec[name], r["method"]))
+            cells.setdefault(key, {})[r["record"]] = _ci(r["improvement"], r["improvement_low"], r["improvement_high"])
+    rows = [[trained, f"{delay:g}", method, *(by_record.get(rec, "") for rec in records)]
+            for (trained, delay, method), by_record in sorted(cells.items(), key=lambda kv: kv[0][1])]
+    return _table(["trained on", "delay [s]", "controller", *records], rows)
 
 
-def _paired_lines(rows: list[dict]) -> list[str]:
-    return [f"- {p['record']}, delay {p['delay_s']:g} s: {p['summary']}" for p in rows] + [""]
+def _holm_by(rows: list[dict], family) -> list[bool]:
+    """Holm's correction of the sign-flip p-values within each family (``family(row)`` names it)."""
+    reject = [False] * len(rows)
+    for fam in dict.fromkeys(family(p) for p in rows):
+        idx = [i for i, p in enumerate(rows) if family(p) == fam]
+        for i, rej in zip(idx, stats.holm_bonferroni([rows[i]["p_sign_flip"] for i in idx])):
+            reject[i] = bool(rej)
+    return reject
+
+
+def _paired_table(rows: list[dict]) -> list[str]:
+    """Paired comparisons as a table; Holm's correction within each record (one family per record)."""
+    if not rows:
+        return ["None finished yet.", ""]
+    reject = _holm_by(rows, lambda p: p["record"])
+    cells = [[p["record"], f"{p['delay_s']:g}", f"{p['method']} − {p['baseline']}",
+              f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
+              f"{p['p_wilcoxon']:.3g}", "yes" if p["significant"] else "no", "yes" if rej else "no"]
+             for p, rej in zip(rows, reject)]
+    return _table(["record", "delay [s]", "difference", "pp, mean [95 % CI]", "p (sign-flip)", "p (Wilcoxon)",
+                   "significant at 0.05", "significant after Holm (family: the record's rows)"], cells)
 
 
 def _ablation_table(loaded: dict, spec: dict) -> list[str]:
@@ -163,13 +189,13 @@ def _ablation_table(loaded: dict, spec: dict) -> list[str]:
                 rows.append((name, p))
     if not rows:
         return ["No ablation has finished yet.", ""]
-    reject = stats.holm_bonferroni([p["p_sign_flip"] for _, p in rows])
+    reject = _holm_by([p | {"ablation": name} for name, p in rows], lambda p: p["ablation"])
     cells = [[name.removeprefix("ablation_"), spec[name]["about"], f"{p['delay_s']:g}", p["method"].split(" (")[0],
               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
               f"{p['p_wilcoxon']:.3g}", "yes" if rej else "no"]
              for (name, p), rej in zip(rows, reject)]
     return _table(["ablation", "change", "delay [s]", "method", "ablated − default, pp", "p (sign-flip)",
-                   "p (Wilcoxon)", "significant after Holm (family of all rows)"], cells)
+                   "p (Wilcoxon)", "significant after Holm (family: the ablation's rows)"], cells)
 
 
 def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
@@ -184,7 +210,7 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     paired = report.paired_rows(results)
     if paired:
         md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", ""]
-        md += _paired_lines(paired)
+        md += _paired_table(paired)
     md += [f"Full table (velocity and acceleration too): [`{name}/results.md`]({name}/results.md)", ""]
     md += [f"![{name}: {fig}]({name}/{fig})" for fig in FIGURES if (out / name / fig).exists()] + [""]
     return md
@@ -209,11 +235,17 @@ def write_study(out: Path, spec: dict) -> Path:
           "## Held-out records", "", *_held_out_table(loaded, spec),
           "## Paired comparisons", ""]
     if "methods" in loaded:
-        md += ["Against one-step DQN, same seeds:", "", *_paired_lines(report.paired_rows(loaded["methods"]))]
+        md += ["Each learner against one-step DQN on the same seeds (the `methods` part):", "",
+               *_paired_table(report.paired_rows(loaded["methods"]))]
     if "delay_aware" in loaded and "methods" in loaded:
         md += ["Delay-aware DQN against one-step DQN, same seeds:", "",
-               *_paired_lines(report.paired_across(loaded["delay_aware"], loaded["methods"], "delay-aware",
+               *_paired_table(report.paired_across(loaded["delay_aware"], loaded["methods"], "delay-aware",
                                                    "methods", "one_step"))]
+    md += ["## Best of training against the chance level", "",
+           "Each seed's best-of-training number against the same selection over as many untrained networks "
+           "(same seed): where the difference is not significant, luck explains the best-of number.", ""]
+    md += _paired_table([p for name in ("methods", "delay_aware") if name in loaded
+                         for p in report.best_vs_chance_rows(loaded[name])])
     md += ["## Ablations (each against the default run of the same seeds, in-sample)", "",
            *_ablation_table(loaded, spec), "## Parts", ""]
     for name, part in spec.items():
