@@ -2,8 +2,18 @@
 
 ``python -m jaxrl_delay.study [--episodes N] [--seeds N] [--out DIR] [--only PART ...]`` runs each
 part as its own ``python -m jaxrl_delay`` job in ``DIR/<part>/`` (so every part checkpoints,
-resumes and is never recomputed once finished), then writes ``DIR/study.md``: every part's table,
-the paired comparisons, the held-out scores and the ablations, with the measured wall times.
+resumes and is never recomputed once finished), then writes ``DIR/study.md``:
+
+* every controller on the paper's record in one table (uncontrolled peak, LQR with and without a
+  predictor, one-step, n-step, delay-shifted, filtered and delay-aware DQN), with final, best of
+  training and chance level;
+* the held-out records (trained on Lucerne 260 or on synthetic motions);
+* paired comparisons against one-step DQN, and best of training against the chance level;
+* each ablation against the default run of the same seeds;
+* each part's own table and figures, with its measured wall time.
+
+Paired tests use the exact sign-flip permutation test (and Wilcoxon beside it), with Holm's
+correction within each family (one record's comparisons; one ablation's rows).
 
 Parts that share shapes could share one program; they are separate here because their tables are
 separate (ablations) or their shapes differ (the delay-aware learner observes 1000 more inputs).
