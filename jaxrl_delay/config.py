@@ -64,6 +64,7 @@ class EnvConf:
     acceleration: str = "relative"
     ground_interpolation: str = "linear"
     observe_pending: bool = False
+    observe_predicted: bool = False
     normalise_observation: bool = True
 
 

@@ -53,7 +53,11 @@ class EnvConfig:
     "actuation force at time t") or ``"commanded"``. acceleration: ``"absolute"`` or
     ``"relative"`` acceleration in the state and reward. ground_interpolation: ``"linear"``
     or ``"hold"`` between record samples. observe_pending: append the commands in flight
-    (padded to d_max_steps, zero beyond the delay) to the observation. normalise_observation:
+    (padded to d_max_steps, zero beyond the delay) to the observation. observe_predicted: append
+    the monitored floor's displacement and velocity predicted for the step at which the command
+    issued now first acts, from the current state and the commands in flight, without ground
+    motion (the Smith predictor's state: two numbers that summarise the d_max forces in flight
+    for the dynamics). normalise_observation:
     divide the observation by the uncontrolled peaks (the paper does not say; raw SI values
     are ~1e-2 and train poorly).
     """
@@ -71,6 +75,7 @@ class EnvConfig:
     acceleration: str = "relative"
     ground_interpolation: str = "linear"
     observe_pending: bool = False
+    observe_predicted: bool = False
     normalise_observation: bool = True
 
     def __post_init__(self):
@@ -162,6 +167,8 @@ class EnvParams:
     reward_weights: jnp.ndarray  # (3,)
     force_penalty_per_newton: jnp.ndarray  # reward lost per N of |force|
     penalise_commanded: jnp.ndarray  # 1.0: penalise the command; 0.0: the applied force
+    predict_phi: jnp.ndarray  # (2n, 2n) phi^delay: the state `delay` steps ahead, unforced
+    predict_pending: jnp.ndarray  # (d_max, 2n) row j: phi^(delay-1-j) gamma_f for j < delay, else 0 (per N)
     monitored: int = struct.field(pytree_node=False, default=0)
     acceleration_row: int = struct.field(pytree_node=False, default=3)
 
@@ -184,10 +191,11 @@ class Env:
     d_max_steps: int
     n_actions: int
     observe_pending: bool = False
+    observe_predicted: bool = False
 
     @property
     def observation_size(self) -> int:
-        return 6 + (self.d_max_steps if self.observe_pending else 0)
+        return 6 + (self.d_max_steps if self.observe_pending else 0) + (2 if self.observe_predicted else 0)
 
     def reset(self, key, params: EnvParams):
         del key  # the episode is deterministic given params
@@ -218,17 +226,26 @@ class Env:
     def observation(self, state: EnvState, params: EnvParams):
         ground = self._ground_now(state, params)
         resp = self.responses(state, params, ground)
-        return self._observe(resp, state.u_prev, ground, state.line, params)
+        return self._observe(resp, state.u_prev, ground, state.line, state.x, params)
 
-    def _observe(self, resp, u_prev, ground, line, params: EnvParams):
+    def predicted_response(self, x, line, params: EnvParams):
+        """Monitored-floor (u [m], v [m/s]) at the step where a command issued now first acts,
+        if the ground stood still from now on: ``phi^d x + sum_j phi^(d-1-j) gamma_f f_j``."""
+        x_ahead = _matvec(params.predict_phi, x) + delay_line.pending(line, params.delay) @ params.predict_pending
+        m = params.monitored
+        return jnp.stack([_matvec(params.out_x[0, m], x_ahead), _matvec(params.out_x[1, m], x_ahead)])
+
+    def _observe(self, resp, u_prev, ground, line, x, params: EnvParams):
         m = params.monitored
         base = jnp.stack(
             [resp[0, m], u_prev[0], u_prev[1], resp[1, m], resp[params.acceleration_row, m], ground]
         ) / params.obs_scale
-        if not self.observe_pending:
-            return base
-        pending = delay_line.pending(line, params.delay) / params.force_scale
-        return jnp.concatenate([base, pending])
+        parts = [base]
+        if self.observe_pending:
+            parts.append(delay_line.pending(line, params.delay) / params.force_scale)
+        if self.observe_predicted:
+            parts.append(self.predicted_response(x, line, params) / params.obs_scale[jnp.array([0, 3])])
+        return jnp.concatenate(parts) if len(parts) > 1 else base
 
     def peak_summary(self, info, params: EnvParams) -> dict:
         """Per-step magnitudes whose episode maxima the trainer logs (monitored floor)."""
@@ -274,7 +291,7 @@ class Env:
             "ground_acceleration": window[-1],
         }
         # The step's own responses are the next observation's (ground_windows[t+1][0] == window[-1]).
-        obs = self._observe(resp, new_state.u_prev, window[-1], line, params)
+        obs = self._observe(resp, new_state.u_prev, window[-1], line, x, params)
         return obs, new_state, reward, jnp.zeros((), bool), truncated, info
 
 
@@ -335,6 +352,22 @@ def uncontrolled_peaks(phi, gamma_g, windows, out_x, out_g, monitored, accelerat
     )
 
 
+def prediction_operators(phi, gamma_f, delay: int, d_max: int):
+    """Host float64 (phi^delay, G) with G[j] = phi^(delay-1-j) gamma_f for j < delay, else 0.
+
+    The state ``delay`` steps ahead is ``phi^delay x + pending @ G`` plus the ground's part,
+    where ``pending[j]`` [N] acts during the (j+1)-th step from now.
+    """
+    phi = np.asarray(phi, np.float64)
+    gamma_f = np.asarray(gamma_f, np.float64)
+    g = np.zeros((d_max, phi.shape[0]))
+    p = np.eye(phi.shape[0])  # phi^k, k = 0 .. delay-1
+    for k in range(delay):
+        g[delay - 1 - k] = p @ gamma_f
+        p = phi @ p
+    return p, g
+
+
 def make_params(
     structure: Structure,
     motion: GroundMotion,
@@ -377,6 +410,7 @@ def make_params(
     else:
         obs_scale = np.ones(6)
         force_scale = 1.0
+    predict_phi, predict_pending = prediction_operators(phi, gamma_f, delay, int(config.d_max_steps))
     as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
     return EnvParams(
         phi=as_array(phi),
@@ -394,6 +428,8 @@ def make_params(
         reward_weights=as_array(config.reward_weights),
         force_penalty_per_newton=as_array(config.force_penalty / FORCE_UNITS[config.force_unit]),
         penalise_commanded=as_array(1.0 if config.penalise == "commanded" else 0.0),
+        predict_phi=as_array(predict_phi),
+        predict_pending=as_array(predict_pending),
         monitored=m,
         acceleration_row=acc_row,
     )
@@ -406,6 +442,7 @@ def make_env(structure: Structure, config: EnvConfig) -> Env:
         d_max_steps=int(config.d_max_steps),
         n_actions=len(config.levels),
         observe_pending=bool(config.observe_pending),
+        observe_predicted=bool(config.observe_predicted),
     )
 
 

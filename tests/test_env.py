@@ -136,6 +136,40 @@ def test_observation_with_pending_commands():
     np.testing.assert_array_equal(last[9:], 0.0)
 
 
+@pytest.mark.parametrize("name", ["paper_matched", "three_story"])
+def test_predicted_observation_is_the_response_when_the_current_command_first_acts(name):
+    """observe_predicted: (u, v) of the monitored floor `delay` steps ahead, from the state and the
+    commands in flight, checked against scipy.signal.lsim of the continuous structure (ground at rest)."""
+    import scipy.signal
+
+    structure = preset(name)
+    config = dataclasses.replace(SMALL, observe_predicted=True)
+    env = make_env(structure, config)
+    delay, n_before = 25, 60
+    zero = GroundMotion(dt=0.01, acceleration=np.zeros(301))
+    response_max = np.array([0.04, 0.9, 20.0])
+    params = make_params(structure, zero, config, delay * 0.01, response_max=response_max)
+    assert env.observation_size == 6 + 2
+    actions = jnp.asarray(np.random.default_rng(1).integers(0, config.n_actions, n_before + delay))
+    _, (obs, _, _, _) = rollout(env, params, actions)
+    predicted = np.asarray(obs[n_before - 1, 6:8]) * response_max[:2]  # the observation at t = n_before
+
+    # Reference: the applied force over step t is the command of step t - delay (0 before), held.
+    n, mon = structure.n_dof, structure.monitored
+    minv = np.linalg.inv(structure.mass)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ structure.stiffness, -minv @ structure.damping]])
+    b = np.concatenate([np.zeros(n), minv @ structure.actuator])[:, None]
+    c = np.eye(2 * n)[[mon, n + mon]]
+    steps = n_before + delay
+    applied = np.zeros(steps + 1)
+    applied[delay:steps] = config.levels[np.asarray(actions)[: steps - delay]]
+    t = np.arange(steps + 1) * 0.01
+    _, y, _ = scipy.signal.lsim((a, b, c, np.zeros((2, 1))), applied, t, interp=False)
+    np.testing.assert_allclose(predicted, y[steps], rtol=2e-4, atol=1e-4 * np.abs(y[:, 0]).max())
+    # The state then: the prediction is not the current state (the forces in flight move it).
+    assert not np.allclose(predicted, y[n_before], rtol=0.05)
+
+
 def test_observation_is_the_papers_state(lucerne):
     structure = preset("paper_matched")
     config = dataclasses.replace(EnvConfig(episode_steps=500), normalise_observation=False)
