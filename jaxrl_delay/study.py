@@ -69,6 +69,13 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
             "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.methods=[one_step]", "grid.delays=[5.0,10.0]", held,
                        "eval.lqr=false"],
             "against": {"part": "methods", "method": "one_step"}},
+        "delay_predicted": {
+            "about": "one-step DQN that observes the Smith predictor's state instead: the displacement and velocity "
+                     "the forces in flight will have produced when its own command first acts (2 more inputs)",
+            "overrides": ["experiment=paper_matched", *common, "agent=delay_predicted", "grid.methods=[one_step]",
+                          "grid.delays=[5.0,10.0]", held, "eval.lqr=false"],
+            "method_label": "delay-aware DQN, predicted state (one-step, observes u, v predicted through the delay)",
+            "against": {"part": "methods", "method": "one_step"}},
         "ablation_sync50": {"about": "target network synced every 50 episodes (the paper) instead of every episode",
                                 "overrides": [*both, "agent.target_period_episodes=50"], "against": {"part": "methods"}},
         "ablation_penalty_per_N": {"about": "the paper's literal force penalty, 0.005 per N",
@@ -95,6 +102,7 @@ def run_part(name: str, overrides: list[str], out: Path) -> float:
     return time.time() - t0
 
 
+DELAY_AWARE = ("delay_aware", "delay_predicted")
 FIGURES = ("fig_responses.png", "fig_training_reward.png", "fig_filters.png")
 
 
@@ -131,7 +139,7 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 def _baseline_table(loaded: dict, spec: dict) -> list[str]:
     """Every controller on the paper's record and structure, in-sample, in one table."""
     rows = []
-    for name in ("methods", "delay_aware"):
+    for name in ("methods", *DELAY_AWARE):
         if name not in loaded:
             continue
         for r in _displacement_rows(loaded[name]):
@@ -146,7 +154,7 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
 def _held_out_table(loaded: dict, spec: dict) -> list[str]:
     """Final improvement on each record never used in training or selection (one column each)."""
     cells, records = {}, []
-    for name in ("methods", "synthetic_training", "delay_aware"):
+    for name in ("methods", "synthetic_training", *DELAY_AWARE):
         if name not in loaded:
             continue
         for r in _displacement_rows(loaded[name]):
@@ -247,14 +255,15 @@ def write_study(out: Path, spec: dict) -> Path:
     if "methods" in loaded:
         md += ["Each learner against one-step DQN on the same seeds (the `methods` part):", "",
                *_paired_table(report.paired_rows(loaded["methods"]))]
-    if "delay_aware" in loaded and "methods" in loaded:
-        md += ["Delay-aware DQN against one-step DQN, same seeds:", "",
-               *_paired_table(report.paired_across(loaded["delay_aware"], loaded["methods"], "delay-aware",
-                                                   "methods", "one_step"))]
+    for name in DELAY_AWARE:
+        if name in loaded and "methods" in loaded:
+            md += [f"`{name}` ({_method_label(spec[name], 'one_step')}) against one-step DQN, same seeds:", "",
+                   *_paired_table(report.paired_across(loaded[name], loaded["methods"], name, "methods",
+                                                       "one_step"))]
     md += ["## Best of training against the chance level", "",
            "Each seed's best-of-training number against the same selection over as many untrained networks "
            "(same seed): where the difference is not significant, luck explains the best-of number.", ""]
-    md += _paired_table([p for name in ("methods", "delay_aware") if name in loaded
+    md += _paired_table([p for name in ("methods", *DELAY_AWARE) if name in loaded
                          for p in report.best_vs_chance_rows(loaded[name])])
     md += ["## Ablations (each against the default run of the same seeds, in-sample)", "",
            *_ablation_table(loaded, spec), "## Parts", ""]

@@ -43,6 +43,9 @@ def test_parts_run_what_their_description_says(composed_parts):
     # The experiment group sets grid.methods after the agent group: the part must override it again.
     assert list(cfgs["delay_aware"].grid.methods) == ["one_step"]
     assert cfgs["delay_aware"].env.observe_pending is True
+    assert list(cfgs["delay_predicted"].grid.methods) == ["one_step"]
+    assert cfgs["delay_predicted"].env.observe_predicted is True
+    assert cfgs["delay_predicted"].env.observe_pending is False
     assert set(cfgs["methods"].grid.methods) == {"one_step", "n_step", "delay_shifted", "filtered"}
     for name in ("ablation_unscaled", "ablation_p05", "ablation_p30", "ablation_geometric_bootstrap"):
         assert list(cfgs[name].grid.methods) == ["filtered"], name
