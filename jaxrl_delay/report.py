@@ -123,6 +123,7 @@ def _paired_row(record, protocol, delay, method, baseline, metric, a: dict, b: d
         return None
     comp = stats.paired_comparison([a[s] for s in seeds], [b[s] for s in seeds])
     return dict(record=record, protocol=protocol, delay_s=delay, method=method, baseline=baseline, metric=metric,
+                mean_a=float(np.mean([a[s] for s in seeds])), mean_b=float(np.mean([b[s] for s in seeds])),
                 summary=comp.summary(method, baseline, unit="pp"), mean_difference=comp.mean_difference,
                 low=comp.interval.low, high=comp.interval.high, p_sign_flip=comp.p_value,
                 p_wilcoxon=comp.wilcoxon_p, n=comp.n, significant=comp.significant, direction=comp.direction)

@@ -209,10 +209,12 @@ def _ablation_table(loaded: dict, spec: dict) -> list[str]:
         return ["No ablation has finished yet.", ""]
     reject = _holm_by([p | {"ablation": name} for name, p in rows], lambda p: p["ablation"])
     cells = [[name.removeprefix("ablation_"), spec[name]["about"], f"{p['delay_s']:g}", p["method"].split(" (")[0],
+              f"{p['mean_a']:.1f}", f"{p['mean_b']:.1f}",
               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
               f"{p['p_wilcoxon']:.3g}", "yes" if rej else "no"]
              for (name, p), rej in zip(rows, reject)]
-    return _table(["ablation", "change", "delay [s]", "method", "ablated − default, pp", "p (sign-flip)",
+    return _table(["ablation", "change", "delay [s]", "method", "ablated final %", "default final %",
+                   "ablated − default, pp", "p (sign-flip)",
                    "p (Wilcoxon)", "significant after Holm (family: the ablation's rows)"], cells)
 
 
