@@ -236,7 +236,7 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     return md
 
 
-def write_study(out: Path, spec: dict) -> Path:
+def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     """``out/study.md`` from every part that has finished (a part not yet run is listed as such)."""
     loaded = {name: json.loads((out / name / "results.json").read_text())
               for name in spec if (out / name / "results.json").exists()}
@@ -250,6 +250,8 @@ def write_study(out: Path, spec: dict) -> Path:
           "is the best greedy evaluation during training, selected on the training record; 'chance level' is "
           "that same selection over as many untrained networks. Paired tests: sign-flip permutation (exact) and "
           "Wilcoxon signed-rank on the per-seed differences.", "",
+          *([f"Regenerate every part and this report: `{command}` (finished parts are read, not rerun).", ""]
+            if command else []),
           "## Every controller, in-sample (paper_matched, trained and scored on Lucerne 260)", "",
           *_baseline_table(loaded, spec),
           "## Held-out records", "", *_held_out_table(loaded, spec),
@@ -302,7 +304,8 @@ def main(argv=None):
             if args.only and name not in args.only:
                 continue
             run_part(name, part["overrides"], out)
-    print(f"report: {write_study(out, spec)}")
+    command = f"python -m jaxrl_delay.study --seeds {args.seeds} --episodes {args.episodes} --out {args.out}"
+    print(f"report: {write_study(out, spec, command)}")
 
 
 if __name__ == "__main__":
