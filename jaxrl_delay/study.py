@@ -218,6 +218,36 @@ def _ablation_table(loaded: dict, spec: dict) -> list[str]:
                    "p (Wilcoxon)", "significant after Holm (family: the ablation's rows)"], cells)
 
 
+def _winner_table(loaded: dict, spec: dict) -> list[str]:
+    """Filtered minus one-step DQN, paired by seed, under the default and under every ablation.
+
+    A filter-only ablation has no one-step runs of its own; its filtered runs are paired with the
+    default one-step runs of the same seeds.
+    """
+    if "methods" not in loaded:
+        return ["The `methods` part has not finished yet.", ""]
+    rows = []
+    for name in ["methods", *(n for n in spec if n.startswith("ablation") and n in loaded)]:
+        res = loaded[name]
+        own = {r["method"] for r in res["runs"]}
+        one = res if "one_step" in own else loaded["methods"]
+        records = [rec for rec, b in res["evaluations"].items() if b["protocol"] == "in_sample"]
+        delays = sorted({r["delay_s"] for r in res["runs"]})
+        for rec in records:
+            for d in delays:
+                cells = [name.removeprefix("ablation_") if name != "methods" else "default", f"{d:g}"]
+                for column in ("final", "best"):
+                    p = report._paired_row(rec, "in_sample", d, "filtered", "one_step", "",
+                                           report.seed_reductions(res, rec, "filtered", d, column=column),
+                                           report.seed_reductions(one, rec, "one_step", d, column=column))
+                    cells += ([f"{p['mean_a']:.1f}", f"{p['mean_b']:.1f}",
+                               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]",
+                               f"{p['p_sign_flip']:.3g}"] if p else [""] * 4)
+                rows.append(cells)
+    return _table(["setting", "delay [s]", "filtered final %", "one-step final %", "final: filtered − one-step, pp",
+                   "p", "filtered best %", "one-step best %", "best of training: filtered − one-step, pp", "p"], rows)
+
+
 def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     wall = results["timings"]["total_s"]
     md = [f"### {name}", "", f"_{part['about']}_", "",
@@ -270,7 +300,9 @@ def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     md += _paired_table([p for name in ("methods", *DELAY_AWARE) if name in loaded
                          for p in report.best_vs_chance_rows(loaded[name])])
     md += ["## Ablations (each against the default run of the same seeds, in-sample)", "",
-           *_ablation_table(loaded, spec), "## Parts", ""]
+           *_ablation_table(loaded, spec),
+           "## Which method wins, under the default and under each ablation (in-sample, paired by seed)", "",
+           *_winner_table(loaded, spec), "## Parts", ""]
     for name, part in spec.items():
         if name in loaded:
             md += _part_section(name, part, loaded[name], out)
