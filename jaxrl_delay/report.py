@@ -109,6 +109,8 @@ def seed_reductions(results: dict, record: str, method: str, delay: float,
     ``chance`` (the same best-of selection over untrained networks).
     """
     block = results["evaluations"][record]
+    if column not in block:  # e.g. no best-of on a held-out record
+        return {}
     metric = _metric(metric_key, results["acceleration"])
     final = np.asarray(block[column][metric])
     u = block["uncontrolled"][metric]
