@@ -106,7 +106,10 @@ def test_study_report_collects_finished_parts_and_names_missing_ones(tmp_path):
     text = study.write_study(tmp_path, spec).read_text()
     assert "Measured wall time of all parts: 2.0 min" in text
     # The ablation row: filtered with p = 5 % against the default filtered run, +12.5 pp on every seed.
-    (line,) = [ln for ln in text.splitlines() if ln.startswith("| p05 |")]
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("| p05 | filter threshold p = 5 %")]
     assert "+12.5 [12.5, 12.5]" in line and "| 0.125 |" in line
+    # Which method wins: the ablation's filtered runs against the default one-step runs, -12.5 pp.
+    (line,) = [ln for ln in text.split("## Which method wins")[1].splitlines() if ln.startswith("| p05 |")]
+    assert "| -12.5 [-12.5, -12.5] | 0.125 |" in line
     assert "not run yet (no results.json)" in text.split("### delay_aware")[1].split("###")[0]
     assert "filtered DQN (paper: enhanced)" in text
