@@ -64,9 +64,12 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
             "about": "held-out protocol: trained on a fresh synthetic motion every episode, scored on real records",
             "overrides": ["experiment=generalisation", *common, two_delays, "grid.methods=[one_step,filtered]"]},
         "delay_aware": {
-            "about": "one-step DQN that observes the forces in flight (a separate program: 1000 more inputs); "
-                  "at delay 0 nothing is in flight, so it runs at 5 and 10 s only",
-            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.methods=[one_step]", "grid.delays=[5.0,10.0]", held,
+            "about": "one-step DQN that observes the forces in flight (a separate program: 500 more inputs at 5 s). "
+                     "At delay 0 nothing is in flight; at 10 s it would observe 1000 more inputs and train about 16x "
+                     "slower than the plain learner on this CPU, so the study runs it at 5 s (delay_predicted covers "
+                     "10 s with 2 inputs)",
+            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.methods=[one_step]",
+                          "grid.delays=[5.0]", held,
                        "eval.lqr=false"],
             "against": {"part": "methods", "method": "one_step"}},
         "delay_predicted": {
