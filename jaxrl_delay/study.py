@@ -71,6 +71,7 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
             "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.methods=[one_step]",
                           "grid.delays=[5.0]", held,
                        "eval.lqr=false"],
+            "method_label": "delay-aware DQN (one-step, observes the forces in flight)",
             "against": {"part": "methods", "method": "one_step"}},
         "delay_predicted": {
             "about": "one-step DQN that observes the Smith predictor's state instead: the displacement and velocity "
@@ -148,7 +149,11 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
         for r in _displacement_rows(loaded[name]):
             if r["protocol"] != "in_sample" or (name != "methods" and r["method"].startswith("lqr")):
                 continue
-            rows.append((r["delay_s"], [f"{r['delay_s']:g}", _method_label(spec[name], r["method"]), f"{r['uncontrolled']:.2f}", *_row_cells(r)]))
+            cells = _row_cells(r)
+            if name != "methods":
+                cells[-1] = ""  # the paper has no delay-aware learner
+            rows.append((r["delay_s"], [f"{r['delay_s']:g}", _method_label(spec[name], r["method"]),
+                                        f"{r['uncontrolled']:.2f}", *cells]))
     rows.sort(key=lambda t: t[0])
     return _table(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
                    "best of training %", "chance level %", "paper %"], [r for _, r in rows])
