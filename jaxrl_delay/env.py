@@ -228,10 +228,14 @@ class Env:
         resp = self.responses(state, params, ground)
         return self._observe(resp, state.u_prev, ground, state.line, state.x, params)
 
+    def predicted_state(self, x, line, params: EnvParams):
+        """The state (2n,) at the step where a command issued now first acts, if the ground stood
+        still from now on: ``phi^d x + sum_j phi^(d-1-j) gamma_f f_j`` over the forces in flight."""
+        return _matvec(params.predict_phi, x) + delay_line.pending(line, params.delay) @ params.predict_pending
+
     def predicted_response(self, x, line, params: EnvParams):
-        """Monitored-floor (u [m], v [m/s]) at the step where a command issued now first acts,
-        if the ground stood still from now on: ``phi^d x + sum_j phi^(d-1-j) gamma_f f_j``."""
-        x_ahead = _matvec(params.predict_phi, x) + delay_line.pending(line, params.delay) @ params.predict_pending
+        """Monitored-floor (u [m], v [m/s]) of :meth:`predicted_state`."""
+        x_ahead = self.predicted_state(x, line, params)
         m = params.monitored
         return jnp.stack([_matvec(params.out_x[0, m], x_ahead), _matvec(params.out_x[1, m], x_ahead)])
 

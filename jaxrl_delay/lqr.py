@@ -48,9 +48,10 @@ future earthquake is unknown::
     x_hat = phi^d x + sum_{j<d} phi^(d-1-j) gamma_f p_j        (p_j acts j+1 steps from now)
 
 and commands ``-K x_hat``. This is the exact state ``d`` steps ahead when there is no ground
-motion. ``predictor=False`` commands ``-K x`` from the current state. The delay stays traced
-(one program for every delay, and vmap over params with different delays works): the powers
-``phi^k`` and ``phi^k gamma_f`` are computed up to ``env.d_max_steps`` and indexed by the delay.
+motion. ``predictor=False`` commands ``-K x`` from the current state. The prediction is the
+env's own (:meth:`jaxrl_delay.env.Env.predicted_state`): ``phi^d`` and the ``phi^k gamma_f`` rows
+are built per delay into the params (in float64, by :func:`jaxrl_delay.env.prediction_operators`),
+so one program serves every delay and vmap over params with different delays works.
 """
 
 from __future__ import annotations
@@ -64,8 +65,7 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
-from . import delay as delay_line
-from .env import Env, EnvConfig, EnvParams
+from .env import Env, EnvConfig, EnvParams, prediction_operators
 from .structure import Structure, discretise
 
 __all__ = [
@@ -188,29 +188,17 @@ def make_lqr(structure: Structure, env_config: EnvConfig, **kw) -> LQRController
 # --------------------------------------------------------------------------------------
 
 
-def _prediction_operators(phi, gamma_f, delay, d_max: int):
-    """(phi^delay, G) with G[j] = phi^(delay-1-j) gamma_f for j < delay, 0 otherwise; G (d_max, 2n)."""
-    n2 = phi.shape[0]
-
-    def power(p, _):
-        return phi @ p, p
-
-    _, pows = jax.lax.scan(power, jnp.eye(n2, dtype=phi.dtype), None, length=d_max + 1)  # phi^0..phi^d_max
-    impulse = pows[:d_max] @ gamma_f if d_max > 0 else jnp.zeros((0, n2), phi.dtype)  # phi^k gamma_f
-    j = jnp.arange(d_max)
-    lag = delay - 1 - j
-    g = jnp.where((j < delay)[:, None], impulse[jnp.clip(lag, 0, max(d_max - 1, 0))], 0.0)
-    return pows[jnp.clip(delay, 0, d_max)], g
-
-
 def predict_state(x, pending, phi, gamma_f, delay, d_max: int):
     """State ``delay`` steps ahead of ``x`` after the ``pending`` commands, with no ground motion.
 
     ``pending`` (d_max,): entry j acts during the (j+1)-th step from now (as
-    :func:`jaxrl_delay.delay.pending` returns it); entries j >= delay are ignored.
+    :func:`jaxrl_delay.delay.pending` returns it); entries j >= delay are ignored. Host-side
+    (``delay`` concrete), with the operators the env builds into its params
+    (:func:`jaxrl_delay.env.prediction_operators`); inside a rollout use
+    :meth:`jaxrl_delay.env.Env.predicted_state`.
     """
-    phi_d, g = _prediction_operators(phi, gamma_f, delay, d_max)
-    return phi_d @ x + pending @ g
+    phi_d, g = prediction_operators(phi, gamma_f, int(delay), d_max)
+    return phi_d @ np.asarray(x, np.float64) + np.asarray(pending, np.float64) @ g
 
 
 def make_rollout(env: Env, controller: LQRController, predictor: bool = True):
@@ -219,24 +207,17 @@ def make_rollout(env: Env, controller: LQRController, predictor: bool = True):
     It can be jitted and vmapped over params, including params with different delays.
     """
     predictor = bool(predictor)
-    d_max = int(env.d_max_steps)
 
     def rollout(params: EnvParams):
         dtype = params.phi.dtype
         gain = jnp.asarray(controller.gain, dtype)
-        phi = jnp.asarray(controller.phi, dtype)
-        gamma_f = jnp.asarray(controller.gamma_f, dtype)
         levels = params.force_levels
         f_max = jnp.asarray(controller.force_max, dtype)
-        if predictor:
-            phi_d, g = _prediction_operators(phi, gamma_f, params.delay, d_max)
         _, state = env.reset(jax.random.PRNGKey(0), params)
 
         def body(state, _):
-            x = state.x
-            if predictor:
-                pend = delay_line.pending(state.line, params.delay)
-                x = phi_d @ x + pend @ g
+            # The predictor is the env's own (the plant's exact model, built into params).
+            x = env.predicted_state(state.x, state.line, params) if predictor else state.x
             force = jnp.clip(-gain @ x, -f_max, f_max)
             action = jnp.argmin(jnp.abs(levels - force))
             _, state, _, _, _, info = env.step(None, state, action, params)
