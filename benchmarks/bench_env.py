@@ -93,12 +93,20 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
-from jax.sharding import Mesh, NamedSharding, PartitionSpec as P  # noqa: E402
+from jax.sharding import Mesh, NamedSharding  # noqa: E402
+from jax.sharding import PartitionSpec as P
 
-from jaxrl_delay import delay as delay_line  # noqa: E402
-from jaxrl_delay.env import EnvConfig, EnvParams, EnvState, make_env, make_params, stack_params  # noqa: E402
-from jaxrl_delay.ground_motion import default_motion  # noqa: E402
-from jaxrl_delay.structure import preset  # noqa: E402
+from jaxrl_delay.envs import delay as delay_line  # noqa: E402
+from jaxrl_delay.envs.structural import (  # noqa: E402
+    EnvConfig,
+    EnvParams,
+    EnvState,
+    make_env,
+    make_params,
+    stack_params,
+)
+from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
+from jaxrl_delay.physics.structure import preset  # noqa: E402
 
 try:  # jax >= 0.6
     from jax import shard_map as _shard_map

@@ -16,7 +16,7 @@ delay, ``targets.filtered(..., "after_cut", scale="sum")``), seeds 0, 1, 2, ...;
 transitions = 10 episodes, target sync every episode, Huber loss, gradient clipping 10).
 
 Beside it, in the same process: Stable-Baselines3's DQN on the same environment (delay 5 s)
-through ``jaxrl_delay.gym_adapter``, with matched settings (MLP 40-40, batch 50, train_freq 4,
+through ``jaxrl_delay.envs.gym_adapter``, with matched settings (MLP 40-40, batch 50, train_freq 4,
 gradient_steps 1, buffer 60000, learning_starts and target_update_interval one episode,
 Adam 1e-3, Huber, max_grad_norm 10), torch on 1 thread. After a warm-up (one collecting
 episode plus 2000 learning steps), a fixed number of learning steps is timed.
@@ -103,10 +103,12 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxrl_delay import dqn, replay, response_filter, targets, train  # noqa: E402
-from jaxrl_delay.env import EnvConfig, make_env, make_params, stack_params  # noqa: E402
-from jaxrl_delay.ground_motion import default_motion  # noqa: E402
-from jaxrl_delay.structure import preset  # noqa: E402
+from jaxrl_delay.envs import response_filter  # noqa: E402
+from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params  # noqa: E402
+from jaxrl_delay.learn import dqn, replay, targets  # noqa: E402
+from jaxrl_delay.learn import trainer as train  # noqa: E402
+from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
+from jaxrl_delay.physics.structure import preset  # noqa: E402
 
 STRUCTURE = preset("paper_matched")
 
@@ -241,7 +243,8 @@ def make_reference_train(spec: train.TrainSpec):
 
 def batched_chunk(train_chunk, devices):
     """jit(shard_map(vmap(train_chunk))) for n_episodes = 1, as train.make_batched builds it."""
-    from jax.sharding import Mesh, PartitionSpec as P
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
 
     mesh = Mesh(np.array(devices), ("runs",))
 
@@ -377,7 +380,7 @@ def bench_sb3(setup: Setup, delay_s: float, steps: int) -> dict:
         from stable_baselines3 import DQN
     except ImportError as err:
         return {"skipped": f"stable-baselines3/torch not installed ({err}); pip install -e .[sb3]"}
-    from jaxrl_delay.gym_adapter import make_gym_env
+    from jaxrl_delay.envs.gym_adapter import make_gym_env
 
     torch.set_num_threads(1)
     episode = setup.env.episode_steps

@@ -17,19 +17,19 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "structure": ["Structure", "sdof", "sdof_from_period", "shear_building", "preset", "discretise", "PRESETS"],
-    "ground_motion": [
+    "physics.structure": ["Structure", "sdof", "sdof_from_period", "shear_building", "preset", "discretise", "PRESETS"],
+    "physics.ground_motion": [
         "GroundMotion", "RecordFormatError", "read_at2", "read_text", "resample", "scale_to_pga", "fit_length",
         "SyntheticMotionSpec", "synthetic_acceleration", "synthetic_motion", "default_motion", "load_motion",
         "STANDARD_GRAVITY",
     ],
-    "simulation": ["simulate", "Response"],
-    "env": ["Env", "EnvConfig", "EnvParams", "EnvState", "make_env", "make_params", "stack_params"],
-    "targets": ["TargetSpec"],
-    "response_filter": ["build_filter", "impulse_response", "reflexive_gamma", "FilterWeights"],
-    "dqn": ["DQNConfig", "QNetwork"],
-    "train": ["TrainSpec", "RunParams", "make_train", "make_batched"],
-    "lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
+    "physics.simulation": ["simulate", "Response"],
+    "envs.structural": ["Env", "EnvConfig", "EnvParams", "EnvState", "make_env", "make_params", "stack_params"],
+    "learn.targets": ["TargetSpec"],
+    "envs.response_filter": ["build_filter", "impulse_response", "reflexive_gamma", "FilterWeights"],
+    "learn.dqn": ["DQNConfig", "QNetwork"],
+    "learn.trainer": ["TrainSpec", "RunParams", "make_train", "make_batched"],
+    "baselines.lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

@@ -8,7 +8,7 @@ hydra:
   # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
   callbacks:
     sweep_table:
-      _target_: jaxrl_delay.sweep_table.SweepTable
+      _target_: jaxrl_delay.analysis.sweep_table.SweepTable
       reference: "target.filter_threshold=0.15"
   sweeper:
     params:

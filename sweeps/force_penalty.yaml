@@ -7,7 +7,7 @@ hydra:
   # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
   callbacks:
     sweep_table:
-      _target_: jaxrl_delay.sweep_table.SweepTable
+      _target_: jaxrl_delay.analysis.sweep_table.SweepTable
       reference: "env.force_penalty=0.005;env.force_unit=kN"
   sweeper:
     params:

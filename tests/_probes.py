@@ -1,7 +1,7 @@
 """Tiny probe environments with known optimal Q-values, for testing the learner.
 
 Each probe implements the env contract the trainer relies on (the one
-:class:`jaxrl_delay.env.Env` follows): a frozen, hashable dataclass with ``episode_steps``,
+:class:`jaxrl_delay.envs.structural.Env` follows): a frozen, hashable dataclass with ``episode_steps``,
 ``n_actions`` and ``observation_size``, and pure functions
 
 * ``reset(key, params) -> (obs, state)``,

@@ -27,6 +27,6 @@ def lucerne():
     require_records()
     if not LUCERNE_260.exists():
         pytest.skip(f"{LUCERNE_260} is absent")
-    from jaxrl_delay.ground_motion import read_at2
+    from jaxrl_delay.physics.ground_motion import read_at2
 
     return read_at2(LUCERNE_260)

@@ -9,7 +9,9 @@ import dataclasses
 
 import pytest
 
-from jaxrl_delay import config, dqn, env
+from jaxrl_delay.envs import structural as env
+from jaxrl_delay.learn import dqn
+from jaxrl_delay.run import config
 
 # Fields that differ on purpose, and why.
 SCHEMA_ONLY = {"name"}  # the agent group's label (dqn, nstep, filtered, delay_aware)

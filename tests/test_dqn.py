@@ -11,12 +11,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from jaxrl_delay import dqn, replay
-from jaxrl_delay.replay import Batch
-from jaxrl_delay.train import TrainSpec
-
 from _probes import ConstantRewardEnv
+
+from jaxrl_delay.learn import dqn, replay
+from jaxrl_delay.learn.replay import Batch
+from jaxrl_delay.learn.trainer import TrainSpec
 
 # --------------------------------------------------------------------------
 # td_loss against a hand computation

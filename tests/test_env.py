@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_delay import delay as delay_line
-from jaxrl_delay.env import EnvConfig, make_env, make_params, stack_params
-from jaxrl_delay.ground_motion import GroundMotion, fit_length
-from jaxrl_delay.simulation import simulate
-from jaxrl_delay.structure import preset
+from jaxrl_delay.envs import delay as delay_line
+from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params
+from jaxrl_delay.physics.ground_motion import GroundMotion, fit_length
+from jaxrl_delay.physics.simulation import simulate
+from jaxrl_delay.physics.structure import preset
 
 SMALL = EnvConfig(episode_steps=300, d_max_steps=40)
 

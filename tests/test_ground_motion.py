@@ -1,4 +1,4 @@
-"""Tests for jaxrl_delay.ground_motion (CPU, fast)."""
+"""Tests for jaxrl_delay.physics.ground_motion (CPU, fast)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from jaxrl_delay.ground_motion import (
+from jaxrl_delay.physics.ground_motion import (
     STANDARD_GRAVITY,
     GroundMotion,
     RecordFormatError,

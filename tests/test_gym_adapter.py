@@ -9,10 +9,10 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
-from jaxrl_delay.env import EnvConfig, make_env, make_params  # noqa: E402
-from jaxrl_delay.ground_motion import default_motion, fit_length  # noqa: E402
-from jaxrl_delay.gym_adapter import make_gym_env  # noqa: E402
-from jaxrl_delay.structure import preset  # noqa: E402
+from jaxrl_delay.envs.gym_adapter import make_gym_env  # noqa: E402
+from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params  # noqa: E402
+from jaxrl_delay.physics.ground_motion import default_motion, fit_length  # noqa: E402
+from jaxrl_delay.physics.structure import preset  # noqa: E402
 
 STEPS = 60
 DELAY_STEPS = 3

@@ -20,15 +20,20 @@ from __future__ import annotations
 import dataclasses
 import functools
 
+import _probes as P
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_delay import dqn, targets
-from jaxrl_delay.train import RunParams, TrainSpec, make_batched, pad_runs, run_key
-
-import _probes as P
+from jaxrl_delay.learn import dqn, targets
+from jaxrl_delay.learn.trainer import (
+    RunParams,
+    TrainSpec,
+    make_batched,
+    pad_runs,
+    run_key,
+)
 
 N_DEVICES = len(jax.local_devices())
 
@@ -232,7 +237,7 @@ def test_training_in_chunks_equals_one_chunk(seed_training):
 
 def test_runs_trained_in_sequential_groups_match_runs_trained_at_once(monkeypatch):
     """The path a device takes with more than _GROUP_MAX runs (lax.map over groups) changes no number."""
-    import jaxrl_delay.train as train_module
+    import jaxrl_delay.learn.trainer as train_module
 
     seeds = SEEDS * 2  # 8 runs: 4 per device with 2 devices, 8 with one
     env_params = P.params_for([11] * len(seeds))
@@ -362,7 +367,7 @@ _TRACES = {"step": 0}
 
 
 def _counting_env_class():
-    from jaxrl_delay.env import Env
+    from jaxrl_delay.envs.structural import Env
 
     @dataclasses.dataclass(frozen=True)
     class CountingEnv(Env):
@@ -376,10 +381,10 @@ def _counting_env_class():
 
 
 def test_structural_env_trains_finitely_and_runs_compile_once():
-    from jaxrl_delay import response_filter
-    from jaxrl_delay.env import EnvConfig, make_params, stack_params
-    from jaxrl_delay.ground_motion import default_motion, fit_length
-    from jaxrl_delay.structure import preset
+    from jaxrl_delay.envs import response_filter
+    from jaxrl_delay.envs.structural import EnvConfig, make_params, stack_params
+    from jaxrl_delay.physics.ground_motion import default_motion, fit_length
+    from jaxrl_delay.physics.structure import preset
 
     structure = preset("paper_matched")
     motion = default_motion()

@@ -1,4 +1,4 @@
-"""Tests for jaxrl_delay.lqr: the Riccati gain, the delay predictor and the quantised rollout."""
+"""Tests for jaxrl_delay.baselines.lqr: the Riccati gain, the delay predictor and the quantised rollout."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from jaxrl_delay import delay as delay_line
-from jaxrl_delay import env as E
-from jaxrl_delay import lqr as L
-from jaxrl_delay import structure as S
-from jaxrl_delay.ground_motion import GroundMotion, read_at2
+from jaxrl_delay.baselines import lqr as L
+from jaxrl_delay.envs import delay as delay_line
+from jaxrl_delay.envs import structural as E
+from jaxrl_delay.physics import structure as S
+from jaxrl_delay.physics.ground_motion import GroundMotion, read_at2
 
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "data" / "records"
 LUCERNE = RECORDS / "RSN879_LANDERS_LCN260.AT2"

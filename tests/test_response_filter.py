@@ -1,4 +1,4 @@
-"""Tests for jaxrl_delay.response_filter: the impulse probe and the reflexive gamma function.
+"""Tests for jaxrl_delay.envs.response_filter: the impulse probe and the reflexive gamma function.
 
 The probe is checked against the closed-form response of an SDOF oscillator to a unit force held
 over one control step. The filter is checked against the analytic envelope.
@@ -13,11 +13,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_delay import env as E
-from jaxrl_delay import response_filter as RF
-from jaxrl_delay import structure as S
-from jaxrl_delay import targets
-from jaxrl_delay.ground_motion import GroundMotion
+from jaxrl_delay.envs import response_filter as RF
+from jaxrl_delay.envs import structural as E
+from jaxrl_delay.learn import targets
+from jaxrl_delay.physics import structure as S
+from jaxrl_delay.physics.ground_motion import GroundMotion
 
 DT = 0.01
 MASS = 2000.0

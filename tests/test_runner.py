@@ -12,8 +12,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from jaxrl_delay.config import ConfigError, check_known_keys, register
-from jaxrl_delay.experiment import build
+from jaxrl_delay.run.config import ConfigError, check_known_keys, register
+from jaxrl_delay.run.experiment import build
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [

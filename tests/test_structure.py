@@ -4,9 +4,15 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from jaxrl_delay.ground_motion import GroundMotion, read_at2
-from jaxrl_delay.simulation import simulate
-from jaxrl_delay.structure import discretise, preset, sdof, sdof_from_period, shear_building
+from jaxrl_delay.physics.ground_motion import GroundMotion, read_at2
+from jaxrl_delay.physics.simulation import simulate
+from jaxrl_delay.physics.structure import (
+    discretise,
+    preset,
+    sdof,
+    sdof_from_period,
+    shear_building,
+)
 
 
 def lsim_reference(structure, motion, interp):

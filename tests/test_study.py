@@ -9,8 +9,8 @@ import scipy.stats
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from jaxrl_delay import report, study
-from jaxrl_delay.config import check_known_keys, register, validate
+from jaxrl_delay.analysis import report, study
+from jaxrl_delay.run.config import check_known_keys, register, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 METRICS = ("peak_displacement", "peak_velocity", "peak_relative_acceleration")

@@ -8,10 +8,10 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
-
-from jaxrl_delay.config import check_known_keys, register, validate
-from jaxrl_delay.sweep_table import SweepTable, collect
 from test_study import fake_results
+
+from jaxrl_delay.analysis.sweep_table import SweepTable, collect
+from jaxrl_delay.run.config import check_known_keys, register, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = sorted(p.stem for p in (ROOT / "sweeps").glob("*.yaml"))

@@ -1,4 +1,4 @@
-"""Tests for jaxrl_delay.targets (CPU, a few seconds)."""
+"""Tests for jaxrl_delay.learn.targets (CPU, a few seconds)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrl_delay.targets import (
+from jaxrl_delay.learn.targets import (
     compute_target,
     delay_shifted,
     episode_targets,

@@ -17,7 +17,7 @@ samples at its start, and computes the target net's part of the target for every
 transition in one pass over the replay (large matmuls) instead of once per sampled batch;
 the update loop then gathers (observation, action, target) rows and takes the gradient
 step. Inside the loop the online parameters and the optimiser state are flat vectors (see
-:class:`jaxrl_delay.dqn.FlatParams`). The step is the one :func:`jaxrl_delay.dqn.update`
+:class:`jaxrl_delay.learn.dqn.FlatParams`). The step is the one :func:`jaxrl_delay.learn.dqn.update`
 takes, up to float rounding.
 
 Counters that gate work (the episode index: learning starts, target sync, epsilon) are
@@ -36,8 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from ..envs.structural import Env, EnvParams
 from . import dqn, replay, targets
-from .env import Env, EnvParams
 
 
 @struct.dataclass
@@ -105,7 +105,7 @@ def make_train(spec: TrainSpec):
     (static) episodes starting at the unbatched integer ``first_episode`` and returns the new
     state and per-episode metrics. vmap both over runs with ``in_axes=(0, 0, None, None)``.
     ``train_chunk.check_step(learner, replay, index)`` is one update of the same program on the
-    flat transition indices ``index``, for comparison with :func:`jaxrl_delay.dqn.update`.
+    flat transition indices ``index``, for comparison with :func:`jaxrl_delay.learn.dqn.update`.
     """
     env, cfg = spec.env, spec.agent
     network = spec.network
@@ -295,7 +295,8 @@ def make_batched(spec: TrainSpec, devices=None):
     update's arrays in cache. ``train_chunk(states, runs, first_episode, n_episodes)`` donates
     ``states``.
     """
-    from jax.sharding import Mesh, PartitionSpec as P
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
 
     init, train_chunk = make_train(spec)
     devices = jax.local_devices() if devices is None else devices

@@ -12,8 +12,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dqn import QNetwork
-from .env import Env, EnvParams
+from ..envs.structural import Env, EnvParams
+from ..learn.dqn import QNetwork
 
 RESPONSES = ("displacement", "velocity", "absolute_acceleration", "relative_acceleration")
 

@@ -1,7 +1,7 @@
 """A Gymnasium view of one JAX environment, for baselines that expect ``gymnasium.Env``.
 
-:func:`make_gym_env` wraps one :class:`jaxrl_delay.env.Env` and one set of its
-:class:`jaxrl_delay.env.EnvParams` (one structure, ground motion and delay) as a
+:func:`make_gym_env` wraps one :class:`jaxrl_delay.envs.structural.Env` and one set of its
+:class:`jaxrl_delay.envs.structural.EnvParams` (one structure, ground motion and delay) as a
 ``gymnasium.Env`` with ``Discrete(n_actions)`` actions and a float32 ``Box`` observation.
 ``reset`` and ``step`` are the JAX env's own functions, jitted once per adapter; the env state
 stays on the device and only the observation and the reward come back to the host.
@@ -24,7 +24,7 @@ import functools
 import jax
 import numpy as np
 
-from .env import Env, EnvParams
+from .structural import Env, EnvParams
 
 __all__ = ["make_gym_env", "gymnasium_or_raise"]
 
@@ -88,7 +88,7 @@ def _env_class():
 def make_gym_env(env: Env, params: EnvParams):
     """A ``gymnasium.Env`` running ``env`` under ``params`` (one run: a single delay and motion).
 
-    ``params`` must be one EnvParams (no leading run axis), e.g. from :func:`jaxrl_delay.env.make_params`.
+    ``params`` must be one EnvParams (no leading run axis), e.g. from :func:`jaxrl_delay.envs.structural.make_params`.
     """
     if np.ndim(params.delay) != 0:
         raise ValueError("make_gym_env needs the EnvParams of ONE environment (params.delay must be a scalar)")

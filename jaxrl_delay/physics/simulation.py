@@ -1,7 +1,7 @@
 """Reference time-history simulation on the host (NumPy, float64).
 
 ``simulate`` integrates a structure through a ground motion at the record's own sample
-interval with the exact discretisation of :mod:`jaxrl_delay.structure`. It is the reference
+interval with the exact discretisation of :mod:`jaxrl_delay.physics.structure`. It is the reference
 the environment and the reward normalisers are checked against, and the tool for computing
 uncontrolled responses.
 """

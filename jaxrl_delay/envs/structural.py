@@ -30,10 +30,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from ..physics.ground_motion import GroundMotion, resample
+from ..physics.simulation import recurse
+from ..physics.structure import Structure, discretise
 from . import delay as delay_line
-from .ground_motion import GroundMotion, resample
-from .simulation import recurse
-from .structure import Structure, discretise
 
 FORCE_UNITS = {"N": 1.0, "kN": 1e3}
 

@@ -15,14 +15,25 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from . import targets
+from ..envs.response_filter import FilterWeights, build_filter
+from ..envs.structural import Env, EnvConfig, EnvParams, make_env, make_params
+from ..learn import targets
+from ..learn.dqn import DQNConfig
+from ..learn.trainer import RunParams, TrainSpec
+from ..physics.ground_motion import (
+    GroundMotion,
+    load_motion,
+    scale_to_pga,
+    synthetic_motion,
+)
+from ..physics.structure import (
+    Structure,
+    preset,
+    sdof,
+    sdof_from_period,
+    shear_building,
+)
 from .config import Config, validate
-from .dqn import DQNConfig
-from .env import Env, EnvConfig, EnvParams, make_env, make_params
-from .ground_motion import GroundMotion, load_motion, scale_to_pga, synthetic_motion
-from .response_filter import FilterWeights, build_filter
-from .structure import Structure, preset, sdof, sdof_from_period, shear_building
-from .train import RunParams, TrainSpec
 
 
 def build_structure(conf) -> Structure:

@@ -21,8 +21,8 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
+from ..files import write_text_atomic
 from . import report, stats
-from .checkpoint import write_text_atomic
 
 
 def _job_overrides(job_dir: Path) -> dict[str, str]:
@@ -122,7 +122,7 @@ class SweepTable(Callback):
         hydra:
           callbacks:
             sweep_table:
-              _target_: jaxrl_delay.sweep_table.SweepTable
+              _target_: jaxrl_delay.analysis.sweep_table.SweepTable
               reference: agent.target_period_episodes=1
     """
 

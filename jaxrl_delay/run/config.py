@@ -70,7 +70,7 @@ class EnvConf:
 
 @dataclass
 class AgentConf:
-    """DQN hyperparameters (see :class:`jaxrl_delay.dqn.DQNConfig`)."""
+    """DQN hyperparameters (see :class:`jaxrl_delay.learn.dqn.DQNConfig`)."""
 
     name: str = "dqn"
     hidden: List[int] = field(default_factory=lambda: [40, 40])
@@ -95,7 +95,7 @@ class AgentConf:
 
 @dataclass
 class TargetConf:
-    """How each method's target weights are built (see :mod:`jaxrl_delay.targets`)."""
+    """How each method's target weights are built (see :mod:`jaxrl_delay.learn.targets`)."""
 
     n_step: int = 10
     filter_threshold: float = 0.15  # the paper's p
@@ -192,8 +192,8 @@ def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
 
 def validate(cfg: Config):
     """Refuse impossible values, naming the key. Returns the validated host objects."""
-    from .dqn import DQNConfig
-    from .env import EnvConfig
+    from ..envs.structural import EnvConfig
+    from ..learn.dqn import DQNConfig
 
     validate_grid(cfg.grid, cfg.env)
     _check(cfg.protocol in ("in_sample", "held_out"), "protocol", cfg.protocol, "must be in_sample or held_out")

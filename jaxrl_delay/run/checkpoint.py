@@ -44,9 +44,3 @@ def load(path: Path, state_template):
     state = serialization.from_state_dict(jax.device_get(state_template), payload["state"])
     return state, json.loads(payload["meta"]), {k: np.asarray(v) for k, v in payload["history"].items()}
 
-
-def write_text_atomic(path: Path, text: str) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)

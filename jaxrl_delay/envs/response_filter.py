@@ -12,7 +12,7 @@ records the monitored floor's displacement. The filter is built from that respon
 
 The weights ``gamma_0 .. gamma_n`` are the envelope before the cut. The envelope's value at the
 cut itself, ``gamma_(n+1)``, is kept as ``after_cut_value``: it is the bootstrap weight of the
-paper's target under the "after_cut" reading (see :func:`jaxrl_delay.targets.filtered`).
+paper's target under the "after_cut" reading (see :func:`jaxrl_delay.learn.targets.filtered`).
 
 Envelope
 --------
@@ -58,7 +58,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .env import Env, EnvParams
+from .structural import Env, EnvParams
 
 __all__ = [
     "FilterWeights",

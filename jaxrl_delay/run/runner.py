@@ -24,12 +24,15 @@ import jax.numpy as jnp
 import numpy as np
 from omegaconf import OmegaConf
 
-from . import checkpoint, evaluate, lqr, report, stats
-from .env import make_params
+from ..analysis import report, stats
+from ..baselines import lqr
+from ..envs.structural import make_params
+from ..files import write_text_atomic
+from ..learn.trainer import make_batched, pad_runs, run_key
+from ..physics.ground_motion import SyntheticMotionSpec
+from ..physics.synthetic import WindowSampler
+from . import checkpoint, evaluate
 from .experiment import Experiment, build, load_eval_motions
-from .ground_motion import SyntheticMotionSpec
-from .motion_sampler import WindowSampler
-from .train import make_batched, pad_runs, run_key
 
 CHECKPOINT = "checkpoint.msgpack"
 RESULTS = "results.json"
@@ -89,12 +92,12 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
     exp = build(cfg)  # every check happens here, before any compile
     cfg_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     fingerprint = _fingerprint(cfg_dict)
-    checkpoint.write_text_atomic(out_dir / "config_resolved.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg_dict)))
+    write_text_atomic(out_dir / "config_resolved.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg_dict)))
 
     devices = jax.local_devices()
     if cfg.train.devices is not None:
         devices = devices[: cfg.train.devices]
-    checkpoint.write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
+    write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
     n_runs = len(exp.runs)
     run_params, _ = pad_runs(exp.run_params, len(devices))
     init, chunk = make_batched(exp.train_spec, devices)
@@ -272,7 +275,7 @@ def run_experiment(cfg, out_dir, log=print) -> dict:
     report.write_report(out_dir, results)
     if cfg.figures:
         _figures(exp, out_dir, params_final, padded_env, histories_fn, history, runs, n_runs)
-    checkpoint.write_text_atomic(out_dir / RESULTS, json.dumps(results))
+    write_text_atomic(out_dir / RESULTS, json.dumps(results))
     log(f"results: {out_dir / 'results.md'} ({_fmt_time(results['timings']['total_s'])} in all)")
     return results
 

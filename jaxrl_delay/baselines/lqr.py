@@ -3,7 +3,7 @@
 Design
 ------
 The gain comes from the exact zero-order-hold model of one control step,
-``x[k+1] = phi x[k] + gamma_f f[k]`` (:func:`jaxrl_delay.structure.discretise` at ``control_dt``),
+``x[k+1] = phi x[k] + gamma_f f[k]`` (:func:`jaxrl_delay.physics.structure.discretise` at ``control_dt``),
 and the discrete algebraic Riccati equation (``scipy.linalg.solve_discrete_are``)::
 
     minimise  sum_k  x[k]^T Q x[k] + R f[k]^2,       f[k] = -K x[k],
@@ -49,8 +49,8 @@ future earthquake is unknown::
 
 and commands ``-K x_hat``. This is the exact state ``d`` steps ahead when there is no ground
 motion. ``predictor=False`` commands ``-K x`` from the current state. The prediction is the
-env's own (:meth:`jaxrl_delay.env.Env.predicted_state`): ``phi^d`` and the ``phi^k gamma_f`` rows
-are built per delay into the params (in float64, by :func:`jaxrl_delay.env.prediction_operators`),
+env's own (:meth:`jaxrl_delay.envs.structural.Env.predicted_state`): ``phi^d`` and the ``phi^k gamma_f`` rows
+are built per delay into the params (in float64, by :func:`jaxrl_delay.envs.structural.prediction_operators`),
 so one program serves every delay and vmap over params with different delays works.
 """
 
@@ -65,8 +65,8 @@ import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
-from .env import Env, EnvConfig, EnvParams, prediction_operators
-from .structure import Structure, discretise
+from ..envs.structural import Env, EnvConfig, EnvParams, prediction_operators
+from ..physics.structure import Structure, discretise
 
 __all__ = [
     "DEFAULT_R_WEIGHT",
@@ -192,10 +192,10 @@ def predict_state(x, pending, phi, gamma_f, delay, d_max: int):
     """State ``delay`` steps ahead of ``x`` after the ``pending`` commands, with no ground motion.
 
     ``pending`` (d_max,): entry j acts during the (j+1)-th step from now (as
-    :func:`jaxrl_delay.delay.pending` returns it); entries j >= delay are ignored. Host-side
+    :func:`jaxrl_delay.envs.delay.pending` returns it); entries j >= delay are ignored. Host-side
     (``delay`` concrete), with the operators the env builds into its params
-    (:func:`jaxrl_delay.env.prediction_operators`); inside a rollout use
-    :meth:`jaxrl_delay.env.Env.predicted_state`.
+    (:func:`jaxrl_delay.envs.structural.prediction_operators`); inside a rollout use
+    :meth:`jaxrl_delay.envs.structural.Env.predicted_state`.
     """
     phi_d, g = prediction_operators(phi, gamma_f, int(delay), d_max)
     return phi_d @ np.asarray(x, np.float64) + np.asarray(pending, np.float64) @ g
@@ -233,7 +233,7 @@ def lqr_policy_rollout(env: Env, params: EnvParams, controller: LQRController, p
     """One episode under the quantised LQR law; numpy histories with env.step's info keys.
 
     Each history is (T, ...). Params stacked along a leading run axis (e.g.
-    :func:`jaxrl_delay.env.stack_params`) run in one vmapped call and give (R, T, ...).
+    :func:`jaxrl_delay.envs.structural.stack_params`) run in one vmapped call and give (R, T, ...).
     """
     fn = make_rollout(env, controller, predictor)
     batched = np.ndim(params.delay) == 1

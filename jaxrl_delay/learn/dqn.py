@@ -2,7 +2,7 @@
 
 The method (one-step, n-step, delay-shifted, filtered) never appears here: a sampled batch
 already carries each transition's partial return and bootstrap weight (see
-:mod:`jaxrl_delay.targets` and :mod:`jaxrl_delay.replay`), so every method runs through
+:mod:`jaxrl_delay.learn.targets` and :mod:`jaxrl_delay.learn.replay`), so every method runs through
 the same loss.
 """
 
@@ -161,7 +161,7 @@ def update(state: LearnerState, batch: Batch, network: QNetwork, optimizer, conf
 
 
 # --------------------------------------------------------------------------
-# The trainer's fast path (see jaxrl_delay.train): the same loss and step as td_loss and
+# The trainer's fast path (see jaxrl_delay.learn.trainer): the same loss and step as td_loss and
 # update, arranged for XLA:CPU.
 #
 # * The target net's part of each target does not depend on the online parameters (except

@@ -87,7 +87,7 @@ def sample(replay: EpisodeReplay, key, batch_size: int) -> Batch:
 
 
 # --------------------------------------------------------------------------
-# The trainer's fast path (see jaxrl_delay.train): a whole episode's samples are drawn at
+# The trainer's fast path (see jaxrl_delay.learn.trainer): a whole episode's samples are drawn at
 # once, as flat transition indices ``e * T + t``, and served from tables built once per
 # episode. The distribution is that of :func:`sample`: uniform over the stored transitions.
 # --------------------------------------------------------------------------
