@@ -1,9 +1,9 @@
-# jaxrl_delay: the main job. Every key is checked against jaxrl_delay/config.py (the schema).
+# jaxrl_delay: the main job. Every key is checked against jaxrl_delay/run/config.py (the schema).
 defaults:
   - schema
   - structure: paper_matched
   - ground_motion: default
-  - agent: dqn
+  - agent: paper
   - grid: paper
   - _self_
   - optional experiment: null

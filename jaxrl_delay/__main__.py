@@ -24,6 +24,7 @@ from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from .run.config import Config, ConfigError, check_known_keys, register  # noqa: E402
+from .run.tracking import TrackingDependencyError  # noqa: E402
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
@@ -32,18 +33,29 @@ register()
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from .run.runner import run_experiment
-
     logging.getLogger("jax._src.xla_bridge").setLevel(logging.WARNING)  # "no TPU found" is not news
-
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         check_known_keys(cfg)
         typed: Config = OmegaConf.to_object(cfg)
-        run_experiment(typed, out_dir)
-    except (ConfigError, ValueError) as err:
+        run_and_report(typed, out_dir)
+    except (ConfigError, ValueError, TrackingDependencyError) as err:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
+
+
+def run_and_report(cfg: Config, out_dir: Path) -> dict:
+    """Run (or resume) the experiment, then write its tables and figures unless they exist."""
+    from .analysis import report
+    from .run.runner import run_experiment
+
+    results = run_experiment(cfg, out_dir)
+    if not (out_dir / "results.md").exists():
+        report.write_report(out_dir, results)
+        if cfg.figures:
+            report.write_figures(out_dir, results)
+    print(f"tables: {out_dir / 'results.md'}")
+    return results
 
 
 if __name__ == "__main__":

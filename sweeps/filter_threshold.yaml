@@ -3,7 +3,7 @@ defaults:
   - config
   - _self_
 name: sweep_filter_threshold
-grid: {methods: [filtered]}
+agent: {methods: [filtered]}
 hydra:
   # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
   callbacks:

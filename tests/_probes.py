@@ -1,18 +1,16 @@
 """Tiny probe environments with known optimal Q-values, for testing the learner.
 
-Each probe implements the env contract the trainer relies on (the one
-:class:`jaxrl_delay.envs.structural.Env` follows): a frozen, hashable dataclass with ``episode_steps``,
-``n_actions`` and ``observation_size``, and pure functions
+Each probe implements the env contract (:class:`jaxrl_delay.envs.contract.Environment`): a
+frozen, hashable dataclass with ``episode_steps``, ``n_actions`` and ``observation_size``, and
+pure functions ``reset(key, params) -> (obs, state)`` and
+``step(key, state, action, params) -> (obs, state, reward, terminated, truncated, info)``. None
+has the optional ``step_metrics`` hook, so every test here also checks that the trainer runs an
+env without it.
 
-* ``reset(key, params) -> (obs, state)``,
-* ``step(key, state, action, params) -> (obs, state, reward, terminated, truncated, info)``,
-* ``peak_summary(info, params) -> dict`` (``{}`` here).
-
-The trainer passes ``key=None`` (the structural env is deterministic given its params), so a
-probe that needs randomness draws it from ``params.seed`` and the step index: every episode
-of one run sees the same cue sequence, and different runs (seeds) see different ones.
-Episodes end only by the time limit (``truncated``), like the structural env, so targets
-bootstrap through the end and the fixed points below hold at every step.
+Most probes are deterministic given ``params.seed`` (they ignore the key): every episode of one
+run sees the same cue sequence, and different runs (seeds) see different ones. ``KeyedCueEnv``
+draws its cues from the per-step keys instead, and ``EndingEnv`` ends its episodes early, by
+termination or by truncation.
 
 Cues are one-hot vectors ``[1, 0]`` (cue 0) and ``[0, 1]`` (cue 1); action ``a`` "matches"
 cue ``c`` when ``a == c``.
@@ -91,8 +89,6 @@ class ConstantRewardEnv:
         truncated = state.t >= self.episode_steps
         return self.observation(state, params), state, jnp.ones((), jnp.float32), _no_end(), truncated, {}
 
-    def peak_summary(self, info, params):
-        return {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,8 +116,6 @@ class MatchCueEnv:
         truncated = state.t >= self.episode_steps
         return self.observation(state, params), state, reward, _no_end(), truncated, {}
 
-    def peak_summary(self, info, params):
-        return {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,8 +151,6 @@ class NextStepRewardEnv:
         truncated = state.t >= self.episode_steps
         return self.observation(state, params), state, reward, _no_end(), truncated, {}
 
-    def peak_summary(self, info, params):
-        return {}
 
     @staticmethod
     def q_star(c, p, a, gamma):
@@ -199,8 +191,6 @@ class DelayedCueEnv:
         truncated = state.t >= self.episode_steps
         return self.observation(state, params), state, reward, _no_end(), truncated, {}
 
-    def peak_summary(self, info, params):
-        return {}
 
 
 def greedy_rewards(env, network, net_params, env_params):
@@ -227,3 +217,61 @@ def batched_q(network, net_params, obs):
     """Q-values (runs, n_obs, n_actions) of every run's network at the probe observations ``obs``."""
     obs = jnp.asarray(obs, jnp.float32)
     return jax.vmap(lambda p: network.apply(p, obs))(net_params)
+
+
+@struct.dataclass
+class KeyedCueState:
+    cue: jnp.ndarray  # int32 0/1
+
+
+@dataclasses.dataclass(frozen=True)
+class KeyedCueEnv:
+    """MatchCueEnv with its randomness from the keys the trainer passes: a fresh cue from every
+    reset and step key, so cue sequences differ between episodes and between seeds.
+
+    Reward +1 if the action matches the cue shown, else -1; at discount 0, ``Q*(c, a) = +-1``.
+    """
+
+    episode_steps: int = 32
+    n_actions: int = 2
+    observation_size: int = 2
+
+    def reset(self, key, params):
+        c = jax.random.bernoulli(key).astype(jnp.int32)
+        return one_hot(c), KeyedCueState(cue=c)
+
+    def step(self, key, state, action, params):
+        reward = jnp.where(action == state.cue, 1.0, -1.0).astype(jnp.float32)
+        c = jax.random.bernoulli(key).astype(jnp.int32)
+        return one_hot(c), KeyedCueState(cue=c), reward, _no_end(), _no_end(), {}
+
+
+@struct.dataclass
+class EndingState:
+    t: jnp.ndarray  # int32
+
+
+@dataclasses.dataclass(frozen=True)
+class EndingEnv:
+    """One constant observation and reward 1; the episode ends after ``end_step`` steps, by
+    termination (``terminate=True``) or by truncation, well before the trainer's time limit.
+
+    With ``end_step = 1``: terminated, the target never bootstraps and ``Q* = 1``; truncated, it
+    bootstraps from the same observation and ``Q* = 1 / (1 - g)`` (10 at g = 0.9).
+    """
+
+    terminate: bool = True
+    end_step: int = 1
+    episode_steps: int = 8
+    n_actions: int = 2
+    observation_size: int = 1
+
+    def reset(self, key, params):
+        return jnp.ones((1,), jnp.float32), EndingState(t=jnp.zeros((), jnp.int32))
+
+    def step(self, key, state, action, params):
+        t = state.t + 1
+        end = t == self.end_step
+        terminated = end & self.terminate
+        truncated = end & (not self.terminate)
+        return jnp.ones((1,), jnp.float32), EndingState(t=t), jnp.ones((), jnp.float32), terminated, truncated, {}

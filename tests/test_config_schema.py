@@ -1,21 +1,23 @@
-"""The Hydra schema mirrors the library's config dataclasses: same fields, same defaults.
-
-The schema (``config.AgentConf``/``EnvConf``) repeats the defaults of ``dqn.DQNConfig`` and
-``env.EnvConfig`` because Hydra needs plain lists and Optional fields where the library uses
-tuples and derived values; this test keeps the two from drifting apart.
-"""
+"""One source of defaults: the Hydra schema is derived from the library's dataclasses, and each
+config group sets only its own node, so ``agent=X`` runs learner X."""
 
 import dataclasses
+from pathlib import Path
 
 import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from jaxrl_delay.envs import structural as env
 from jaxrl_delay.learn import dqn
 from jaxrl_delay.run import config
+from jaxrl_delay.run.tracking import TrackingConfig
+
+ROOT = Path(__file__).resolve().parents[1]
 
 # Fields that differ on purpose, and why.
-SCHEMA_ONLY = {"name"}  # the agent group's label (dqn, nstep, filtered, delay_aware)
-LIBRARY_ONLY = {"force_levels"}  # explicit force levels; the CLI gives force_max and n_actions
+SCHEMA_ONLY = {"name", "methods", "observe"}  # the agent group's label, its targets, what it observes
+LIBRARY_ONLY = {"observe_pending", "observe_predicted"}  # set through agent.observe
 DIFFERENT_DEFAULT = {"d_max_steps"}  # null in the schema: sized to the grid's longest delay
 
 
@@ -33,10 +35,75 @@ def plain(value):
     return list(value) if isinstance(value, (list, tuple)) else value
 
 
-@pytest.mark.parametrize("schema, library", [(config.AgentConf, dqn.DQNConfig), (config.EnvConf, env.EnvConfig)])
+@pytest.mark.parametrize("schema, library", [(config.AgentConf, dqn.DQNConfig), (config.EnvConf, env.EnvConfig),
+                                             (config.TrackingConf, TrackingConfig)])
 def test_schema_has_the_library_fields_and_defaults(schema, library):
     ds, dl = defaults(schema), defaults(library)
     assert set(ds) - set(dl) <= SCHEMA_ONLY
     assert set(dl) - set(ds) <= LIBRARY_ONLY
     differ = {k for k in set(ds) & set(dl) if plain(ds[k]) != plain(dl[k])}
     assert differ <= DIFFERENT_DEFAULT, {k: (ds[k], dl[k]) for k in differ}
+
+
+def test_a_new_library_field_reaches_the_schema_with_its_default():
+    @dataclasses.dataclass(frozen=True)
+    class Library:
+        widths: tuple[int, ...] = (3, 4)
+        rate: float = 0.5
+        label: str | None = None
+
+    schema = config.schema_of(Library, name="LibrarySchema")
+    node = OmegaConf.structured(schema)
+    assert list(node.widths) == [3, 4] and node.rate == 0.5 and node.label is None
+    node.widths = [7]
+    built = config.library_config(Library, OmegaConf.to_object(node))
+    assert built == Library(widths=(7,), rate=0.5, label=None)
+
+
+@pytest.fixture(scope="module")
+def hydra_compose():
+    config.register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        yield lambda overrides: compose(config_name="config", overrides=overrides)
+
+
+AGENTS = {  # group file -> (methods it runs, what it observes)
+    "paper": (["one_step", "filtered"], "paper"),
+    "dqn": (["one_step"], "paper"),
+    "nstep": (["n_step"], "paper"),
+    "delay_shifted": (["delay_shifted"], "paper"),
+    "filtered": (["filtered"], "paper"),
+    "delay_aware": (["one_step"], "pending"),
+    "delay_predicted": (["one_step"], "predicted"),
+}
+
+
+def test_every_agent_group_is_listed_here():
+    assert {p.stem for p in (ROOT / "conf" / "agent").glob("*.yaml")} == set(AGENTS)
+
+
+@pytest.mark.parametrize("experiment", [None, "smoke", "paper", "paper_matched", "generalisation"])
+@pytest.mark.parametrize("agent", sorted(AGENTS))
+def test_agent_x_runs_learner_x_under_every_experiment(hydra_compose, agent, experiment):
+    from jaxrl_delay.run.experiment import build_structure  # noqa: F401  (import check only)
+
+    overrides = [f"agent={agent}"] + ([f"experiment={experiment}"] if experiment else [])
+    cfg = OmegaConf.to_object(hydra_compose(overrides))
+    methods, observe = AGENTS[agent]
+    assert cfg.agent.name == agent and list(cfg.agent.methods) == methods and cfg.agent.observe == observe
+    env_config, _, _ = config.validate(cfg)
+    assert env_config.observe_pending == (observe == "pending")
+    assert env_config.observe_predicted == (observe == "predicted")
+
+
+def test_the_main_job_compares_the_papers_two_learners(hydra_compose):
+    cfg = hydra_compose([])
+    assert cfg.agent.name == "paper" and list(cfg.agent.methods) == ["one_step", "filtered"]
+
+
+def test_each_group_writes_only_its_own_node():
+    """A group file that writes another group's keys is overridden silently by whichever comes
+    later in the defaults list; only experiments (which compose groups) are global."""
+    for group in ("agent", "grid", "structure", "ground_motion"):
+        for path in (ROOT / "conf" / group).glob("*.yaml"):
+            assert "@package _global_" not in path.read_text(), path

@@ -12,9 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from _probes import ConstantRewardEnv
+from _reference import Batch, td_loss, update
+from _reference import sample as replay_sample
 
 from jaxrl_delay.learn import dqn, replay
-from jaxrl_delay.learn.replay import Batch
 from jaxrl_delay.learn.trainer import TrainSpec
 
 # --------------------------------------------------------------------------
@@ -89,7 +90,7 @@ def _hand_loss(online, target, batch, loss, delta, double):
 def test_td_loss_matches_hand_computation(tiny, loss, delta, double):
     online, target, batch = tiny
     cfg = dqn.DQNConfig(hidden=(3,), loss=loss, huber_delta=delta, double=double)
-    got, q_mean = dqn.td_loss(online, target, batch, NET, cfg)
+    got, q_mean = td_loss(online, target, batch, NET, cfg)
     want, want_q, errors = _hand_loss(online, target, batch, loss, delta, double)
     if loss == "huber":  # the batch must exercise both huber branches
         assert np.any(np.abs(errors) <= delta) and np.any(np.abs(errors) > delta)
@@ -100,12 +101,12 @@ def test_td_loss_matches_hand_computation(tiny, loss, delta, double):
 def test_double_dqn_evaluates_the_online_argmax_with_the_target_net(tiny):
     """Double and plain DQN differ on this batch, and only through the argmax choice."""
     online, target, batch = tiny
-    plain = dqn.td_loss(online, target, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared"))[0]
-    double = dqn.td_loss(online, target, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared", double=True))[0]
+    plain = td_loss(online, target, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared"))[0]
+    double = td_loss(online, target, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared", double=True))[0]
     assert abs(float(plain) - float(double)) > 1e-4
     # With online == target params the two rules coincide.
-    same_p = dqn.td_loss(online, online, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared"))[0]
-    same_d = dqn.td_loss(online, online, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared", double=True))[0]
+    same_p = td_loss(online, online, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared"))[0]
+    same_d = td_loss(online, online, batch, NET, dqn.DQNConfig(hidden=(3,), loss="squared", double=True))[0]
     assert float(same_p) == float(same_d)
 
 
@@ -113,10 +114,10 @@ def test_loss_gradient_treats_the_target_as_a_constant(tiny):
     """grad td_loss == grad of 0.5 (Q(s,a) - y)^2 with y computed beforehand (even with target == online)."""
     online, _, batch = tiny
     cfg = dqn.DQNConfig(hidden=(3,), loss="squared", double=True)
-    grad = jax.grad(lambda p: dqn.td_loss(p, online, batch, NET, cfg)[0])(online)
+    grad = jax.grad(lambda p: td_loss(p, online, batch, NET, cfg)[0])(online)
     # With target_params also being differentiated (the same pytree), the target must not
     # contribute: compare with an explicitly constant target.
-    grad_tied = jax.grad(lambda p: dqn.td_loss(p, p, batch, NET, cfg)[0])(online)
+    grad_tied = jax.grad(lambda p: td_loss(p, p, batch, NET, cfg)[0])(online)
     q_next = NET.apply(online, batch.bootstrap_obs)
     best = jnp.argmax(q_next, axis=-1)
     y = batch.partial_return + batch.bootstrap_weight * jnp.take_along_axis(q_next, best[:, None], -1)[:, 0]
@@ -136,14 +137,14 @@ def test_update_takes_one_optimiser_step_downhill(tiny):
     cfg = dqn.DQNConfig(hidden=(3,), loss="squared", optimizer="sgd", learning_rate=1e-2, max_grad_norm=1e6)
     opt = dqn.make_optimizer(cfg)
     state = dqn.LearnerState(params=online, target_params=target, opt_state=opt.init(online))
-    new, loss, q_mean = dqn.update(state, batch, NET, opt, cfg)
+    new, loss, q_mean = update(state, batch, NET, opt, cfg)
     before, want_q, _ = _hand_loss(online, target, batch, "squared", 1.0, False)
     np.testing.assert_allclose(float(loss), before, rtol=1e-5)  # the loss reported is the pre-step loss
     np.testing.assert_allclose(float(q_mean), want_q, rtol=1e-5, atol=1e-6)
-    after = float(dqn.td_loss(new.params, target, batch, NET, cfg)[0])
+    after = float(td_loss(new.params, target, batch, NET, cfg)[0])
     assert after < before
     # Plain SGD: params move by exactly -lr * grad; the target net is untouched.
-    grad = jax.grad(lambda p: dqn.td_loss(p, target, batch, NET, cfg)[0])(online)
+    grad = jax.grad(lambda p: td_loss(p, target, batch, NET, cfg)[0])(online)
     for p0, p1, g in zip(jax.tree.leaves(online), jax.tree.leaves(new.params), jax.tree.leaves(grad)):
         np.testing.assert_allclose(np.asarray(p1), np.asarray(p0 - 1e-2 * g), rtol=1e-5, atol=1e-7)
     for a, b in zip(jax.tree.leaves(new.target_params), jax.tree.leaves(target)):
@@ -155,7 +156,7 @@ def test_gradient_clipping_bounds_the_step(tiny):
     cfg = dqn.DQNConfig(hidden=(3,), loss="squared", optimizer="sgd", learning_rate=1.0, max_grad_norm=1e-3)
     opt = dqn.make_optimizer(cfg)
     state = dqn.LearnerState(params=online, target_params=target, opt_state=opt.init(online))
-    new, _, _ = dqn.update(state, batch, NET, opt, cfg)
+    new, _, _ = update(state, batch, NET, opt, cfg)
     step = np.sqrt(sum(float(jnp.sum((a - b) ** 2)) for a, b in zip(jax.tree.leaves(new.params), jax.tree.leaves(online))))
     np.testing.assert_allclose(step, 1e-3, rtol=1e-4)
 
@@ -322,7 +323,7 @@ def test_replay_samples_only_filled_episodes_and_the_stored_bootstrap_obs():
     buf = replay.init(4, T_STEPS, 2)
     for marker in (1, 2):  # markers != 0, so an empty (all-zero) slot would be visible
         buf = replay.add_episode(buf, *(jnp.asarray(x) for x in _episode(marker)))
-    sample = jax.jit(replay.sample, static_argnums=2)
+    sample = jax.jit(replay_sample, static_argnums=2)
     batch = sample(buf, jax.random.PRNGKey(0), 400)
     markers, ts = _check_batch(batch, {1, 2})
     # Uniform over the 2 x T stored transitions: every one appears in 400 draws.
@@ -337,8 +338,8 @@ def test_replay_samples_only_filled_episodes_and_the_stored_bootstrap_obs():
 def test_replay_sample_depends_on_the_key_only():
     buf = replay.init(2, T_STEPS, 2)
     buf = replay.add_episode(buf, *(jnp.asarray(x) for x in _episode(1)))
-    a = replay.sample(buf, jax.random.PRNGKey(3), 32)
-    b = replay.sample(buf, jax.random.PRNGKey(3), 32)
-    c = replay.sample(buf, jax.random.PRNGKey(4), 32)
+    a = replay_sample(buf, jax.random.PRNGKey(3), 32)
+    b = replay_sample(buf, jax.random.PRNGKey(3), 32)
+    c = replay_sample(buf, jax.random.PRNGKey(4), 32)
     assert np.array_equal(np.asarray(a.obs), np.asarray(b.obs))
     assert not np.array_equal(np.asarray(a.obs), np.asarray(c.obs))

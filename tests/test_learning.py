@@ -424,7 +424,7 @@ def test_structural_env_trains_finitely_and_runs_compile_once():
     states, m2 = chunk(states, runs, 2, 2)
     jax.block_until_ready(states)
     assert _TRACES["step"] == traced, "the second chunk retraced"
-    assert chunk._cache_size() == 1 and init._cache_size() == 1
+    assert chunk.jitted._cache_size() == 1 and init._cache_size() == 1
 
     metrics = jax.device_get(jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=1), m1, m2))
     for key, value in metrics.items():
@@ -445,3 +445,43 @@ def test_structural_env_trains_finitely_and_runs_compile_once():
     assert len(set(r0[:, 0].tolist())) == len(delays)
     # Learning happened: parameters moved from their initial values.
     assert trees_differ(jax.device_get(init(runs).learner.params), jax.device_get(states.learner.params))
+
+
+# --------------------------------------------------------------------------
+# The env contract: per-step keys, termination and truncation
+# --------------------------------------------------------------------------
+
+
+def test_a_random_env_gets_fresh_keys_learns_and_its_seeds_reproduce():
+    """KeyedCueEnv draws every cue from the key of its step: Q* = +-1 is learned, two trainings
+    with the same seeds agree bit for bit, and cue sequences differ across seeds and episodes."""
+    spec = TrainSpec(env=P.KeyedCueEnv(episode_steps=32), agent=probe_agent(gamma=0.0), n_episodes=16)
+    seeds = [0, 1]
+    runs = make_runs(P.params_for(seeds), [targets.one_step(0.0, 2)] * 2, seeds)
+    states, metrics = train_runs(spec, runs)
+    q = np.asarray(P.batched_q(spec.network, states.learner.params, CUE_OBS))
+    assert np.abs(q - np.where(np.eye(2, dtype=bool), 1.0, -1.0)[None]).max() <= 0.15
+    again, again_metrics = train_runs(spec, runs, chunks=(5, 11))
+    assert_trees_equal(states, again)
+    assert_trees_equal(metrics, again_metrics)
+    cues = states.replay.obs[..., 1]  # (runs, slots, T + 1)
+    assert not np.array_equal(cues[0], cues[1])  # seeds
+    assert not np.array_equal(cues[0, 0], cues[0, 1])  # episodes of one run
+
+
+@pytest.mark.parametrize("terminate,q_star", [(True, 1.0), (False, 10.0)])
+def test_termination_stops_bootstrapping_and_truncation_bootstraps(terminate, q_star):
+    """One step per episode, reward 1, g = 0.9: terminated, Q* = 1; truncated, Q* = 1 / (1 - g) = 10.
+    The trainer's time limit (8 steps) is never reached: the env's own flags end each episode."""
+    g = 0.9
+    spec = TrainSpec(env=P.EndingEnv(terminate=terminate, end_step=1, episode_steps=8),
+                     agent=probe_agent(gamma=g, learning_rate=1e-2, batch_size=16), n_episodes=150)
+    seeds = [0, 1]
+    states, metrics = train_runs(spec, make_runs(P.params_for(seeds), [targets.n_step(3, g, 4)] * 2, seeds))
+    q = np.asarray(P.batched_q(spec.network, states.learner.params, [[1.0]]))[:, 0]
+    print(f"ending env (terminate={terminate}) Q:", q.round(3).tolist())
+    np.testing.assert_allclose(q, q_star, rtol=0.05)
+    assert np.all(metrics["length"] == 1)
+    assert np.all(metrics["return"] == 1.0) and np.all(metrics["mean_reward"] == 1.0)
+    filled = spec.n_episodes  # the ring (1250 slots) has not wrapped
+    assert np.all(states.replay.length[:, :filled] == 1) and np.all(states.replay.length[:, filled:] == 0)

@@ -46,7 +46,7 @@ def test_smoke_experiment_writes_every_output(tmp_path):
                  "results.json", "fig_responses.png", "fig_training_reward.png", "fig_filters.png"):
         assert (out / name).stat().st_size > 0, name
     resolved = OmegaConf.load(out / "config_resolved.yaml")
-    assert resolved.name == "smoke" and list(resolved.grid.methods) == ["one_step", "filtered"]
+    assert resolved.name == "smoke" and list(resolved.agent.methods) == ["one_step", "filtered"]
     rows = (out / "results.csv").read_text().splitlines()
     delays, methods, quantities = 3, 2 + 2, 3  # two learners + LQR with and without predictor
     assert len(rows) - 1 == delays * methods * quantities
@@ -74,7 +74,7 @@ def test_killed_run_resumes_to_identical_numbers(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "jaxrl_delay", *TINY, f"hydra.run.dir={out}"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    checkpoint = out / "checkpoint.msgpack"
+    checkpoint = out / "checkpoint.ckpt"
     deadline = time.time() + 300
     while not checkpoint.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
@@ -119,7 +119,7 @@ def test_hydra_refuses_wrong_types_and_unknown_keys(hydra_compose, overrides, ke
         (["grid.delays=[0.0,100.0]"], "grid.delays"),
         (["grid.delays=[0.005]"], "whole number"),
         (["grid.seeds=[]"], "grid.seeds"),
-        (["grid.methods=[sarsa]"], "grid.methods"),
+        (["agent.methods=[sarsa]"], "agent.methods"),
         (["agent.train_every=7"], "agent.train_every"),
         (["agent.batch_size=0"], "agent.batch_size"),
         (["env.force_penalty=-1"], "env.force_penalty"),
@@ -143,7 +143,7 @@ def test_bad_value_exits_with_a_message_before_compiling(tmp_path):
     proc = run_main(["experiment=smoke", "grid.delays=[0.0,50.0]"], tmp_path / "bad", timeout=120)
     assert proc.returncode == 2
     assert "grid.delays" in proc.stderr and "50.0" in proc.stderr
-    assert not (tmp_path / "bad" / "checkpoint.msgpack").exists()
+    assert not (tmp_path / "bad" / "checkpoint.ckpt").exists()
     assert time.time() - t0 < 60
 
 
@@ -159,7 +159,7 @@ def test_submitit_local_runs_a_ready_sweep_and_writes_its_table(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     sweep_dir = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "jaxrl_delay", "-m", "--config-dir", "sweeps", "--config-name", "target_scaling",
-           *TINY, "train.episodes=2", "grid.delays=[0.0]", "grid.methods=[filtered]", "eval.chance_level=false",
+           *TINY, "train.episodes=2", "grid.delays=[0.0]", "agent.methods=[filtered]", "eval.chance_level=false",
            "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10", f"hydra.sweep.dir={sweep_dir}"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -179,7 +179,7 @@ def test_generalisation_protocol_trains_on_fresh_draws_and_scores_held_out(tmp_p
     require_records()
     out = tmp_path / "gen"
     args = ["experiment=generalisation", "env.episode_steps=200", "grid.seeds=[0]", "grid.delays=[0.0]",
-            "grid.methods=[one_step]", "train.episodes=3", "agent.buffer_transitions=400", "figures=false",
+            "agent.methods=[one_step]", "train.episodes=3", "agent.buffer_transitions=400", "figures=false",
             "eval.chance_level=false", "eval.lqr=false", "agent.epsilon_start=0.0", "agent.epsilon_end=0.0",
             "agent.learning_starts_episodes=5"]
     proc = run_main(args, out, env={**os.environ, "JAXRL_DELAY_RECORDS": str(ROOT.parent / "shared" / "data" / "records")})
@@ -195,3 +195,15 @@ def test_generalisation_protocol_trains_on_fresh_draws_and_scores_held_out(tmp_p
     rows = list(csv.DictReader(open(out / "learning_curves.csv")))
     peaks = {row["peak_displacement"] for row in rows}
     assert len(peaks) == 3
+
+
+def test_a_missing_record_is_a_one_line_error_naming_the_key_and_path(tmp_path):
+    missing = tmp_path / "nowhere" / "RSN0_MISSING.AT2"
+    proc = run_main(["experiment=smoke", f"eval.records=[{missing}]"], tmp_path / "out", timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    (line,) = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert line.startswith("error: eval.records[0]:") and str(missing) in line
+    proc = run_main(["experiment=smoke", f"ground_motion.source={missing}"], tmp_path / "out2", timeout=120)
+    assert proc.returncode == 2 and "ground_motion.source" in proc.stderr and str(missing) in proc.stderr
+    assert not (tmp_path / "out" / "checkpoint.ckpt").exists()

@@ -1,4 +1,4 @@
-"""Tests for jaxrl_delay.analysis.stats (fast: numpy/scipy only)."""
+"""Tests for jaxrl_delay.stats (fast: numpy/scipy only)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from jaxrl_delay.analysis import stats
-from jaxrl_delay.analysis.stats import (
+from jaxrl_delay import stats
+from jaxrl_delay.stats import (
     Interval,
     best_of,
     best_of_selected,

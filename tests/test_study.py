@@ -40,15 +40,14 @@ def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
 
 def test_parts_run_what_their_description_says(composed_parts):
     spec, cfgs = composed_parts
-    # The experiment group sets grid.methods after the agent group: the part must override it again.
-    assert list(cfgs["delay_aware"].grid.methods) == ["one_step"]
-    assert cfgs["delay_aware"].env.observe_pending is True
-    assert list(cfgs["delay_predicted"].grid.methods) == ["one_step"]
-    assert cfgs["delay_predicted"].env.observe_predicted is True
-    assert cfgs["delay_predicted"].env.observe_pending is False
-    assert set(cfgs["methods"].grid.methods) == {"one_step", "n_step", "delay_shifted", "filtered"}
+    # agent=X on the command line wins over the experiment's own agent choice.
+    assert list(cfgs["delay_aware"].agent.methods) == ["one_step"]
+    assert cfgs["delay_aware"].agent.observe == "pending"
+    assert list(cfgs["delay_predicted"].agent.methods) == ["one_step"]
+    assert cfgs["delay_predicted"].agent.observe == "predicted"
+    assert set(cfgs["methods"].agent.methods) == {"one_step", "n_step", "delay_shifted", "filtered"}
     for name in ("ablation_unscaled", "ablation_p05", "ablation_p30", "ablation_geometric_bootstrap"):
-        assert list(cfgs[name].grid.methods) == ["filtered"], name
+        assert list(cfgs[name].agent.methods) == ["filtered"], name
         assert spec[name]["against"]["part"] == "methods"
     assert cfgs["ablation_sync50"].agent.target_period_episodes == 50
     assert cfgs["ablation_p05"].target.filter_threshold == pytest.approx(0.05)

@@ -1,7 +1,3 @@
-# @package _global_
-agent:
-  name: nstep
-grid:
-  methods: [n_step]
-target:
-  n_step: 10
+# n-step DQN (n = target.n_step, 10 by default).
+name: nstep
+methods: [n_step]

@@ -4,10 +4,9 @@ defaults:
   - override /ground_motion: synthetic
 name: generalisation
 protocol: held_out
-# A fresh synthetic motion every chunk: one episode per chunk makes it every episode.
-train: {chunk_episodes: 1, checkpoint_every_chunks: 10}
+# A fresh synthetic motion every episode, drawn inside the training program from the run's key.
 eval:
-  every_chunks: 10
+  every_episodes: 10
   records:
     - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN260.AT2
     - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN345.AT2

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import stats
+from .. import stats
 
 # The paper's Tables 2-4 ("Original" = one-step DQN, "Enhanced" = filtered), in its units:
 # displacement cm, velocity m/s, acceleration m/s^2; improvement in percent.
@@ -243,20 +243,6 @@ def write_csv(path: Path, rows: list[dict]) -> None:
         writer.writerows(rows)
 
 
-def write_learning_curves(path: Path, runs: list[dict], history: dict) -> None:
-    """One row per (run, episode) with every logged metric."""
-    names = sorted(history)
-    n_runs, n_episodes = np.asarray(history[names[0]]).shape
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["run", "method", "delay_s", "seed", "episode", *names])
-        for i in range(len(runs)):
-            r = runs[i]
-            for e in range(n_episodes):
-                w.writerow([i, r["method"], r["delay_s"], r["seed"], e,
-                            *(f"{float(history[k][i, e]):.6g}" for k in names)])
-
-
 # ----------------------------------------------------------------------------- figures
 
 
@@ -366,3 +352,27 @@ def write_report(out_dir: Path, results: dict) -> dict:
              f"(training {results['timings']['train_s']:.0f} s at {results['timings']['env_steps_per_s']:.0f} env-steps/s).\n")
     (out_dir / "results.md").write_text(md.getvalue())
     return {"rows": rows, "paired": paired}
+
+
+FIGURE_DATA = "figure_data.npz"  # written by jaxrl_delay.run.outputs
+
+
+def write_figures(out_dir: Path, results: dict) -> None:
+    """The training-reward, response and filter figures of a finished run folder, drawn from
+    its ``results.json`` and ``figure_data.npz`` (no JAX needed)."""
+    out_dir = Path(out_dir)
+    runs = results["runs"]
+    with np.load(out_dir / FIGURE_DATA) as data:
+        figure_training_reward(out_dir / "fig_training_reward.png", runs, {"mean_reward": data["mean_reward"]})
+        disp = data["displacement"]
+        # One seed per (method, delay): the median peak, so the figure is typical, not the best.
+        controlled = {}
+        for method in dict.fromkeys(r["method"] for r in runs):
+            for delay in dict.fromkeys(r["delay_s"] for r in runs):
+                idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
+                peaks = np.abs(disp[idx]).max(axis=1)
+                controlled[(method, delay)] = disp[idx[int(np.argsort(peaks)[len(idx) // 2])]]
+        figure_responses(out_dir / "fig_responses.png", data["time"], data["uncontrolled_displacement"], controlled)
+    if results["filters"]:
+        figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()},
+                       results["control_dt"])

@@ -29,7 +29,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import report, stats
+from .. import stats
+from . import report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,26 +50,26 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
     # Ablations that change both learners run both; those that only touch the filtered target run the
     # filtered learner alone: its one-step partner would repeat the `methods` part's run (random streams
     # depend on the seed alone, train.run_key), so the report pairs it with that run instead.
-    both = ["experiment=paper_matched", *common, two_delays, "grid.methods=[one_step,filtered]", "eval.lqr=false"]
-    filtered_only = ["experiment=paper_matched", *common, two_delays, "grid.methods=[filtered]", "eval.lqr=false"]
+    both = ["experiment=paper_matched", *common, two_delays, "agent.methods=[one_step,filtered]", "eval.lqr=false"]
+    filtered_only = ["experiment=paper_matched", *common, two_delays, "agent.methods=[filtered]", "eval.lqr=false"]
     return {
         "methods": {
             "about": "paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
                   "every learner that shares one program",
-            "overrides": ["experiment=paper_matched", *common, "grid.methods=[one_step,n_step,delay_shifted,filtered]",
+            "overrides": ["experiment=paper_matched", *common, "agent.methods=[one_step,n_step,delay_shifted,filtered]",
                        held]},
         "paper_structure": {
             "about": "the structure exactly as the paper states it (T = 0.1 s, damping ratio 0.994), delay 0",
-            "overrides": ["experiment=paper", *common, "grid.delays=[0.0]", "grid.methods=[one_step,filtered]"]},
+            "overrides": ["experiment=paper", *common, "grid.delays=[0.0]", "agent.methods=[one_step,filtered]"]},
         "synthetic_training": {
             "about": "held-out protocol: trained on a fresh synthetic motion every episode, scored on real records",
-            "overrides": ["experiment=generalisation", *common, two_delays, "grid.methods=[one_step,filtered]"]},
+            "overrides": ["experiment=generalisation", *common, two_delays, "agent.methods=[one_step,filtered]"]},
         "delay_aware": {
             "about": "one-step DQN that observes the forces in flight (a separate program: 500 more inputs at 5 s). "
                      "At delay 0 nothing is in flight; at 10 s it would observe 1000 more inputs and train about 16x "
                      "slower than the plain learner on this CPU, so the study runs it at 5 s (delay_predicted covers "
                      "10 s with 2 inputs)",
-            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware", "grid.methods=[one_step]",
+            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware",
                           "grid.delays=[5.0]", held,
                        "eval.lqr=false"],
             "method_label": "delay-aware DQN (one-step, observes the forces in flight)",
@@ -76,7 +77,7 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
         "delay_predicted": {
             "about": "one-step DQN that observes the Smith predictor's state instead: the displacement and velocity "
                      "the forces in flight will have produced when its own command first acts (2 more inputs)",
-            "overrides": ["experiment=paper_matched", *common, "agent=delay_predicted", "grid.methods=[one_step]",
+            "overrides": ["experiment=paper_matched", *common, "agent=delay_predicted",
                           "grid.delays=[5.0,10.0]", held, "eval.lqr=false"],
             "method_label": "delay-aware DQN, predicted state (one-step, observes u, v predicted through the delay)",
             "against": {"part": "methods", "method": "one_step"}},

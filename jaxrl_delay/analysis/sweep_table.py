@@ -21,8 +21,9 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
+from .. import stats
 from ..files import write_text_atomic
-from . import report, stats
+from . import report
 
 
 def _job_overrides(job_dir: Path) -> dict[str, str]:

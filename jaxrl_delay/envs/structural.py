@@ -251,8 +251,9 @@ class Env:
             parts.append(self.predicted_response(x, line, params) / params.obs_scale[jnp.array([0, 3])])
         return jnp.concatenate(parts) if len(parts) > 1 else base
 
-    def peak_summary(self, info, params: EnvParams) -> dict:
-        """Per-step magnitudes whose episode maxima the trainer logs (monitored floor)."""
+    def step_metrics(self, info, params: EnvParams) -> dict:
+        """Per-step magnitudes whose episode maxima the trainer logs (monitored floor); the
+        optional hook of :class:`jaxrl_delay.envs.contract.HasStepMetrics`."""
         m = params.monitored
         return {
             "displacement": jnp.abs(info["displacement"][m]),

@@ -19,8 +19,6 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from .replay import Batch
-
 
 @dataclasses.dataclass(frozen=True)
 class DQNConfig:
@@ -130,34 +128,6 @@ def epsilon(config: DQNConfig, episode, n_episodes: int):
 def epsilon_greedy(q_values, eps, uniform, random_action):
     """Pick argmax Q with probability 1 - eps, else the pre-drawn random action."""
     return jnp.where(uniform < eps, random_action, jnp.argmax(q_values, axis=-1))
-
-
-def td_loss(params, target_params, batch: Batch, network: QNetwork, config: DQNConfig):
-    q = network.apply(params, batch.obs)
-    q_taken = jnp.take_along_axis(q, batch.actions[:, None], axis=-1)[:, 0]
-    q_next_target = network.apply(target_params, batch.bootstrap_obs)
-    if config.double:
-        best = jnp.argmax(network.apply(params, batch.bootstrap_obs), axis=-1)
-        next_value = jnp.take_along_axis(q_next_target, best[:, None], axis=-1)[:, 0]
-    else:
-        next_value = jnp.max(q_next_target, axis=-1)
-    target = jax.lax.stop_gradient(batch.partial_return + batch.bootstrap_weight * next_value)
-    error = q_taken - target
-    if config.loss == "huber":
-        loss = optax.huber_loss(error, delta=config.huber_delta)
-    else:
-        loss = 0.5 * error**2
-    return jnp.mean(loss), jnp.mean(q_taken)
-
-
-def update(state: LearnerState, batch: Batch, network: QNetwork, optimizer, config: DQNConfig):
-    """One gradient step. Returns (state, loss, mean Q of the taken actions)."""
-    (loss, q_mean), grads = jax.value_and_grad(td_loss, has_aux=True)(
-        state.params, state.target_params, batch, network, config
-    )
-    updates, opt_state = optimizer.update(grads, state.opt_state, state.params)
-    params = optax.apply_updates(state.params, updates)
-    return state.replace(params=params, opt_state=opt_state), loss, q_mean
 
 
 # --------------------------------------------------------------------------

@@ -26,6 +26,7 @@ class EpisodeReplay:
     partial_return: jnp.ndarray  # (E, T) weighted reward sum of each step's target
     bootstrap_index: jnp.ndarray  # (E, T) int32 index into obs[e] of the bootstrap state
     bootstrap_weight: jnp.ndarray  # (E, T)
+    length: jnp.ndarray  # (E,) int32 steps each episode lasted (T unless it ended early); 0: empty slot
     count: jnp.ndarray  # int32 episodes added so far
 
 
@@ -42,12 +43,15 @@ def init(capacity_episodes: int, episode_steps: int, obs_size: int, dtype=jnp.fl
         partial_return=jnp.zeros((e, t), dtype),
         bootstrap_index=jnp.zeros((e, t), jnp.int32),
         bootstrap_weight=jnp.zeros((e, t), dtype),
+        length=jnp.zeros((e,), jnp.int32),
         count=jnp.zeros((), jnp.int32),
     )
 
 
-def add_episode(replay: EpisodeReplay, obs, actions, partial_return, bootstrap_index, bootstrap_weight):
-    """Write one episode into the oldest slot."""
+def add_episode(replay: EpisodeReplay, obs, actions, partial_return, bootstrap_index, bootstrap_weight, length=None):
+    """Write one episode into the oldest slot; ``length`` (default T): the steps it lasted, the
+    rest of its T rows are never sampled."""
+    length = replay.actions.shape[1] if length is None else length
     slot = replay.count % replay.actions.shape[0]
     put = lambda buf, value: jax.lax.dynamic_update_index_in_dim(buf, value.astype(buf.dtype), slot, 0)  # noqa: E731
     return EpisodeReplay(
@@ -56,61 +60,30 @@ def add_episode(replay: EpisodeReplay, obs, actions, partial_return, bootstrap_i
         partial_return=put(replay.partial_return, partial_return),
         bootstrap_index=put(replay.bootstrap_index, bootstrap_index),
         bootstrap_weight=put(replay.bootstrap_weight, bootstrap_weight),
+        length=replay.length.at[slot].set(jnp.asarray(length, jnp.int32)),
         count=replay.count + 1,
     )
 
 
-@struct.dataclass
-class Batch:
-    obs: jnp.ndarray
-    actions: jnp.ndarray
-    partial_return: jnp.ndarray
-    bootstrap_weight: jnp.ndarray
-    bootstrap_obs: jnp.ndarray
-
-
-def sample(replay: EpisodeReplay, key, batch_size: int) -> Batch:
-    """Uniform over the stored transitions (episodes are equally long)."""
-    capacity, steps = replay.actions.shape
-    filled = jnp.clip(replay.count, 1, capacity)
-    key_e, key_t = jax.random.split(key)
-    e = jax.random.randint(key_e, (batch_size,), 0, filled)
-    t = jax.random.randint(key_t, (batch_size,), 0, steps)
-    boot = replay.bootstrap_index[e, t]
-    return Batch(
-        obs=replay.obs[e, t],
-        actions=replay.actions[e, t],
-        partial_return=replay.partial_return[e, t],
-        bootstrap_weight=replay.bootstrap_weight[e, t],
-        bootstrap_obs=replay.obs[e, boot],
-    )
-
-
 # --------------------------------------------------------------------------
-# The trainer's fast path (see jaxrl_delay.learn.trainer): a whole episode's samples are drawn at
-# once, as flat transition indices ``e * T + t``, and served from tables built once per
-# episode. The distribution is that of :func:`sample`: uniform over the stored transitions.
+# Sampling (see jaxrl_delay.learn.update): a whole episode's samples are drawn at once, as flat
+# transition indices ``e * T + t``, and served from tables built once per episode.
 # --------------------------------------------------------------------------
 
 
 def draw_transitions(replay: EpisodeReplay, key, shape) -> jnp.ndarray:
-    """Flat indices ``e * T + t`` (int32, of the given shape), uniform over the filled episodes."""
-    capacity, steps = replay.actions.shape
-    filled = jnp.clip(replay.count, 1, capacity)
-    return jax.random.randint(key, shape, 0, filled * steps)
+    """Flat indices ``e * T + t`` (int32, of the given shape), uniform over the stored transitions.
 
-
-def batch_at(replay: EpisodeReplay, index) -> Batch:
-    """The :class:`Batch` of the flat transition indices ``index`` (as :func:`sample` builds it)."""
+    One integer ``i`` is drawn uniformly below the number of stored transitions and mapped to the
+    ``i``-th transition in slot order: when every episode is T steps long this is ``e * T + t = i``
+    itself, so full-length episodes draw exactly what a plain uniform index over ``E * T`` draws.
+    """
     steps = replay.actions.shape[1]
-    e, t = index // steps, index % steps
-    return Batch(
-        obs=replay.obs[e, t],
-        actions=replay.actions[e, t],
-        partial_return=replay.partial_return[e, t],
-        bootstrap_weight=replay.bootstrap_weight[e, t],
-        bootstrap_obs=replay.obs[e, replay.bootstrap_index[e, t]],
-    )
+    ends = jnp.cumsum(replay.length)
+    i = jax.random.randint(key, shape, 0, jnp.maximum(ends[-1], 1))
+    slot = jnp.searchsorted(ends, i, side="right").astype(jnp.int32)
+    start = (ends - replay.length)[slot]
+    return slot * steps + (i - start)
 
 
 def flat_obs(replay: EpisodeReplay) -> jnp.ndarray:

@@ -239,12 +239,13 @@ def stack(specs: Sequence[TargetSpec]) -> TargetSpec:
 # --------------------------------------------------------------------------
 
 
-def _bootstrap(spec: TargetSpec, T: int, terminated):
-    """bootstrap_index, bootstrap_weight and window weight sums (T,) for one episode."""
+def _bootstrap(spec: TargetSpec, T: int, terminated, length):
+    """bootstrap_index, bootstrap_weight and steps left m (T,) for one episode of ``length`` steps
+    (rows at t >= length are padding: m is clipped to 1 there)."""
     l_max = spec.reward_weights.shape[-1]
     k = spec.bootstrap_offset
     t = jnp.arange(T, dtype=jnp.int32)
-    m = T - t  # steps left, 1..T
+    m = T - t if length is None else jnp.maximum(length - t, 1)  # steps left, 1..T
     index = t + jnp.minimum(k, m)
     b = spec.truncation_weights[jnp.minimum(m, l_max)]
     weight = jnp.where(m >= k, spec.bootstrap_weight, b)
@@ -260,15 +261,20 @@ def _window_sums(spec: TargetSpec, m):
     return csum[jnp.minimum(m, l_max)]
 
 
-def episode_targets(rewards, spec: TargetSpec, terminated):
+def episode_targets(rewards, spec: TargetSpec, terminated, length=None):
     """Partial returns, bootstrap indices and bootstrap weights for one episode (FFT path).
 
-    ``rewards`` is ``(T,)`` (static T), ``terminated`` a traced bool scalar. Returns
+    ``rewards`` is ``(T,)`` (static T), ``terminated`` a traced bool scalar, ``length`` (traced
+    int, default T) the steps the episode lasted: it ended after step ``length - 1``, and the
+    rows past it are padding (their rewards are ignored, their targets are never used). Returns
     ``(partial_return (T,) f32, bootstrap_index (T,) i32 into s_0..s_T, bootstrap_weight (T,) f32)``
-    per the rule in the module docstring. Jits and vmaps over episodes and over stacked specs.
+    per the rule in the module docstring, with ``length`` in place of T. Jits and vmaps over
+    episodes and over stacked specs.
     """
     rewards = jnp.asarray(rewards, dtype=jnp.float32)
     T = rewards.shape[0]
+    if length is not None:
+        rewards = jnp.where(jnp.arange(T) < length, rewards, 0.0)
     w = spec.reward_weights.astype(jnp.float32)
     l_max = w.shape[-1]
     # partial[t] = sum_j w_j r_{t+j} with r zero-padded past T-1: because w_j = 0 for j >= k, the zero
@@ -281,11 +287,11 @@ def episode_targets(rewards, spec: TargetSpec, terminated):
     # float32 FFT error scales with the size of the signal, so remove the common offset first (a
     # reward of 2.5 + noise would otherwise carry an error proportional to 2.5) and add
     # mean * (weight sum of the cut window) back exactly.
-    mean = jnp.mean(rewards)
-    centred = rewards - mean
+    mean = jnp.mean(rewards) if length is None else jnp.sum(rewards) / length.astype(jnp.float32)
+    centred = rewards - mean if length is None else jnp.where(jnp.arange(T) < length, rewards - mean, 0.0)
     spectrum = jnp.fft.rfft(centred, n=n_fft) * jnp.conj(jnp.fft.rfft(w, n=n_fft))
     corr = jnp.fft.irfft(spectrum, n=n_fft)[:T].astype(jnp.float32)
-    index, weight, m = _bootstrap(spec, T, terminated)
+    index, weight, m = _bootstrap(spec, T, terminated, length)
     partial = corr + mean * _window_sums(spec, m)
     return partial, index, weight
 
@@ -299,7 +305,7 @@ def episode_targets_direct(rewards, spec: TargetSpec, terminated):
     mean = jnp.mean(rewards)
     padded = jnp.concatenate([rewards - mean, jnp.zeros((l_max,), jnp.float32)])
     windows = padded[jnp.arange(T)[:, None] + jnp.arange(l_max)[None, :]]  # (T, L_MAX)
-    index, weight, m = _bootstrap(spec, T, terminated)
+    index, weight, m = _bootstrap(spec, T, terminated, None)
     partial = jnp.dot(windows, w, precision=jax.lax.Precision.HIGHEST) + mean * _window_sums(spec, m)
     return partial, index, weight
 

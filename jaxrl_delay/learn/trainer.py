@@ -11,14 +11,11 @@ chunk, an episode is a ``lax.scan`` over training rounds: ``train_every`` enviro
 with epsilon-greedy actions, then ``updates_per_step`` gradient updates. When the episode
 ends its targets are computed in one go and the episode joins the replay.
 
-During an episode the replay and the target network do not change (the episode joins the
-replay, and the target net syncs, when it ends). So the episode draws all its updates'
-samples at its start, and computes the target net's part of the target for every stored
-transition in one pass over the replay (large matmuls) instead of once per sampled batch;
-the update loop then gathers (observation, action, target) rows and takes the gradient
-step. Inside the loop the online parameters and the optimiser state are flat vectors (see
-:class:`jaxrl_delay.learn.dqn.FlatParams`). The step is the one :func:`jaxrl_delay.learn.dqn.update`
-takes, up to float rounding.
+The env is known only through its contract (:mod:`jaxrl_delay.envs.contract`): every reset
+and step gets its own key, an episode ends at the first ``terminated`` or ``truncated`` step (or
+the time limit ``episode_steps``), and targets bootstrap through a truncation but not through a
+termination. The update is :class:`jaxrl_delay.learn.update.Update`, chosen when the trainer is
+built; inside the update loop the online parameters and the optimiser state are flat vectors.
 
 Counters that gate work (the episode index: learning starts, target sync, epsilon) are
 *unbatched* arguments, so the ``lax.cond`` they drive stays a real branch under vmap
@@ -30,19 +27,21 @@ resumed from a checkpoint continues bit for bit.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ..envs.structural import Env, EnvParams
+from ..envs.contract import Environment, check_environment, step_metrics_of
 from . import dqn, replay, targets
+from .update import Update, choose
 
 
 @struct.dataclass
 class RunParams:
-    env: EnvParams
+    env: Any  # the env's params pytree (delay included)
     target: targets.TargetSpec
     seed: jnp.ndarray  # uint32/int32
 
@@ -55,13 +54,22 @@ class RunState:
 
 @dataclasses.dataclass(frozen=True)
 class TrainSpec:
-    """Everything static about training: shapes and loop structure."""
+    """Everything static about training: shapes and loop structure.
 
-    env: Env
+    ``env`` follows :class:`jaxrl_delay.envs.contract.Environment`. ``episode_params``, if given,
+    draws each episode's env params from the run's key for that episode and the run's params
+    (``episode_params(key, params) -> params``: domain randomisation, e.g. a fresh synthetic
+    ground motion every episode); it runs inside the training program, so what an episode trains
+    on depends only on the seed and the episode index, never on how episodes are chunked.
+    """
+
+    env: Environment
     agent: dqn.DQNConfig
     n_episodes: int
+    episode_params: Callable | None = None
 
     def __post_init__(self):
+        check_environment(self.env)
         steps = self.env.episode_steps
         if steps % self.agent.train_every:
             raise ValueError(
@@ -78,24 +86,24 @@ class TrainSpec:
     def capacity_episodes(self) -> int:
         return replay.capacity_in_episodes(self.agent.buffer_transitions, self.env.episode_steps)
 
+    def make_update(self, precompute: bool | None = None, pack_obs: bool | None = None) -> Update:
+        """The update this trainer runs; ``None`` lets the sizes choose (see :func:`update.choose`)."""
+        cfg, steps = self.agent, self.env.episode_steps
+        sampled = (steps // cfg.train_every) * cfg.updates_per_step * cfg.batch_size
+        obs_source, target_source = choose(cfg, self.env.observation_size, self.capacity_episodes * (steps + 1),
+                                           sampled, precompute=precompute, pack_obs=pack_obs)
+        params_shape = jax.eval_shape(self.network.init, jax.random.PRNGKey(0),
+                                      jnp.zeros((self.env.observation_size,), jnp.float32))
+        return Update(obs_source, target_source, dqn.FlatParams.of(params_shape), dqn.make_optimizer(cfg), cfg)
+
 
 # Stream ids for fold_in: each random quantity has its own stream.
-_INIT, _EXPLORE_U, _EXPLORE_A, _SAMPLE = 0, 1, 2, 3
+_INIT, _EXPLORE_U, _EXPLORE_A, _SAMPLE, _ENV_STEP, _ENV_RESET, _EPISODE_PARAMS = 0, 1, 2, 3, 4, 5, 7
 
 
 def run_key(seed, episode, stream):
     key = jax.random.fold_in(jax.random.PRNGKey(seed), episode)
     return jax.random.fold_in(key, stream)
-
-
-# Observations up to this size are copied into the per-episode sample table beside the
-# action and the target (one gather per update); larger ones (observe_pending) are gathered
-# from the replay itself, so the table never duplicates a large observation array.
-_PACK_OBS_MAX = 64
-# Precompute the target net's values for the whole replay when it holds at most this many
-# times the transitions an episode samples (per row, the large matmuls of the precomputation
-# cost about what the per-batch ones do; above the ratio, per-batch evaluation does less work).
-_PRECOMPUTE_MAX_RATIO = 1.5
 
 
 def make_train(spec: TrainSpec):
@@ -104,183 +112,140 @@ def make_train(spec: TrainSpec):
     ``train_chunk(state, run_params, first_episode, n_episodes)`` runs ``n_episodes``
     (static) episodes starting at the unbatched integer ``first_episode`` and returns the new
     state and per-episode metrics. vmap both over runs with ``in_axes=(0, 0, None, None)``.
-    ``train_chunk.check_step(learner, replay, index)`` is one update of the same program on the
-    flat transition indices ``index``, for comparison with :func:`jaxrl_delay.learn.dqn.update`.
     """
-    env, cfg = spec.env, spec.agent
-    network = spec.network
-    optimizer = dqn.make_optimizer(cfg)
-    steps = env.episode_steps
-    rounds = steps // cfg.train_every
-    obs_size = env.observation_size
-    act = cfg.activation
-    pack_obs = obs_size <= _PACK_OBS_MAX
-    params_shape = jax.eval_shape(network.init, jax.random.PRNGKey(0), jnp.zeros((obs_size,), jnp.float32))
-    flat = dqn.FlatParams.of(params_shape)
+    program = _Program(spec, spec.make_update(), step_metrics_of(spec.env))
+    return program.init, program.train_chunk
 
-    def init(run: RunParams) -> RunState:
-        key = run_key(run.seed, 0, _INIT)
-        params = network.init(key, jnp.zeros((obs_size,), jnp.float32))
-        learner = dqn.LearnerState(params=params, target_params=params, opt_state=optimizer.init(params))
-        buf = replay.init(spec.capacity_episodes, steps, obs_size)
-        return RunState(learner=learner, replay=buf)
 
-    # The target net's part of the targets: computed for every stored transition once per
-    # episode (``precompute``: one pass over the replay in large matmuls), or per sampled batch
-    # inside the update loop when the replay holds many more transitions than an episode samples.
-    samples = rounds * cfg.updates_per_step * cfg.batch_size
-    precompute = spec.capacity_episodes * (steps + 1) <= _PRECOMPUTE_MAX_RATIO * samples
+@dataclasses.dataclass(frozen=True)
+class _Program:
+    """The training program of one run, as methods over its static parts."""
 
-    def sample_tables(buf: replay.EpisodeReplay, target_params):
-        """What every update of this episode samples from, built once per episode.
+    spec: TrainSpec
+    update: Update
+    step_metrics: Callable
 
-        The replay and the target net are fixed during an episode (the episode joins the
-        replay, and the target net syncs, when it ends). Rows are flat transitions e * T + t:
-        (observation,) action, and either the whole target ``partial_return + bootstrap_weight
-        * max_a Q_target(s_boot, a)`` (``precompute``, plain DQN) or its parts. For double DQN
-        with ``precompute``, Q_target(s, .) of every stored state.
-        """
-        n = buf.actions.size
-        columns = [buf.obs[:, :steps].reshape(n, obs_size)] if pack_obs else []
-        columns.append(buf.actions.reshape(n, 1).astype(jnp.float32))
-        layers = dqn.dense_layers(target_params)
-        if precompute and not cfg.double:
+    def init(self, run: RunParams) -> RunState:
+        spec, obs_size = self.spec, self.spec.env.observation_size
+        params = spec.network.init(run_key(run.seed, 0, _INIT), jnp.zeros((obs_size,), jnp.float32))
+        learner = dqn.LearnerState(params=params, target_params=params, opt_state=self.update.optimizer.init(params))
+        return RunState(learner=learner, replay=replay.init(spec.capacity_episodes, spec.env.episode_steps, obs_size))
 
-            def target(obs, boot, partial, weight):
-                next_value = dqn.max_q(layers, obs, act)
-                return partial + weight * next_value[boot]
+    def episode_env(self, run: RunParams, index):
+        if self.spec.episode_params is None:
+            return run.env
+        return self.spec.episode_params(run_key(run.seed, index, _EPISODE_PARAMS), run.env)
 
-            columns.append(replay.per_episode(target, buf).reshape(n, 1))
-            return {"rows": jnp.concatenate(columns, axis=1)}
-        columns += [buf.partial_return.reshape(n, 1), buf.bootstrap_weight.reshape(n, 1)]
-        tables = {"rows": jnp.concatenate(columns, axis=1), "boot": replay.bootstrap_obs_index(buf)}
-        if precompute:
-            q_next = replay.per_episode(lambda obs, *_: dqn.q_values(layers, obs, act), buf)
-            tables["q_target"] = q_next.reshape(-1, q_next.shape[-1])
-        return tables
-
-    def update(theta, opt_state, tables, buf, target_params, index):
-        """One gradient step on the transitions ``index`` (flat, see replay.draw_transitions)."""
-        rows = tables["rows"][index]
-        if pack_obs:
-            obs, rows = rows[:, :obs_size], rows[:, obs_size:]
-        else:
-            obs = replay.flat_obs(buf)[replay.obs_index(buf, index)]
-        actions = rows[:, 0].astype(jnp.int32)
-        if precompute and not cfg.double:
-            target = rows[:, 1]
-        else:
-            boot = tables["boot"][index]
-            boot_obs = replay.flat_obs(buf)[boot]
-            if not cfg.double:
-                next_value = dqn.max_q(dqn.dense_layers(target_params), boot_obs, act)
-                target = rows[:, 1] + rows[:, 2] * next_value
-            else:
-                if precompute:
-                    q_next = tables["q_target"][boot]
-                else:
-                    q_next = dqn.q_values(dqn.dense_layers(target_params), boot_obs, act)
-                target = dqn.double_target(flat.layers(theta), rows[:, 1], rows[:, 2], q_next, boot_obs, act)
-        return dqn.flat_update(theta, opt_state, flat, obs, actions, target, optimizer, cfg)
-
-    def check_step(learner: dqn.LearnerState, buf: replay.EpisodeReplay, index):
-        """One update of this program's fast path on the flat transitions ``index`` (batch,),
-        for comparison with ``dqn.update`` on ``replay.batch_at(buf, index)``."""
-        tables = sample_tables(buf, learner.target_params)
-        theta, opt_state, loss, q = update(
-            flat.pack(learner.params), flat.pack_state(learner.opt_state), tables, buf, learner.target_params, index
-        )
-        learner = learner.replace(params=flat.unpack(theta, learner.params),
-                                  opt_state=flat.unpack_state(opt_state, learner.opt_state))
-        return learner, loss, q
-
-    def play(state: RunState, run: RunParams, index, eps, learn: bool):
+    def play(self, state: RunState, run: RunParams, env_params, index, eps, learn: bool):
         """The episode's rounds: ``train_every`` env steps, then (if ``learn``) the updates."""
-        uniform = jax.random.uniform(run_key(run.seed, index, _EXPLORE_U), (rounds, cfg.train_every))
-        random_actions = jax.random.randint(
-            run_key(run.seed, index, _EXPLORE_A), (rounds, cfg.train_every), 0, env.n_actions
-        )
-        buf = state.replay
+        env, cfg, update = self.spec.env, self.spec.agent, self.update
+        rounds = env.episode_steps // cfg.train_every
+        shape = (rounds, cfg.train_every)
+        uniform = jax.random.uniform(run_key(run.seed, index, _EXPLORE_U), shape)
+        random_actions = jax.random.randint(run_key(run.seed, index, _EXPLORE_A), shape, 0, env.n_actions)
+        env_keys = jax.random.split(run_key(run.seed, index, _ENV_STEP), rounds * cfg.train_every)
+        env_keys = env_keys.reshape(shape + env_keys.shape[1:])
+        buf, target_params = state.replay, state.learner.target_params
         learn = learn and cfg.updates_per_step > 0
         if learn:
             # Every update's sample of this episode, drawn at once: (rounds, updates, batch).
-            draws = replay.draw_transitions(
-                buf, run_key(run.seed, index, _SAMPLE), (rounds, cfg.updates_per_step, cfg.batch_size)
-            )
-            tables = sample_tables(buf, state.learner.target_params)
+            draws = replay.draw_transitions(buf, run_key(run.seed, index, _SAMPLE),
+                                            (rounds, cfg.updates_per_step, cfg.batch_size))
+            tables = update.tables(buf, target_params)
         else:
             draws = jnp.zeros((rounds, 0), jnp.int32)
-        obs0, env_state = env.reset(None, run.env)
+        obs0, env_state = env.reset(run_key(run.seed, index, _ENV_RESET), env_params)
 
         def round_body(carry, xs):
             env_state, obs, theta, opt_state = carry
-            u_block, a_block, round_draws = xs
-            layers = flat.layers(theta)
+            u_block, a_block, key_block, round_draws = xs
+            layers = update.flat.layers(theta)
 
             def step_body(c, x):
                 env_state, obs = c
-                u, random_action = x
-                q = dqn.q_values(layers, obs, act, last_transposed=True)
+                u, random_action, key = x
+                q = dqn.q_values(layers, obs, cfg.activation, last_transposed=True)
                 action = dqn.epsilon_greedy(q, eps, u, random_action)
-                next_obs, env_state, reward, _, _, info = env.step(None, env_state, action, run.env)
-                summary = env.peak_summary(info, run.env)
-                return (env_state, next_obs), (obs, action, reward, summary)
+                next_obs, env_state, reward, terminated, truncated, info = env.step(key, env_state, action, env_params)
+                return (env_state, next_obs), (obs, action, reward, terminated, truncated,
+                                               self.step_metrics(info, env_params))
 
-            (env_state, obs), out = jax.lax.scan(step_body, (env_state, obs), (u_block, a_block))
+            (env_state, obs), out = jax.lax.scan(step_body, (env_state, obs), (u_block, a_block, key_block))
             if not learn:
                 return (env_state, obs, theta, opt_state), (out, jnp.float32(jnp.nan), jnp.float32(jnp.nan))
 
             def one(c, index):
-                theta, opt_state, loss, q = update(*c, tables, buf, state.learner.target_params, index)
+                theta, opt_state, loss, q = update.step(*c, tables, buf, target_params, index)
                 return (theta, opt_state), (loss, q)
 
             (theta, opt_state), (loss, q) = jax.lax.scan(one, (theta, opt_state), round_draws)
             return (env_state, obs, theta, opt_state), (out, jnp.mean(loss), jnp.mean(q))
 
-        learner = state.learner
+        flat, learner = update.flat, state.learner
         carry = (env_state, obs0, flat.pack(learner.params), flat.pack_state(learner.opt_state))
         (_, last_obs, theta, opt_state), (out, loss, q) = jax.lax.scan(
-            round_body, carry, (uniform, random_actions, draws)
-        )
-        params = flat.unpack(theta, learner.params)
-        opt_state = flat.unpack_state(opt_state, learner.opt_state)
-        return params, opt_state, last_obs, out, loss, q
+            round_body, carry, (uniform, random_actions, env_keys, draws))
+        return flat.unpack(theta, learner.params), flat.unpack_state(opt_state, learner.opt_state), last_obs, out, loss, q
 
-    def episode(state: RunState, run: RunParams, index):
-        eps = dqn.epsilon(cfg, index, spec.n_episodes)
+    def episode(self, state: RunState, run: RunParams, index):
+        cfg, steps = self.spec.agent, self.spec.env.episode_steps
+        eps = dqn.epsilon(cfg, index, self.spec.n_episodes)
         learning = index >= cfg.learning_starts_episodes
+        env_params = self.episode_env(run, index)
         # ``learning`` depends only on the unbatched episode index, so under vmap this cond
         # stays a branch: episodes before learning starts skip the updates.
         params, opt_state, last_obs, out, loss, q = jax.lax.cond(
-            learning, lambda: play(state, run, index, eps, True), lambda: play(state, run, index, eps, False)
+            learning,
+            lambda: self.play(state, run, env_params, index, eps, True),
+            lambda: self.play(state, run, env_params, index, eps, False),
         )
-        learner = state.learner.replace(params=params, opt_state=opt_state)
-        obs, actions, rewards, summary = jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), out)
+        obs, actions, rewards, terminated, truncated, step_metrics = jax.tree.map(
+            lambda x: x.reshape((steps,) + x.shape[2:]), out)
         obs = jnp.concatenate([obs, last_obs[None]], axis=0)
-        partial, boot_index, boot_weight = targets.episode_targets(rewards, run.target, False)
-        new_replay = replay.add_episode(state.replay, obs, actions, partial, boot_index, boot_weight)
+        length, ended_by_termination = _episode_end(terminated, truncated)
+        partial, boot_index, boot_weight = targets.episode_targets(rewards, run.target, ended_by_termination, length)
+        new_replay = replay.add_episode(state.replay, obs, actions, partial, boot_index, boot_weight, length)
+        learner = state.learner.replace(params=params, opt_state=opt_state)
         sync = (index + 1) % cfg.target_period_episodes == 0
         learner = learner.replace(
-            target_params=jax.lax.cond(sync, lambda: learner.params, lambda: learner.target_params)
-        )
+            target_params=jax.lax.cond(sync, lambda: learner.params, lambda: learner.target_params))
+        played = jnp.arange(steps) < length
+        episode_return = jnp.sum(jnp.where(played, rewards, 0.0))
         metrics = {
-            "mean_reward": rewards.mean(),
-            "return": rewards.sum(),
-            **{f"peak_{name}": values.max(axis=0) for name, values in summary.items()},
+            "mean_reward": episode_return / length,
+            "return": episode_return,
+            "length": length,
+            **{f"peak_{name}": jnp.max(jnp.where(played, v, -jnp.inf)) for name, v in step_metrics.items()},
             "loss": jnp.where(learning, loss.mean(), jnp.nan),
             "q_mean": jnp.where(learning, q.mean(), jnp.nan),
             "epsilon": eps,
         }
         return RunState(learner=learner, replay=new_replay), metrics
 
-    def train_chunk(state: RunState, run: RunParams, first_episode, n_episodes: int):
-        def body(state, i):
-            return episode(state, run, first_episode + i)
+    def train_chunk(self, state: RunState, run: RunParams, first_episode, n_episodes: int, trips=None):
+        """``n_episodes`` (static) sizes the metrics; ``trips`` (traced, equal to it; default: the
+        static value) is the loop's trip count. Passed traced, the compiler cannot tell a chunk of
+        one episode from any other: XLA removes loops it knows run once, and the fusions it then
+        picks round differently, so a one-episode chunk would not repeat a longer one bit for bit."""
+        trips = n_episodes if trips is None else trips
+        _, like = jax.eval_shape(self.episode, state, run, first_episode)
+        metrics = jax.tree.map(lambda s: jnp.zeros((n_episodes,) + s.shape, s.dtype), like)
 
-        return jax.lax.scan(body, state, jnp.arange(n_episodes))
+        def body(i, carry):
+            state, metrics = carry
+            state, m = self.episode(state, run, first_episode + i)
+            return state, jax.tree.map(lambda buf, x: buf.at[i].set(x), metrics, m)
 
-    train_chunk.check_step = check_step  # for benchmarks/tests: the update, one step at a time
-    return init, train_chunk
+        return jax.lax.fori_loop(0, trips, body, (state, metrics))
+
+
+def _episode_end(terminated, truncated):
+    """``(length, terminated)`` of an episode from its per-step flags (T,): it ends at the first
+    step that reports either, or at the time limit T (truncated)."""
+    steps = terminated.shape[0]
+    done = terminated | truncated
+    last = jnp.where(jnp.any(done), jnp.argmax(done), steps - 1)
+    return (last + 1).astype(jnp.int32), terminated[last] & jnp.any(done)
 
 
 def make_batched(spec: TrainSpec, devices=None):
@@ -308,10 +273,10 @@ def make_batched(spec: TrainSpec, devices=None):
 
     batched_init = jax.jit(sharded(jax.vmap(init), (runs_axis,)))
 
-    def chunk(states, runs, first_episode, n_episodes):
-        def body(st, rn, first):
+    def chunk(states, runs, first_episode, n_episodes, trips):
+        def body(st, rn, first, trips):
             def vmapped(s, r):
-                return jax.vmap(train_chunk, in_axes=(0, 0, None, None))(s, r, first, n_episodes)
+                return jax.vmap(train_chunk, in_axes=(0, 0, None, None, None))(s, r, first, n_episodes, trips)
 
             local = jax.tree.leaves(rn)[0].shape[0]
             groups = _groups(local)
@@ -324,9 +289,14 @@ def make_batched(spec: TrainSpec, devices=None):
             out = jax.lax.map(lambda a: vmapped(*a), jax.tree.map(split, (st, rn)))
             return jax.tree.map(lambda x: x.reshape((local,) + x.shape[2:]), out)
 
-        return sharded(body, (runs_axis, runs_axis, P()))(states, runs, first_episode)
+        return sharded(body, (runs_axis, runs_axis, P(), P()))(states, runs, first_episode, trips)
 
-    batched_chunk = jax.jit(chunk, static_argnums=3, donate_argnums=0)
+    jitted = jax.jit(chunk, static_argnums=3, donate_argnums=0)
+
+    def batched_chunk(states, runs, first_episode, n_episodes: int):
+        return jitted(states, runs, first_episode, n_episodes, jnp.int32(n_episodes))
+
+    batched_chunk.jitted = jitted  # (states, runs, first_episode, n_episodes, trips): for AOT lowering
     return batched_init, batched_chunk
 
 

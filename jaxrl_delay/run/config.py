@@ -6,20 +6,99 @@ a delay longer than the episode) are refused by :func:`validate`, which builds t
 host objects (:class:`EnvConfig`, :class:`DQNConfig`, ...) and names the key too. Both happen
 before anything is compiled.
 
-Choices that change array shapes (structure size, episode length, network widths, whether
-pending forces are observed) are separate programs: sweep them with Hydra multirun. The
-``grid`` axes (seeds, delays, methods) share shapes and run inside one vmapped program.
+One source of defaults: the ``env``, ``agent`` and ``tracking`` nodes are *derived* from the
+library's dataclasses (:func:`schema_of`): same fields, same defaults, with Hydra-friendly types
+(lists for tuples). A node adds only what the command line needs beyond the library (the agent's
+``name``, its target ``methods`` and what it ``observe``-s) and :func:`library_config` converts
+back. Each config group writes only its own node, so ``agent=X`` runs learner X.
+
+Choices that change array shapes (structure size, episode length, network widths, what the
+learner observes) are separate programs: sweep them with Hydra multirun. The ``grid`` axes
+(seeds, delays) and the agent's ``methods`` share shapes and run inside one vmapped program.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import types
+import typing
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import List, Optional, Union
 
 from hydra.core.config_store import ConfigStore
 
+from ..envs.structural import EnvConfig
+from ..learn.dqn import DQNConfig
+from .tracking import TrackingConfig
+
 METHODS = ("one_step", "n_step", "delay_shifted", "filtered")
+OBSERVATIONS = {"paper": {}, "pending": {"observe_pending": True}, "predicted": {"observe_predicted": True}}
+
+
+def _hydra_type(hint):
+    """The OmegaConf-supported annotation for a library field's type (tuples become lists)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        return Optional[_hydra_type(inner[0])]
+    if origin in (tuple, list):
+        return List[_hydra_type(args[0])] if args else List[typing.Any]
+    return hint
+
+
+def _default(value):
+    if isinstance(value, (tuple, list)):
+        return field(default_factory=lambda value=tuple(value): list(value))
+    return field(default=value)
+
+
+def schema_of(library_class, *, name: str, exclude=(), replace=None, extra=()):
+    """A Hydra schema dataclass with ``library_class``'s fields and defaults.
+
+    ``exclude``: library fields the command line sets another way. ``replace``: ``{field:
+    (annotation, default)}`` for fields whose schema default differs on purpose. ``extra``:
+    ``(name, annotation, default)`` fields the library class does not have.
+    """
+    hints = typing.get_type_hints(library_class)
+    replace = replace or {}
+    fields = []
+    for f in dataclasses.fields(library_class):
+        if f.name in exclude:
+            continue
+        hint, default = replace.get(f.name, (_hydra_type(hints[f.name]), f.default))
+        fields.append((f.name, hint, _default(default)))
+    fields += [(n, hint, _default(default)) for n, hint, default in extra]
+    schema = dataclasses.make_dataclass(name, fields)
+    schema.__module__ = __name__  # so the class pickles by reference (launchers ship configs to workers)
+    schema.__doc__ = f"The Hydra schema of :class:`{library_class.__module__}.{library_class.__name__}`."
+    return schema
+
+
+def library_config(library_class, node, **values):
+    """``library_class`` from a schema node (lists back to tuples); ``values`` override fields."""
+    hints = typing.get_type_hints(library_class)
+    kwargs = {}
+    for f in dataclasses.fields(library_class):
+        if f.name in values:
+            kwargs[f.name] = values[f.name]
+        elif hasattr(node, f.name):
+            value = getattr(node, f.name)
+            hint = hints[f.name]
+            tuple_typed = tuple in (typing.get_origin(hint), *map(typing.get_origin, typing.get_args(hint)))
+            kwargs[f.name] = tuple(value) if tuple_typed and value is not None else value
+    return library_class(**kwargs)
+
+
+EnvConf = schema_of(
+    EnvConfig, name="EnvConf", exclude=("observe_pending", "observe_predicted"),  # agent.observe sets them
+    replace={"d_max_steps": (Optional[int], None)},  # null: sized to the grid's longest delay
+)
+AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
+    ("name", str, "dqn"),  # the agent group's label
+    ("methods", List[str], ("one_step",)),  # target methods trained side by side (see METHODS)
+    ("observe", str, "paper"),  # paper | pending (the forces in flight) | predicted (the Smith predictor's u, v)
+))
+TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
 
 @dataclass
@@ -51,49 +130,6 @@ class GroundMotionConf:
 
 
 @dataclass
-class EnvConf:
-    control_dt: float = 0.01
-    episode_steps: int = 6000
-    d_max_steps: Optional[int] = None  # null: the longest delay in the grid
-    force_max: float = 10e3
-    n_actions: int = 11
-    reward_weights: List[float] = field(default_factory=lambda: [1.0, 1.0, 1.0])
-    force_penalty: float = 0.005
-    force_unit: str = "kN"
-    penalise: str = "applied"
-    acceleration: str = "relative"
-    ground_interpolation: str = "linear"
-    observe_pending: bool = False
-    observe_predicted: bool = False
-    normalise_observation: bool = True
-
-
-@dataclass
-class AgentConf:
-    """DQN hyperparameters (see :class:`jaxrl_delay.learn.dqn.DQNConfig`)."""
-
-    name: str = "dqn"
-    hidden: List[int] = field(default_factory=lambda: [40, 40])
-    activation: str = "relu"
-    learning_rate: float = 1e-3
-    optimizer: str = "adam"
-    loss: str = "huber"
-    huber_delta: float = 1.0
-    double: bool = False
-    gamma: float = 0.99
-    batch_size: int = 50
-    train_every: int = 4
-    updates_per_step: int = 1
-    target_period_episodes: int = 1
-    epsilon_start: float = 1.0
-    epsilon_end: float = 0.1
-    epsilon_decay_fraction: float = 0.5
-    learning_starts_episodes: int = 1
-    buffer_transitions: int = 60000
-    max_grad_norm: float = 10.0
-
-
-@dataclass
 class TargetConf:
     """How each method's target weights are built (see :mod:`jaxrl_delay.learn.targets`)."""
 
@@ -106,11 +142,11 @@ class TargetConf:
 
 @dataclass
 class GridConf:
-    """The vmapped axes: every combination is one run inside one program."""
+    """The vmapped axes: every (method, delay, seed) combination is one run inside one program
+    (the methods are the agent's, ``agent.methods``)."""
 
     seeds: List[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     delays: List[float] = field(default_factory=lambda: [0.0, 5.0, 10.0])  # s
-    methods: List[str] = field(default_factory=lambda: ["one_step", "filtered"])
 
 
 @dataclass
@@ -123,7 +159,7 @@ class TrainConf:
 
 @dataclass
 class EvalConf:
-    every_chunks: int = 1  # greedy evaluation on the training record every this many chunks (best-of)
+    every_episodes: int = 10  # greedy evaluation on the training record every this many episodes (best-of)
     records: List[str] = field(default_factory=list)  # held-out motions (.AT2 or text), never trained on
     chance_level: bool = True  # evaluate as many untrained networks as checkpoints, same best-of
     lqr: bool = True
@@ -142,6 +178,7 @@ class Config:
     grid: GridConf = field(default_factory=GridConf)
     train: TrainConf = field(default_factory=TrainConf)
     eval: EvalConf = field(default_factory=EvalConf)
+    tracking: TrackingConf = field(default_factory=TrackingConf)
     figures: bool = True
     resume: bool = True  # continue from the run directory's checkpoint if there is one
     paper_reference: bool = True  # print the paper's reported numbers beside ours
@@ -161,19 +198,25 @@ def _check(condition: bool, key: str, value, why: str):
         raise ConfigError(f"{key}: {why}, got {value!r}")
 
 
-def validate_grid(grid: GridConf, env: EnvConf):
+def validate_grid(grid: GridConf, env):
     _check(len(grid.seeds) > 0, "grid.seeds", list(grid.seeds), "needs at least one seed")
     _check(len(set(grid.seeds)) == len(grid.seeds), "grid.seeds", list(grid.seeds), "has duplicates")
     for s in grid.seeds:
         _check(0 <= int(s) < 2**32, "grid.seeds", s, "each seed must be in [0, 2^32)")
     _check(len(grid.delays) > 0, "grid.delays", list(grid.delays), "needs at least one delay")
-    _check(len(grid.methods) > 0, "grid.methods", list(grid.methods), "needs at least one method")
-    for m in grid.methods:
-        _check(m in METHODS, "grid.methods", m, f"each method must be one of {list(METHODS)}")
     horizon = env.episode_steps * env.control_dt
     for d in grid.delays:
         _check(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
         _check(d < horizon, "grid.delays", d, f"a delay must be shorter than the episode ({horizon:g} s)")
+
+
+def validate_agent(agent):
+    methods = list(agent.methods)
+    _check(len(methods) > 0, "agent.methods", methods, "needs at least one method")
+    _check(len(set(methods)) == len(methods), "agent.methods", methods, "has duplicates")
+    for m in methods:
+        _check(m in METHODS, "agent.methods", m, f"each method must be one of {list(METHODS)}")
+    _check(agent.observe in OBSERVATIONS, "agent.observe", agent.observe, f"must be one of {list(OBSERVATIONS)}")
 
 
 def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
@@ -190,19 +233,20 @@ def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
             check_known_keys(cfg[key], sub, prefix=f"{path}.")
 
 
-def validate(cfg: Config):
-    """Refuse impossible values, naming the key. Returns the validated host objects."""
-    from ..envs.structural import EnvConfig
-    from ..learn.dqn import DQNConfig
-
-    validate_grid(cfg.grid, cfg.env)
+def _validate_loop(cfg: Config):
     _check(cfg.protocol in ("in_sample", "held_out"), "protocol", cfg.protocol, "must be in_sample or held_out")
-    _check(cfg.train.episodes >= 1, "train.episodes", cfg.train.episodes, "must be at least 1")
-    _check(cfg.train.chunk_episodes >= 1, "train.chunk_episodes", cfg.train.chunk_episodes, "must be at least 1")
-    _check(cfg.train.checkpoint_every_chunks >= 1, "train.checkpoint_every_chunks",
-           cfg.train.checkpoint_every_chunks, "must be at least 1")
-    _check(cfg.eval.every_chunks >= 1, "eval.every_chunks", cfg.eval.every_chunks, "must be at least 1")
-    t = cfg.target
+    for key in ("episodes", "chunk_episodes", "checkpoint_every_chunks"):
+        value = getattr(cfg.train, key)
+        _check(value >= 1, f"train.{key}", value, "must be at least 1")
+    _check(cfg.eval.every_episodes >= 1, "eval.every_episodes", cfg.eval.every_episodes, "must be at least 1")
+    if cfg.train.devices is not None:
+        _check(cfg.train.devices >= 1, "train.devices", cfg.train.devices, "must be at least 1")
+    if cfg.ground_motion.scale_to_pga is not None:
+        _check(cfg.ground_motion.scale_to_pga > 0, "ground_motion.scale_to_pga",
+               cfg.ground_motion.scale_to_pga, "must be positive (m/s^2)")
+
+
+def _validate_target(t: TargetConf):
     _check(t.n_step >= 1, "target.n_step", t.n_step, "must be at least 1")
     _check(0 < t.filter_threshold < 1, "target.filter_threshold", t.filter_threshold, "must be in (0, 1)")
     _check(t.filter_bootstrap in ("after_cut", "geometric"), "target.filter_bootstrap", t.filter_bootstrap,
@@ -210,29 +254,34 @@ def validate(cfg: Config):
     _check(t.filter_interpolation in ("geometric", "linear"), "target.filter_interpolation",
            t.filter_interpolation, "must be geometric or linear")
     _check(t.scaling in ("none", "sum"), "target.scaling", t.scaling, "must be none or sum")
-    if cfg.ground_motion.scale_to_pga is not None:
-        _check(cfg.ground_motion.scale_to_pga > 0, "ground_motion.scale_to_pga",
-               cfg.ground_motion.scale_to_pga, "must be positive (m/s^2)")
-    if cfg.train.devices is not None:
-        _check(cfg.train.devices >= 1, "train.devices", cfg.train.devices, "must be at least 1")
+
+
+def _env_config(cfg: Config) -> EnvConfig:
     control_dt = cfg.env.control_dt
     _check(control_dt > 0, "env.control_dt", control_dt, "must be positive")
-    delay_steps = [round(d / control_dt) for d in cfg.grid.delays]
-    d_max = cfg.env.d_max_steps if cfg.env.d_max_steps is not None else max(delay_steps)
-    env_kwargs = {f.name: getattr(cfg.env, f.name) for f in dataclasses.fields(EnvConf)}
-    env_kwargs["d_max_steps"] = int(d_max)
-    env_kwargs["reward_weights"] = tuple(env_kwargs["reward_weights"])
-    env_config = EnvConfig(**env_kwargs)
+    d_max = cfg.env.d_max_steps
+    if d_max is None:
+        d_max = max(round(d / control_dt) for d in cfg.grid.delays)
+    env_config = library_config(EnvConfig, cfg.env, d_max_steps=int(d_max), **OBSERVATIONS[cfg.agent.observe])
     for d in cfg.grid.delays:
         try:
             env_config.delay_steps(d)
         except ValueError as err:
             raise ConfigError(f"grid.delays: {err}") from None
-    agent_kwargs = {f.name: getattr(cfg.agent, f.name) for f in dataclasses.fields(AgentConf) if f.name != "name"}
-    agent_kwargs["hidden"] = tuple(int(h) for h in agent_kwargs["hidden"])
-    agent = DQNConfig(**agent_kwargs)
+    return env_config
+
+
+def validate(cfg: Config):
+    """Refuse impossible values, naming the key. Returns the validated host objects
+    ``(EnvConfig, DQNConfig, TrackingConfig)``."""
+    validate_grid(cfg.grid, cfg.env)
+    validate_agent(cfg.agent)
+    _validate_loop(cfg)
+    _validate_target(cfg.target)
+    env_config = _env_config(cfg)
+    agent = library_config(DQNConfig, cfg.agent, hidden=tuple(int(h) for h in cfg.agent.hidden))
     if env_config.episode_steps % agent.train_every:
         raise ConfigError(
             f"agent.train_every: must divide env.episode_steps ({env_config.episode_steps}), got {agent.train_every}"
         )
-    return env_config, agent
+    return env_config, agent, library_config(TrackingConfig, cfg.tracking)

@@ -22,6 +22,7 @@ from ..learn.dqn import DQNConfig
 from ..learn.trainer import RunParams, TrainSpec
 from ..physics.ground_motion import (
     GroundMotion,
+    SyntheticMotionSpec,
     load_motion,
     scale_to_pga,
     synthetic_motion,
@@ -33,7 +34,9 @@ from ..physics.structure import (
     sdof_from_period,
     shear_building,
 )
-from .config import Config, validate
+from ..physics.synthetic import WindowSampler
+from .config import Config, ConfigError, validate
+from .tracking import TrackingConfig
 
 
 def build_structure(conf) -> Structure:
@@ -61,6 +64,15 @@ def build_structure(conf) -> Structure:
     return sdof(conf.mass, conf.stiffness, conf.damping, name="custom_sdof")
 
 
+def read_record(key: str, source, **kw) -> GroundMotion:
+    """``load_motion(source)``, with any failure to find or read it as one :class:`ConfigError`
+    that names the config key and the path."""
+    try:
+        return load_motion(str(source), **kw)
+    except (OSError, ValueError, TypeError) as err:  # RecordFormatError is a ValueError
+        raise ConfigError(f"{key}: cannot read the ground-motion record {str(source)!r}: {err}") from None
+
+
 def build_motion(conf) -> GroundMotion:
     """The training motion (for source=synthetic, the reference draw that fixes the normalisers)."""
     if conf.source == "synthetic":
@@ -69,10 +81,28 @@ def build_motion(conf) -> GroundMotion:
         kw = {}
         if conf.source != "default" and not str(conf.source).lower().endswith(".at2"):
             kw = {"dt": conf.dt, "units": conf.units}
-        motion = load_motion(str(conf.source), **kw)
+        motion = read_record("ground_motion.source", conf.source, **kw)
     if conf.scale_to_pga is not None:
         motion = scale_to_pga(motion, conf.scale_to_pga)
     return motion
+
+
+def synthetic_episode_params(conf, env_config: EnvConfig):
+    """For ``ground_motion.source=synthetic``: ``episode_params(key, params)`` that gives every
+    episode a fresh Clough-Penzien draw (scaled to ``ground_motion.scale_to_pga`` if set), inside
+    the training program (see :class:`jaxrl_delay.learn.trainer.TrainSpec`); otherwise None."""
+    if conf.source != "synthetic":
+        return None
+    sampler = WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
+    pga = conf.scale_to_pga
+
+    def episode_params(key, params):
+        windows = sampler(key)
+        if pga is not None:
+            windows = windows * (pga / jnp.maximum(jnp.max(jnp.abs(windows)), 1e-12))
+        return params.replace(ground_windows=windows.astype(params.ground_windows.dtype))
+
+    return episode_params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,16 +124,19 @@ class Experiment:
     motion: GroundMotion
     env_config: EnvConfig
     agent: DQNConfig
+    tracking: TrackingConfig
     env: Env
     runs: list[Run]
     env_params: dict[float, EnvParams]  # per delay
     filters: dict[float, FilterWeights]  # per delay (the filtered method's probe)
     run_params: RunParams  # stacked over runs
     l_max: int
+    eval_motions: dict[str, GroundMotion]  # held-out records, read (and checked) before any compile
 
     @property
     def train_spec(self) -> TrainSpec:
-        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.cfg.train.episodes)
+        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.cfg.train.episodes,
+                         episode_params=synthetic_episode_params(self.cfg.ground_motion, self.env_config))
 
 
 def method_spec(method: str, delay_steps: int, conf, gamma: float, flt: FilterWeights | None, l_max: int):
@@ -119,7 +152,7 @@ def method_spec(method: str, delay_steps: int, conf, gamma: float, flt: FilterWe
             return targets.filtered(flt.weights, l_max, bootstrap="after_cut",
                                     after_cut_value=flt.after_cut_value, scale=scale)
         return targets.filtered(flt.weights, l_max, bootstrap="geometric", gamma=gamma, scale=scale)
-    raise ValueError(f"grid.methods: unknown method {method!r}")
+    raise ValueError(f"agent.methods: unknown method {method!r}")
 
 
 def method_length(method: str, delay_steps: int, conf, flt: FilterWeights | None) -> int:
@@ -133,14 +166,15 @@ def method_length(method: str, delay_steps: int, conf, flt: FilterWeights | None
 
 def build(cfg: Config) -> Experiment:
     """Validate ``cfg`` and build every run; raises ConfigError/ValueError naming the key."""
-    env_config, agent = validate(cfg)
+    env_config, agent, tracking = validate(cfg)
     structure = build_structure(cfg.structure)
     motion = build_motion(cfg.ground_motion)
     env = make_env(structure, env_config)
     delays = [float(d) for d in cfg.grid.delays]
     env_params = {d: make_params(structure, motion, env_config, d) for d in delays}
     filters = {}
-    if "filtered" in cfg.grid.methods:
+    methods = list(cfg.agent.methods)
+    if "filtered" in methods:
         for d in delays:
             filters[d] = build_filter(
                 env, env_params[d], threshold=cfg.target.filter_threshold,
@@ -149,21 +183,22 @@ def build(cfg: Config) -> Experiment:
     steps = {d: env_config.delay_steps(d) for d in delays}
     l_max = max(
         method_length(m, steps[d], cfg.target, filters.get(d))
-        for m in cfg.grid.methods
+        for m in methods
         for d in delays
     )
     runs, params = [], []
-    for i, (method, d, seed) in enumerate(itertools.product(cfg.grid.methods, delays, cfg.grid.seeds)):
+    for i, (method, d, seed) in enumerate(itertools.product(methods, delays, cfg.grid.seeds)):
         runs.append(Run(i, method, d, int(seed)))
         spec = method_spec(method, steps[d], cfg.target, agent.gamma, filters.get(d), l_max)
         params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
     run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
-    return Experiment(cfg, structure, motion, env_config, agent, env, runs, env_params, filters, run_params, l_max)
+    return Experiment(cfg, structure, motion, env_config, agent, tracking, env, runs, env_params, filters, run_params,
+                      l_max, load_eval_motions(cfg.eval.records))
 
 
 def load_eval_motions(paths) -> dict[str, GroundMotion]:
     motions = {}
-    for p in paths:
-        motion = load_motion(str(p))
+    for i, p in enumerate(paths):
+        motion = read_record(f"eval.records[{i}]", p)
         motions[motion.name or Path(p).stem] = motion
     return motions

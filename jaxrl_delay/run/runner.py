@@ -1,12 +1,23 @@
-"""The main job: train the run grid in chunks, evaluate, and write results into a folder.
+"""The main job in named stages: prepare, train, evaluate, baselines, assemble, write.
 
-Flow: validate and build (no compile yet) -> train chunk by chunk (progress, NaN check,
-greedy evaluation for best-of, atomic checkpoint) -> final evaluation (training record,
-held-out records, uncontrolled, LQR, chance level) -> tables, curves and figures.
+:func:`run_experiment` runs them in order; each stage is a function that a test can call in
+process:
 
-A folder that already holds ``results.json`` is finished: it is reported and never
-recomputed or overwritten. A folder with a checkpoint resumes from it, and because every
-chunk is a pure function of its inputs, ends with the same numbers as an uninterrupted run.
+1. :func:`prepare`: validate and build everything (no compile yet), write the resolved config.
+2. :func:`train`: the chunked training loop; after every chunk, the callbacks (NaN check,
+   evaluation for best-of, experiment tracking, checkpoint, progress) see a :class:`Chunk`.
+3. :func:`final_evaluation`: the final greedy policies on every record, the uncontrolled
+   structure, best of training and its chance level.
+4. :func:`baselines`: LQR with and without its delay predictor.
+5. :func:`assemble_results`: one JSON-able dict.
+6. :func:`write_outputs`: learning curves, figure data and, last, ``results.json``.
+
+Tables and figures are drawn from those files by :mod:`jaxrl_delay.analysis.report` (the command
+line does both). A folder that already holds ``results.json`` is finished: it is never recomputed
+or overwritten. A folder with a checkpoint resumes from it, and because every chunk is a pure
+function of its inputs, ends with the same numbers as an uninterrupted run. Chunk sizes and the
+checkpoint period are progress settings: evaluation points are fixed in episodes
+(``eval.every_episodes``), so neither changes a number.
 """
 
 from __future__ import annotations
@@ -18,33 +29,78 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from omegaconf import OmegaConf
 
-from ..analysis import report, stats
+from .. import stats
 from ..baselines import lqr
 from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, run_key
-from ..physics.ground_motion import SyntheticMotionSpec
-from ..physics.synthetic import WindowSampler
-from . import checkpoint, evaluate
-from .experiment import Experiment, build, load_eval_motions
+from . import checkpoint, evaluate, outputs
+from .experiment import Experiment, build
+from .tracking import open_tracker
 
-CHECKPOINT = "checkpoint.msgpack"
+CHECKPOINT = "checkpoint.ckpt"
 RESULTS = "results.json"
+EVAL_KEYS = ("peak_displacement", "peak_velocity", "peak_absolute_acceleration", "peak_relative_acceleration",
+             "peak_force", "mean_reward")
 
 
 class TrainingDiverged(RuntimeError):
     pass
 
 
+@dataclasses.dataclass
+class Prepared:
+    """Everything built before training: the experiment, its compiled-on-first-call programs."""
+
+    cfg: object
+    exp: Experiment
+    out_dir: Path
+    fingerprint: str
+    devices: list
+    run_params: object  # padded to a multiple of the device count
+    init: Callable
+    chunk: Callable
+    metrics_fn: Callable
+    histories_fn: Callable
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.exp.runs)
+
+
+@dataclasses.dataclass
+class Training:
+    """Training progress, carried from chunk to chunk (and through a checkpoint)."""
+
+    state: object
+    history: dict
+    episodes_done: int = 0
+    chunks_done: int = 0
+    compile_s: float | None = None
+    steps_timed: int = 0
+    time_timed: float = 0.0
+    checkpoint_bytes: int = 0
+    checkpoint_write_s: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+    first_episode: int
+    n_episodes: int
+    metrics: dict  # host arrays (runs, n_episodes)
+    seconds: float
+
+
 def _fingerprint(cfg: dict) -> str:
     """What must match for a checkpoint to be resumed (everything but output-only keys)."""
-    data = {k: v for k, v in cfg.items() if k not in ("figures", "resume", "paper_reference")}
+    data = {k: v for k, v in cfg.items() if k not in ("figures", "resume", "paper_reference", "tracking")}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -57,16 +113,159 @@ def _versions(devices) -> dict:
     import flax
     import optax
 
-    return {
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "jax": jax.__version__,
-        "flax": flax.__version__,
-        "optax": optax.__version__,
-        "numpy": np.__version__,
-        "backend": jax.default_backend(),
-        "devices": [str(d) for d in devices],
-    }
+    return {"python": sys.version.split()[0], "platform": platform.platform(), "jax": jax.__version__,
+            "flax": flax.__version__, "optax": optax.__version__, "numpy": np.__version__,
+            "backend": jax.default_backend(), "devices": [str(d) for d in devices]}
+
+
+def _append(history: dict, key: str, values) -> None:
+    history[key] = np.concatenate([history[key], values], axis=1) if key in history else values
+
+
+# ----------------------------------------------------------------------------- 1. prepare
+
+
+def prepare(cfg, out_dir) -> Prepared:
+    """Validate and build (every check happens here, before any compile); write the resolved config."""
+    out_dir = Path(out_dir)
+    exp = build(cfg)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+    write_text_atomic(out_dir / "config_resolved.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg_dict)))
+    devices = jax.local_devices()
+    if cfg.train.devices is not None:
+        devices = devices[: cfg.train.devices]
+    write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
+    run_params, _ = pad_runs(exp.run_params, len(devices))
+    init, chunk = make_batched(exp.train_spec, devices)
+    metrics_fn, histories_fn = evaluate.make_evaluator(exp.env, exp.train_spec.network)
+    return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
+                    histories_fn)
+
+
+def start_training(prep: Prepared, log=print) -> Training:
+    """A fresh training state, or the one in the folder's checkpoint (``resume``)."""
+    state = prep.init(prep.run_params)
+    path = prep.out_dir / CHECKPOINT
+    if not (path.exists() and prep.cfg.resume):
+        return Training(state=state, history={})
+    restored, meta, history = checkpoint.load(path, state)
+    if meta.get("fingerprint") != prep.fingerprint:
+        raise RuntimeError(
+            f"{path} was written by a different config (fingerprint {meta.get('fingerprint')} != {prep.fingerprint}); "
+            "use a new output folder, or delete the checkpoint to start over")
+    state = jax.device_put(restored, jax.tree.map(lambda x: x.sharding, state))
+    log(f"resumed from {path} at episode {meta['episodes_done']}/{prep.cfg.train.episodes}")
+    return Training(state=state, history=history, episodes_done=int(meta["episodes_done"]),
+                    chunks_done=int(meta["chunks_done"]))
+
+
+# ----------------------------------------------------------------------------- 2. train
+
+
+def next_chunk_length(cfg, episodes_done: int) -> int:
+    """Episodes in the next chunk: at most ``train.chunk_episodes``, never past the next
+    evaluation point (``eval.every_episodes``) or the end."""
+    every = cfg.eval.every_episodes
+    return min(cfg.train.chunk_episodes, cfg.train.episodes - episodes_done, every - episodes_done % every)
+
+
+def train(prep: Prepared, training: Training, callbacks=(), log=print) -> Training:
+    """Train chunk by chunk until ``train.episodes``; after each chunk, every callback is called
+    as ``callback(prep, training, chunk)`` (see :func:`default_callbacks`)."""
+    cfg = prep.cfg
+    while training.episodes_done < cfg.train.episodes:
+        first = training.episodes_done
+        n = next_chunk_length(cfg, first)
+        t0 = time.time()
+        training.state, metrics = prep.chunk(training.state, prep.run_params, first, n)
+        metrics = {k: np.asarray(v)[: prep.n_runs] for k, v in jax.device_get(metrics).items()}
+        chunk = Chunk(first, n, metrics, time.time() - t0)
+        check_finite(prep, training, chunk)
+        _count_time(prep, training, chunk)
+        for key, values in metrics.items():
+            _append(training.history, key, values)
+        training.episodes_done += n
+        training.chunks_done += 1
+        for callback in callbacks:
+            callback(prep, training, chunk)
+    return training
+
+
+def _count_time(prep: Prepared, training: Training, chunk: Chunk) -> None:
+    if training.compile_s is None:
+        training.compile_s = chunk.seconds  # this process's first call includes compilation; not a rate
+    else:
+        training.steps_timed += chunk.n_episodes * prep.exp.env.episode_steps * prep.n_runs
+        training.time_timed += chunk.seconds
+
+
+def check_finite(prep: Prepared, training: Training, chunk: Chunk) -> None:
+    """Stop on a non-finite reward, loss or Q, before anything of the chunk is kept."""
+    cfg = prep.cfg
+    episodes = np.arange(chunk.first_episode, chunk.first_episode + chunk.n_episodes)
+    learning = episodes >= cfg.agent.learning_starts_episodes
+    watched = ("mean_reward", "loss", "q_mean") if cfg.agent.updates_per_step > 0 else ("mean_reward",)
+    for key in watched:
+        mask = np.ones_like(learning) if key == "mean_reward" else learning
+        values = chunk.metrics[key][:, mask]
+        bad = np.argwhere(~np.isfinite(values))
+        if bad.size:
+            run_i, ep_i = bad[0]
+            raise TrainingDiverged(
+                f"training produced a non-finite {key} ({values[run_i, ep_i]}) in run {prep.exp.runs[run_i].label} "
+                f"at episode {episodes[mask][ep_i]}; the last good checkpoint ({prep.out_dir / CHECKPOINT}, "
+                f"episode {training.episodes_done}) is kept. "
+                "Try a smaller agent.learning_rate, agent.loss=huber or target.scaling=sum.")
+
+
+def evaluate_greedy(prep: Prepared, training: Training, chunk: Chunk) -> None:
+    """At every evaluation point: the greedy policies on the training record (for best-of)."""
+    done = training.episodes_done
+    if done % prep.cfg.eval.every_episodes and done != prep.cfg.train.episodes:
+        return
+    ev = prep.metrics_fn(training.state.learner.params, prep.run_params.env)
+    for key in EVAL_KEYS:
+        _append(training.history, f"eval_{key}", np.asarray(ev[key])[: prep.n_runs, None])
+    training.history["eval_episode"] = np.append(training.history.get("eval_episode", np.zeros(0)), done)
+
+
+def save_checkpoint(prep: Prepared, training: Training, chunk: Chunk) -> None:
+    if training.chunks_done % prep.cfg.train.checkpoint_every_chunks and training.episodes_done != prep.cfg.train.episodes:
+        return
+    t0 = time.time()
+    meta = {"episodes_done": training.episodes_done, "chunks_done": training.chunks_done,
+            "fingerprint": prep.fingerprint}
+    training.checkpoint_bytes = checkpoint.save(prep.out_dir / CHECKPOINT, training.state, meta, training.history)
+    training.checkpoint_write_s = time.time() - t0
+
+
+def progress(log):
+    def report(prep: Prepared, training: Training, chunk: Chunk) -> None:
+        total, steps = prep.cfg.train.episodes, prep.exp.env.episode_steps
+        if training.time_timed > 0:
+            rate = training.steps_timed / training.time_timed
+            eta = (total - training.episodes_done) * steps * prep.n_runs / rate
+            speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time(eta)}"
+        else:
+            speed = f"first chunk incl. compilation {chunk.seconds:.1f} s"
+        log(f"[{training.episodes_done}/{total} episodes] {speed} | mean reward "
+            f"{chunk.metrics['mean_reward'][:, -1].mean():.3f} | checkpoint {training.checkpoint_bytes / 1e6:,.0f} MB "
+            f"in {training.checkpoint_write_s:.1f} s")
+
+    return report
+
+
+def default_callbacks(tracker, log=print) -> list:
+    """Evaluation, tracking, checkpoint, progress: in that order (the checkpoint holds the
+    chunk's evaluation; the NaN check runs before any of them, inside :func:`train`)."""
+    def track(prep, training, chunk):
+        tracker.log_chunk(chunk.first_episode, chunk.metrics)
+
+    return [evaluate_greedy, track, save_checkpoint, progress(log)]
+
+
+# ----------------------------------------------------------------------------- 3. evaluate
 
 
 def _untrained_params(exp: Experiment, seeds, k: int):
@@ -80,221 +279,146 @@ def _untrained_params(exp: Experiment, seeds, k: int):
     return jax.jit(jax.vmap(jax.vmap(init, in_axes=(None, 0)), in_axes=(0, None)))(seeds, jnp.arange(k))
 
 
-def run_experiment(cfg, out_dir, log=print) -> dict:
-    """Run (or resume, or report) the experiment described by ``cfg`` in ``out_dir``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    done_file = out_dir / RESULTS
-    if done_file.exists():
-        log(f"{out_dir} already holds finished results ({RESULTS}); not recomputed. Tables: {out_dir / 'results.md'}")
-        return json.loads(done_file.read_text())
-    t_start = time.time()
-    exp = build(cfg)  # every check happens here, before any compile
-    cfg_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
-    fingerprint = _fingerprint(cfg_dict)
-    write_text_atomic(out_dir / "config_resolved.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg_dict)))
-
-    devices = jax.local_devices()
-    if cfg.train.devices is not None:
-        devices = devices[: cfg.train.devices]
-    write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
-    n_runs = len(exp.runs)
-    run_params, _ = pad_runs(exp.run_params, len(devices))
-    init, chunk = make_batched(exp.train_spec, devices)
-    network = exp.train_spec.network
-    metrics_fn, histories_fn = evaluate.make_evaluator(exp.env, network)
-    env_steps = exp.env.episode_steps
-    total_episodes = cfg.train.episodes
-    chunk_episodes = min(cfg.train.chunk_episodes, total_episodes)
-
-    log(f"jaxrl_delay: {exp.cfg.name}: {n_runs} runs ({len(cfg.grid.methods)} methods x {len(cfg.grid.delays)} delays "
-        f"x {len(cfg.grid.seeds)} seeds) on {len(devices)} {jax.default_backend()} device(s); "
-        f"structure {exp.structure.name} (T1 = {exp.structure.periods[0]:.3f} s, zeta1 = {exp.structure.damping_ratios[0]:.3f}); "
-        f"motion '{exp.motion.name}'; {total_episodes} episodes of {env_steps} steps; filter length L_max = {exp.l_max}")
-
-    state = init(run_params)
-    history: dict = {}
-    episodes_done = 0
-    ckpt_path = out_dir / CHECKPOINT
-    if ckpt_path.exists() and cfg.resume:
-        state, meta, history = checkpoint.load(ckpt_path, state)
-        if meta.get("fingerprint") != fingerprint:
-            raise RuntimeError(
-                f"{ckpt_path} was written by a different config (fingerprint {meta.get('fingerprint')} != {fingerprint}); "
-                "use a new output folder, or delete the checkpoint to start over"
-            )
-        episodes_done = int(meta["episodes_done"])
-        state = jax.device_put(state, jax.tree.map(lambda x: x.sharding, init(run_params)))
-        log(f"resumed from {ckpt_path} at episode {episodes_done}/{total_episodes}")
-
-    padded_env = run_params.env  # the reference motion: evaluation and best-of selection use it
-    draw_windows = None
-    if cfg.ground_motion.source == "synthetic":
-        # The generalisation protocol: a fresh synthetic motion for every chunk of episodes, drawn
-        # from (seed, first episode of the chunk), so a resumed run draws the same motions.
-        sampler = WindowSampler(SyntheticMotionSpec(), exp.env_config.control_dt, env_steps)
-        draw_windows = jax.jit(jax.vmap(lambda seed, episode: sampler(run_key(seed, episode, 7)), in_axes=(0, None)))
-    t_train = time.time()
-    compile_s = None
-    chunks_done = episodes_done // chunk_episodes
-    steps_timed, time_timed = 0, 0.0
-    while episodes_done < total_episodes:
-        n = min(chunk_episodes, total_episodes - episodes_done)
-        t0 = time.time()
-        if draw_windows is not None:
-            windows = draw_windows(run_params.seed, jnp.asarray(episodes_done))
-            run_params = run_params.replace(env=run_params.env.replace(ground_windows=windows))
-        state, metrics = chunk(state, run_params, episodes_done, n)
-        metrics = {k: np.asarray(v)[:n_runs] for k, v in jax.device_get(metrics).items()}
-        dt = time.time() - t0
-        if compile_s is None:
-            compile_s = dt  # this process's first call includes compilation; not counted in the rate
-        else:
-            steps_timed += n * env_steps * n_runs
-            time_timed += dt
-        learning = np.arange(episodes_done, episodes_done + n) >= cfg.agent.learning_starts_episodes
-        watched = ("mean_reward", "loss", "q_mean") if cfg.agent.updates_per_step > 0 else ("mean_reward",)
-        for key in watched:
-            values = metrics[key][:, learning] if key != "mean_reward" else metrics[key]
-            bad = ~np.isfinite(values)
-            if bad.any():
-                run_i, ep_i = np.argwhere(bad)[0]
-                episode = (np.arange(episodes_done, episodes_done + n)[learning] if key != "mean_reward"
-                           else np.arange(episodes_done, episodes_done + n))[ep_i]
-                raise TrainingDiverged(
-                    f"training produced a non-finite {key} ({values[run_i, ep_i]}) in run {exp.runs[run_i].label} "
-                    f"at episode {episode}; the last good checkpoint ({ckpt_path}, episode {episodes_done}) is kept. "
-                    "Try a smaller agent.learning_rate, agent.loss=huber or target.scaling=sum."
-                )
-        for k, v in metrics.items():
-            history[k] = np.concatenate([history[k], v], axis=1) if k in history else v
-        episodes_done += n
-        chunks_done += 1
-        if chunks_done % cfg.eval.every_chunks == 0 or episodes_done == total_episodes:
-            ev = metrics_fn(state.learner.params, padded_env)
-            for k in ("peak_displacement", "peak_velocity", "peak_absolute_acceleration", "peak_relative_acceleration",
-                      "peak_force", "mean_reward"):
-                v = np.asarray(ev[k])[:n_runs, None]
-                hk = f"eval_{k}"
-                history[hk] = np.concatenate([history[hk], v], axis=1) if hk in history else v
-            history["eval_episode"] = np.append(history.get("eval_episode", np.zeros(0)), episodes_done)
-        if chunks_done % cfg.train.checkpoint_every_chunks == 0 or episodes_done == total_episodes:
-            checkpoint.save(ckpt_path, state, {"episodes_done": episodes_done, "fingerprint": fingerprint},
-                            history)
-        if time_timed > 0:
-            rate = steps_timed / time_timed
-            speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time((total_episodes - episodes_done) * env_steps * n_runs / rate)}"
-        else:
-            speed = f"first chunk incl. compilation {dt:.1f} s"
-        log(f"[{episodes_done}/{total_episodes} episodes] {speed} | mean reward "
-            f"{metrics['mean_reward'][:, -1].mean():.3f} | elapsed {_fmt_time(time.time() - t_train)}")
-    train_s = time.time() - t_train
-
-    # ------------------------------------------------------------------ final evaluation
-    t_eval = time.time()
-    acc = cfg.env.acceleration
-    params_final = state.learner.params
-    evaluations = {}
+def record_params(prep: Prepared) -> dict:
+    """``{record: (protocol, batched env params, {delay: env params})}``, the training record first.
+    Held-out records keep the training normalisers: the policy must not see the test record's peaks."""
+    exp = prep.exp
     reference = exp.motion.name or "training motion"
-    motions = {reference: ("in_sample" if draw_windows is None else "training_reference", padded_env)}
-    unc_params_by_record = {reference: exp.env_params}
-    for name, motion in load_eval_motions(cfg.eval.records).items():
-        # Held-out motions keep the training normalisers: the policy must not see the test record's peaks.
-        per_delay = {
-            d: make_params(exp.structure, motion, exp.env_config, d).replace(
-                obs_scale=exp.env_params[d].obs_scale, response_max=exp.env_params[d].response_max)
-            for d in exp.env_params
-        }
+    protocol = "in_sample" if exp.train_spec.episode_params is None else "training_reference"
+    out = {reference: (protocol, prep.run_params.env, exp.env_params)}
+    for name, motion in exp.eval_motions.items():
+        per_delay = {d: make_params(exp.structure, motion, exp.env_config, d).replace(
+            obs_scale=p.obs_scale, response_max=p.response_max) for d, p in exp.env_params.items()}
         stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay_s] for r in exp.runs])
-        stacked, _ = pad_runs(stacked, len(devices))
-        motions[name] = ("held_out", stacked)
-        unc_params_by_record[name] = per_delay
-    selection_record = reference
-    for record, (protocol, env_batch) in motions.items():
-        final = {k: np.asarray(v)[:n_runs] for k, v in metrics_fn(params_final, env_batch).items()}
-        first_delay = next(iter(unc_params_by_record[record]))
-        unc = evaluate.uncontrolled_metrics(exp.env, unc_params_by_record[record][first_delay])
-        block = {"protocol": protocol, "final": final, "uncontrolled": unc}
-        evaluations[record] = block
-    # Best of training: selected on the training record's peak displacement (lower is better).
-    sel = np.asarray(history["eval_peak_displacement"])
-    block = evaluations[selection_record]
-    _, best_idx = stats.best_of(sel, axis=1, higher_is_better=False)
-    block["best"] = {
-        k[len("eval_"):]: np.asarray(history[k])[np.arange(n_runs), best_idx]
-        for k in history if k.startswith("eval_peak")
-    }
-    block["best_selected_on"] = selection_record
-    block["best_episode"] = np.asarray(history["eval_episode"])[best_idx]
-    if cfg.eval.chance_level:
-        k = sel.shape[1]
-        seeds = jnp.asarray([r.seed for r in exp.runs] + [exp.runs[-1].seed] * (run_params.seed.shape[0] - n_runs),
-                            jnp.uint32)
-        untrained = _untrained_params(exp, seeds, k)
-        scores = {}
-        for j in range(k):
-            ev = metrics_fn(jax.tree.map(lambda x: x[:, j], untrained), padded_env)
-            for key, v in ev.items():
-                scores.setdefault(key, []).append(np.asarray(v)[:n_runs])
-        scores = {key: np.stack(v, axis=1) for key, v in scores.items()}
-        _, chance_idx = stats.best_of(scores["peak_displacement"], axis=1, higher_is_better=False)
-        block["chance"] = {key: v[np.arange(n_runs), chance_idx] for key, v in scores.items()}
-    if cfg.eval.lqr:
-        controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=cfg.eval.lqr_r_weight)
-        for record, per_delay in unc_params_by_record.items():
-            for key, predictor in (("lqr", True), ("lqr_no_predictor", False)):
-                out = {}
-                for d, p in per_delay.items():
-                    hist = lqr.lqr_policy_rollout(exp.env, p, controller, predictor=predictor)
-                    m = evaluate.history_metrics({k2: jnp.asarray(v) for k2, v in hist.items()}, p.monitored)
-                    out[str(d)] = {k2: float(v) for k2, v in m.items()}
-                evaluations[record][key] = out
-    eval_s = time.time() - t_eval
+        out[name] = ("held_out", pad_runs(stacked, len(prep.devices))[0], per_delay)
+    return out
 
-    runs = [dataclasses.asdict(r) for r in exp.runs]
-    rate = steps_timed / time_timed if time_timed > 0 else float("nan")
+
+def final_evaluation(prep: Prepared, training: Training, records: dict) -> dict:
+    """Final greedy policies and the uncontrolled structure on every record; best of training
+    (selected on the training record's peak displacement) and its chance level."""
+    exp, n = prep.exp, prep.n_runs
+    params = training.state.learner.params
+    evaluations = {}
+    for record, (protocol, env_batch, per_delay) in records.items():
+        final = {k: np.asarray(v)[:n] for k, v in prep.metrics_fn(params, env_batch).items()}
+        unc = evaluate.uncontrolled_metrics(exp.env, next(iter(per_delay.values())))
+        evaluations[record] = {"protocol": protocol, "final": final, "uncontrolled": unc}
+    reference = next(iter(records))
+    history = training.history
+    block = evaluations[reference]
+    selection = np.asarray(history["eval_peak_displacement"])
+    _, best_idx = stats.best_of(selection, axis=1, higher_is_better=False)
+    block["best"] = {k[len("eval_"):]: np.asarray(history[k])[np.arange(n), best_idx]
+                     for k in history if k.startswith("eval_peak")}
+    block["best_selected_on"] = reference
+    block["best_episode"] = np.asarray(history["eval_episode"])[best_idx]
+    if prep.cfg.eval.chance_level:
+        block["chance"] = chance_level(prep, selection.shape[1])
+    return evaluations
+
+
+def chance_level(prep: Prepared, k: int) -> dict:
+    """The best-of selection applied to k untrained networks per run (as many as evaluations)."""
+    exp, n = prep.exp, prep.n_runs
+    padded = prep.run_params.seed.shape[0]
+    seeds = jnp.asarray([r.seed for r in exp.runs] + [exp.runs[-1].seed] * (padded - n), jnp.uint32)
+    untrained = _untrained_params(exp, seeds, k)
+    scores = {}
+    for j in range(k):
+        ev = prep.metrics_fn(jax.tree.map(lambda x: x[:, j], untrained), prep.run_params.env)
+        for key, v in ev.items():
+            scores.setdefault(key, []).append(np.asarray(v)[:n])
+    scores = {key: np.stack(v, axis=1) for key, v in scores.items()}
+    _, chance_idx = stats.best_of(scores["peak_displacement"], axis=1, higher_is_better=False)
+    return {key: v[np.arange(n), chance_idx] for key, v in scores.items()}
+
+
+# ----------------------------------------------------------------------------- 4. baselines
+
+
+def baselines(prep: Prepared, records: dict) -> dict:
+    """``{record: {"lqr": {delay: metrics}, "lqr_no_predictor": ...}}`` (empty with eval.lqr=false)."""
+    if not prep.cfg.eval.lqr:
+        return {}
+    exp = prep.exp
+    controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=prep.cfg.eval.lqr_r_weight)
+    out = {}
+    for record, (_, _, per_delay) in records.items():
+        for key, predictor in (("lqr", True), ("lqr_no_predictor", False)):
+            rows = {}
+            for d, p in per_delay.items():
+                hist = lqr.lqr_policy_rollout(exp.env, p, controller, predictor=predictor)
+                m = evaluate.history_metrics({k: jnp.asarray(v) for k, v in hist.items()}, p.monitored)
+                rows[str(d)] = {k: float(v) for k, v in m.items()}
+            out.setdefault(record, {})[key] = rows
+    return out
+
+
+# ----------------------------------------------------------------------------- 5. assemble
+
+
+def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_rows: dict, timings: dict) -> dict:
+    exp, cfg = prep.exp, prep.cfg
+    for record, rows in lqr_rows.items():
+        evaluations[record].update(rows)
+    rate = training.steps_timed / training.time_timed if training.time_timed > 0 else float("nan")
     results = {
-        "name": cfg.name,
-        "structure": exp.structure.name,
-        "motion": exp.motion.name,
-        "acceleration": acc,
-        "episodes": total_episodes,
-        "n_seeds": len(cfg.grid.seeds),
-        "best_selected_on": selection_record,
-        "runs": runs,
+        "name": cfg.name, "structure": exp.structure.name, "motion": exp.motion.name,
+        "acceleration": cfg.env.acceleration, "episodes": cfg.train.episodes, "n_seeds": len(cfg.grid.seeds),
+        "agent": cfg.agent.name, "observe": cfg.agent.observe,
+        "best_selected_on": next(iter(evaluations)),
+        "runs": [dataclasses.asdict(r) for r in exp.runs],
         "evaluations": evaluations,
         "filters": {str(d): {"weights": f.weights.tolist(), "after_cut_value": f.after_cut_value,
                              "peak_index": f.peak_index, "start_index": f.start_index}
                     for d, f in exp.filters.items()},
-        "timings": {"total_s": time.time() - t_start, "train_s": train_s, "eval_s": eval_s,
-                    "compile_s": compile_s, "env_steps_per_s": rate},
+        "control_dt": exp.env_config.control_dt,
+        "timings": {**timings, "compile_s": training.compile_s, "env_steps_per_s": rate,
+                    "checkpoint_bytes": training.checkpoint_bytes, "checkpoint_write_s": training.checkpoint_write_s},
     }
-    results = json.loads(json.dumps(results, default=lambda o: np.asarray(o).tolist()))
-    report.write_learning_curves(out_dir / "learning_curves.csv", runs,
-                                 {k: v for k, v in history.items() if not k.startswith("eval")})
-    report.write_report(out_dir, results)
-    if cfg.figures:
-        _figures(exp, out_dir, params_final, padded_env, histories_fn, history, runs, n_runs)
-    write_text_atomic(out_dir / RESULTS, json.dumps(results))
-    log(f"results: {out_dir / 'results.md'} ({_fmt_time(results['timings']['total_s'])} in all)")
+    return json.loads(json.dumps(results, default=lambda o: np.asarray(o).tolist()))
+
+
+# ----------------------------------------------------------------------------- 6. write
+
+
+def write_outputs(prep: Prepared, training: Training, results: dict) -> None:
+    """Learning curves and figure data, then ``results.json`` last: its presence marks the folder finished."""
+    outputs.write_learning_curves(prep.out_dir / outputs.LEARNING_CURVES, results["runs"],
+                                  {k: v for k, v in training.history.items() if not k.startswith("eval")})
+    if prep.cfg.figures:
+        outputs.write_figure_data(prep.out_dir / outputs.FIGURE_DATA, prep, training)
+    write_text_atomic(prep.out_dir / RESULTS, json.dumps(results))
+
+
+def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
+    """Run (or resume, or return the finished results of) the experiment ``cfg`` in ``out_dir``.
+
+    ``callbacks``: the per-chunk callbacks (default: :func:`default_callbacks`)."""
+    done_file = Path(out_dir) / RESULTS
+    if done_file.exists():
+        log(f"{out_dir} already holds finished results ({RESULTS}); not recomputed.")
+        return json.loads(done_file.read_text())
+    t_start = time.time()
+    prep = prepare(cfg, out_dir)
+    exp = prep.exp
+    log(f"jaxrl_delay: {cfg.name}: {prep.n_runs} runs ({len(cfg.agent.methods)} methods x {len(cfg.grid.delays)} "
+        f"delays x {len(cfg.grid.seeds)} seeds) on {len(prep.devices)} {jax.default_backend()} device(s); "
+        f"structure {exp.structure.name} (T1 = {exp.structure.periods[0]:.3f} s, zeta1 = "
+        f"{exp.structure.damping_ratios[0]:.3f}); motion '{exp.motion.name}'; {cfg.train.episodes} episodes of "
+        f"{exp.env.episode_steps} steps; filter length L_max = {exp.l_max}")
+    training = start_training(prep, log)
+    t_train = time.time()
+    with open_tracker(exp.tracking, prep.out_dir, [r.label for r in exp.runs],
+                      resume_episode=training.episodes_done) as tracker:
+        train(prep, training, default_callbacks(tracker, log) if callbacks is None else callbacks, log)
+    train_s, t_eval = time.time() - t_train, time.time()
+    records = record_params(prep)
+    evaluations = final_evaluation(prep, training, records)
+    lqr_rows = baselines(prep, records)
+    timings = {"train_s": train_s, "eval_s": time.time() - t_eval, "total_s": time.time() - t_start}
+    results = assemble_results(prep, training, evaluations, lqr_rows, timings)
+    write_outputs(prep, training, results)
+    log(f"results: {prep.out_dir / RESULTS} ({_fmt_time(timings['total_s'])} in all)")
     return results
-
-
-def _figures(exp, out_dir, params, env_batch, histories_fn, history, runs, n_runs):
-    report.figure_training_reward(out_dir / "fig_training_reward.png", runs, history)
-    if exp.filters:
-        report.figure_filters(out_dir / "fig_filters.png",
-                              {d: {"weights": f.weights} for d, f in exp.filters.items()}, exp.env_config.control_dt)
-    hist = histories_fn(params, env_batch)
-    disp = np.asarray(hist["displacement"])[:n_runs, :, exp.structure.monitored]
-    # One seed per (method, delay): the median peak, so the figure is typical, not the best.
-    controlled = {}
-    for method in dict.fromkeys(r["method"] for r in runs):
-        for delay in dict.fromkeys(r["delay_s"] for r in runs):
-            idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
-            peaks = np.abs(disp[idx]).max(axis=1)
-            controlled[(method, delay)] = disp[idx[int(np.argsort(peaks)[len(idx) // 2])]]
-    first = next(iter(exp.env_params))
-    unc = evaluate.uncontrolled_history(exp.env, exp.env_params[first])["displacement"][:, exp.structure.monitored]
-    time_axis = np.arange(1, exp.env.episode_steps + 1) * exp.env_config.control_dt
-    report.figure_responses(out_dir / "fig_responses.png", time_axis, unc, controlled)
