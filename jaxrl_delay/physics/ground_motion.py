@@ -410,14 +410,38 @@ def read_text(path, dt: float | None = None, units: str = "m/s2", name: str | No
     unit_key = str(units).strip().lower()
     if unit_key not in _UNIT_FACTORS:
         raise ValueError(f"read_text: units must be one of {sorted(_UNIT_FACTORS)}, got units={units!r}")
-    if dt is not None:
-        try:
-            dt_arg = float(dt)
-        except (TypeError, ValueError):
-            raise ValueError(f"read_text: dt must be a number [s], got dt={dt!r}") from None
-        if not (math.isfinite(dt_arg) and dt_arg > 0.0):
-            raise ValueError(f"read_text: dt must be finite and > 0 [s], got dt={dt!r}")
+    dt_arg = _dt_argument(dt)
     p, lines = _read_lines(path)
+    table, linenos = _text_table(p, lines)
+    if table.shape[1] == 1:
+        if dt is None:
+            raise RecordFormatError(f"{p}: one-column file needs dt [s]; got dt=None")
+        step, acc = dt_arg, table[:, 0]
+    else:
+        step, acc = _uniform_step(p, table[:, 0], linenos), table[:, 1]
+        if dt is not None and abs(dt_arg - step) > 1e-6 * step:
+            raise RecordFormatError(f"{p}: time column gives dt={step!r}, which disagrees with dt={dt!r}")
+    return GroundMotion(
+        dt=step,
+        acceleration=acc * _UNIT_FACTORS[unit_key],
+        name=Path(p).stem if name is None else name,
+    )
+
+
+def _dt_argument(dt):
+    if dt is None:
+        return None
+    try:
+        dt_arg = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"read_text: dt must be a number [s], got dt={dt!r}") from None
+    if not (math.isfinite(dt_arg) and dt_arg > 0.0):
+        raise ValueError(f"read_text: dt must be finite and > 0 [s], got dt={dt!r}")
+    return dt_arg
+
+
+def _text_table(p, lines):
+    """The numeric (rows, 1 or 2) table of a text record and each row's line number."""
     data_lines, linenos = [], []
     for i, line in enumerate(lines, start=1):
         s = line.strip()
@@ -455,37 +479,27 @@ def read_text(path, dt: float | None = None, units: str = "m/s2", name: str | No
                 if not math.isfinite(v):
                     raise RecordFormatError(f"{p}: line {ln}: non-finite value {tok!r}")
         raise RecordFormatError(f"{p}: could not parse the values")  # pragma: no cover
-    table = flat.reshape(-1, ncol)
-    if ncol == 1:
-        if dt is None:
-            raise RecordFormatError(f"{p}: one-column file needs dt [s]; got dt=None")
-        step = dt_arg
-        acc = table[:, 0]
-    else:
-        t = table[:, 0]
-        acc = table[:, 1]
-        if t.size < 2:
-            raise RecordFormatError(f"{p}: two-column file needs at least 2 rows to define dt, got {t.size}")
-        step = (t[-1] - t[0]) / (t.size - 1)
-        if not step > 0.0:
-            raise RecordFormatError(
-                f"{p}: line {linenos[-1]}: time column must increase, last time {t[-1]!r} <= first {t[0]!r}"
-            )
-        dev = np.abs(np.diff(t) - step)
-        badrows = np.nonzero(dev > 1e-6 * step)[0]
-        if badrows.size:
-            j = int(badrows[0]) + 1
-            raise RecordFormatError(
-                f"{p}: line {linenos[j]} (data row {j + 1}): non-uniform time column: t={t[j]!r} "
-                f"after t={t[j - 1]!r} (step {t[j] - t[j - 1]!r}, mean dt {step!r}, tolerance 1e-6 relative)"
-            )
-        if dt is not None and abs(dt_arg - step) > 1e-6 * step:
-            raise RecordFormatError(f"{p}: time column gives dt={step!r}, which disagrees with dt={dt!r}")
-    return GroundMotion(
-        dt=step,
-        acceleration=acc * _UNIT_FACTORS[unit_key],
-        name=Path(p).stem if name is None else name,
-    )
+    return flat.reshape(-1, ncol), linenos
+
+
+def _uniform_step(p, t, linenos) -> float:
+    """The sample interval of an increasing, uniform time column (to 1e-6 relative)."""
+    if t.size < 2:
+        raise RecordFormatError(f"{p}: two-column file needs at least 2 rows to define dt, got {t.size}")
+    step = (t[-1] - t[0]) / (t.size - 1)
+    if not step > 0.0:
+        raise RecordFormatError(
+            f"{p}: line {linenos[-1]}: time column must increase, last time {t[-1]!r} <= first {t[0]!r}"
+        )
+    dev = np.abs(np.diff(t) - step)
+    badrows = np.nonzero(dev > 1e-6 * step)[0]
+    if badrows.size:
+        j = int(badrows[0]) + 1
+        raise RecordFormatError(
+            f"{p}: line {linenos[j]} (data row {j + 1}): non-uniform time column: t={t[j]!r} "
+            f"after t={t[j - 1]!r} (step {t[j] - t[j - 1]!r}, mean dt {step!r}, tolerance 1e-6 relative)"
+        )
+    return step
 
 
 # --------------------------------------------------------------------------------------
