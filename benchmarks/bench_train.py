@@ -15,23 +15,31 @@ delay, ``targets.filtered(..., "after_cut", scale="sum")``), seeds 0, 1, 2, ...;
 ``EnvConfig(episode_steps=6000, d_max_steps=1000)``; ``DQNConfig()`` defaults (buffer 60000
 transitions = 10 episodes, target sync every episode, Huber loss, gradient clipping 10).
 
-Beside it, in the same process: Stable-Baselines3's DQN on the same environment (delay 5 s)
-through ``jaxrl_delay.envs.gym_adapter``, with matched settings (MLP 40-40, batch 50, train_freq 4,
-gradient_steps 1, buffer 60000, learning_starts and target_update_interval one episode,
-Adam 1e-3, Huber, max_grad_norm 10), torch on 1 thread. After a warm-up (one collecting
-episode plus 2000 learning steps), a fixed number of learning steps is timed.
+Beside it, in the same process (``benchmarks/sb3_peer.py``): Stable-Baselines3's DQN on the same
+environment (delay 5 s) with matched settings (MLP 40-40, batch 50, train_freq 4, gradient_steps
+1, buffer 60000, learning_starts and target_update_interval one episode, Adam 1e-3, Huber,
+max_grad_norm 10, torch on 1 thread), in two setups timed side by side, round-robin:
 
-Also: a reference trainer written in this file with the structure the trainer had before its
-fast path (sample + ``dqn.update`` per update, target net evaluated per batch; see
-benchmarks/README.md), timed round-robin with the others at 30 runs (``--no-reference`` to
-skip), and a check that the trainer's update equals ``dqn.update`` on the same batch.
+* ``numpy``: the env stepped in plain NumPy/Python (``sb3_peer.NumpyStructuralEnv``, a float64
+  copy of the project's EnvParams), which is what an SB3 user would write;
+* ``jax_adapter``: the JAX env through ``jaxrl_delay.envs.gym_adapter`` (one jitted call per step).
+
+After a warm-up (one collecting episode plus 2000 learning steps) a fixed number of learning
+steps is timed, a fresh model per round. The JAX/SB3 ratio is quoted against the FASTER of the
+two setups (named in the table and in the JSON as ``sb3.faster_setup``). The env alone (random
+actions, no learner; raw and through SB3's ``DummyVecEnv(Monitor(env))``) is timed too.
+
+That the trainer's update equals a plain DQN update on the same batch is checked by the unit
+tests (``tests/test_update.py``: double DQN, target precomputation and observation packing, all
+combinations), not here.
 
 Usage:
-    python benchmarks/bench_train.py                  # full (~3-4 min)
-    python benchmarks/bench_train.py --quick          # smoke, < 90 s: 1000-step episodes, 1 and 30 runs
+    python benchmarks/bench_train.py                  # full (~4 min)
+    python benchmarks/bench_train.py --quick          # smoke, < 2 min: 1000-step episodes, 1 and 30 runs
     python benchmarks/bench_train.py --skip-sb3       # without Stable-Baselines3
     # --out PATH (default benchmarks/results/bench_train.json, bench_train_quick.json with --quick)
-    # --devices N (default 2), --runs 1,6,30,120, --rounds R, --sb3-steps N, --xla-flags "..."
+    # --devices N (default 2), --runs 1,6,30,120, --rounds R, --sb3-steps N, --sb3-rounds R,
+    # --xla-flags "..."
 """
 
 from __future__ import annotations
@@ -47,26 +55,38 @@ import sys
 import time
 from pathlib import Path
 
+# sb3_peer.py lives beside this file: importable whatever the working directory (or importer).
+_HERE = Path(__file__).resolve().parent
+if str(_HERE) not in sys.path:
+    sys.path.insert(0, str(_HERE))
+
+import sb3_peer  # imports neither jax nor torch: XLA flags can still be set below)
+
 RUN_COUNTS = (1, 6, 30, 120)
 EPISODE_STEPS = 6000
 D_MAX_STEPS = 1000
 DELAYS_S = (0.0, 5.0, 10.0)
-SB3_DELAY_S = 5.0
 TARGET_STEPS_PER_S = 250e3  # at 30 runs
-TARGET_SB3_RATIO = 150.0
-QUICK = dict(episode_steps=1000, d_max_steps=200, delays_s=(0.0, 0.5, 1.0), runs=(1, 30), rounds=2, sb3_steps=3000)
+TARGET_SB3_RATIO = 150.0  # at 30 runs, against the faster SB3 setup
+SB3_KINDS = ("numpy", "jax_adapter")
+SB3_WARMUP_STEPS = 2000  # learning steps after the collecting episode, before timing
+QUICK = {"episode_steps": 1000, "d_max_steps": 200, "delays_s": (0.0, 0.5, 1.0), "runs": (1, 30), "rounds": 2,
+         "sb3_steps": 3000, "sb3_rounds": 1, "env_only_steps": 5000}
+FULL = {"sb3_steps": 20000, "sb3_rounds": 2, "env_only_steps": 20000}
 
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="smoke run, < 90 s: 1000-step episodes, 1 and 30 runs")
+    ap.add_argument("--quick", action="store_true", help="smoke run, < 2 min: 1000-step episodes, 1 and 30 runs")
     ap.add_argument("--skip-sb3", action="store_true", help="do not run Stable-Baselines3")
-    ap.add_argument("--no-reference", action="store_true", help="do not time the reference (pre-fast-path) trainer")
     ap.add_argument("--out", default=None, help="JSON path (default benchmarks/results/bench_train[_quick].json)")
     ap.add_argument("--devices", type=int, default=2, help="host devices (XLA_FLAGS device count), default 2")
     ap.add_argument("--runs", default=None, help="comma-separated run counts (default 1,6,30,120; quick 1,30)")
     ap.add_argument("--rounds", type=int, default=None, help="timed episodes per run count (default 3, quick 2)")
-    ap.add_argument("--sb3-steps", type=int, default=None, help="timed SB3 env steps (default 20000, quick 3000)")
+    ap.add_argument("--sb3-steps", type=int, default=None, help="timed SB3 env steps per setup and round "
+                    "(default 20000, quick 3000)")
+    ap.add_argument("--sb3-rounds", type=int, default=None, help="SB3 rounds, setups interleaved, a fresh model "
+                    "each (default 2, quick 1)")
     ap.add_argument("--xla-flags", default="", help="extra XLA flags, appended to XLA_FLAGS")
     args = ap.parse_args(argv)
     if args.devices < 1:
@@ -79,9 +99,15 @@ def parse_args(argv=None):
     args.run_counts = tuple(int(x) for x in args.runs.split(",")) if args.runs else (QUICK["runs"] if q else RUN_COUNTS)
     if any(n < 1 for n in args.run_counts):
         ap.error("--runs must be positive")
+    if args.rounds is not None and args.rounds < 1:
+        ap.error("--rounds must be at least 1")
+    if args.sb3_rounds is not None and args.sb3_rounds < 1:
+        ap.error("--sb3-rounds must be at least 1")
+    defaults = QUICK if q else FULL
     args.rounds = args.rounds or (QUICK["rounds"] if q else 3)
-    args.sb3_steps = args.sb3_steps or (QUICK["sb3_steps"] if q else 20000)
-    args.reference = not (args.no_reference or q) and 30 in args.run_counts
+    args.sb3_steps = args.sb3_steps or defaults["sb3_steps"]
+    args.sb3_rounds = args.sb3_rounds or defaults["sb3_rounds"]
+    args.env_only_steps = defaults["env_only_steps"]
     return args
 
 
@@ -99,16 +125,16 @@ if __name__ == "__main__":
     ARGS = parse_args()
     configure_xla(ARGS.devices, ARGS.xla_flags)
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-from jaxrl_delay.envs import response_filter  # noqa: E402
-from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params  # noqa: E402
-from jaxrl_delay.learn import dqn, replay, targets  # noqa: E402
-from jaxrl_delay.learn import trainer as train  # noqa: E402
-from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
-from jaxrl_delay.physics.structure import preset  # noqa: E402
+from jaxrl_delay.envs import response_filter
+from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params
+from jaxrl_delay.learn import dqn, targets
+from jaxrl_delay.learn import trainer as train
+from jaxrl_delay.physics.ground_motion import default_motion
+from jaxrl_delay.physics.structure import preset
 
 STRUCTURE = preset("paper_matched")
 
@@ -122,7 +148,7 @@ def device_memory() -> list | None:
     for d in jax.local_devices():
         try:
             s = d.memory_stats()
-        except Exception:  # pragma: no cover - backend without it
+        except Exception:  # noqa: BLE001  (a backend without it)
             s = None
         if s:
             stats.append({k: s[k] for k in ("bytes_in_use", "peak_bytes_in_use", "bytes_limit") if k in s})
@@ -169,100 +195,12 @@ class Setup:
 
 
 # --------------------------------------------------------------------------------------------
-# The reference trainer: the structure train.py had before its fast path
-# --------------------------------------------------------------------------------------------
-
-
-def make_reference_train(spec: train.TrainSpec):
-    """One run's ``train_chunk`` as the trainer ran it before the fast path (same init).
-
-    Per update: ``replay.sample`` (its own key split), ``dqn.update`` (the online net on the
-    batch, the target net on the batch's bootstrap states, optax chain on the params tree);
-    the updates of a round are applied only after learning starts (a select per round).
-    """
-    env, cfg = spec.env, spec.agent
-    network = spec.network
-    optimizer = dqn.make_optimizer(cfg)
-    steps = env.episode_steps
-    rounds = steps // cfg.train_every
-
-    def train_round(learner, key, buf):
-        def one(learner, k):
-            batch = replay.sample(buf, k, cfg.batch_size)
-            learner, loss, q = dqn.update(learner, batch, network, optimizer, cfg)
-            return learner, (loss, q)
-
-        learner, (loss, q) = jax.lax.scan(one, learner, jax.random.split(key, cfg.updates_per_step))
-        return learner, jnp.mean(loss), jnp.mean(q)
-
-    def episode(state, run, index):
-        eps = dqn.epsilon(cfg, index, spec.n_episodes)
-        uniform = jax.random.uniform(train.run_key(run.seed, index, 1), (rounds, cfg.train_every))
-        random_actions = jax.random.randint(
-            train.run_key(run.seed, index, 2), (rounds, cfg.train_every), 0, env.n_actions
-        )
-        sample_key = train.run_key(run.seed, index, 3)
-        learning = index >= cfg.learning_starts_episodes
-        obs0, env_state = env.reset(None, run.env)
-
-        def round_body(carry, xs):
-            env_state, obs, learner = carry
-            u_block, a_block, r = xs
-
-            def step_body(c, x):
-                env_state, obs = c
-                u, random_action = x
-                action = dqn.epsilon_greedy(network.apply(learner.params, obs), eps, u, random_action)
-                next_obs, env_state, reward, _, _, info = env.step(None, env_state, action, run.env)
-                return (env_state, next_obs), (obs, action, reward, env.peak_summary(info, run.env))
-
-            (env_state, obs), out = jax.lax.scan(step_body, (env_state, obs), (u_block, a_block))
-            trained, loss, q = train_round(learner, jax.random.fold_in(sample_key, r), state.replay)
-            learner = jax.tree.map(lambda new, old: jnp.where(learning, new, old), trained, learner)
-            return (env_state, obs, learner), (out, loss, q)
-
-        (env_state, last_obs, learner), (out, loss, q) = jax.lax.scan(
-            round_body, (env_state, obs0, state.learner), (uniform, random_actions, jnp.arange(rounds))
-        )
-        obs, actions, rewards, summary = jax.tree.map(lambda x: x.reshape((steps,) + x.shape[2:]), out)
-        obs = jnp.concatenate([obs, last_obs[None]], axis=0)
-        partial, boot_index, boot_weight = targets.episode_targets(rewards, run.target, False)
-        new_replay = replay.add_episode(state.replay, obs, actions, partial, boot_index, boot_weight)
-        sync = (index + 1) % cfg.target_period_episodes == 0
-        learner = learner.replace(
-            target_params=jax.lax.cond(sync, lambda: learner.params, lambda: learner.target_params)
-        )
-        metrics = {"return": rewards.sum(), "loss": jnp.where(learning, loss.mean(), jnp.nan)}
-        return train.RunState(learner=learner, replay=new_replay), metrics
-
-    def train_chunk(state, run, first_episode, n_episodes: int):
-        return jax.lax.scan(lambda s, i: episode(s, run, first_episode + i), state, jnp.arange(n_episodes))
-
-    return train_chunk
-
-
-def batched_chunk(train_chunk, devices):
-    """jit(shard_map(vmap(train_chunk))) for n_episodes = 1, as train.make_batched builds it."""
-    from jax.sharding import Mesh
-    from jax.sharding import PartitionSpec as P
-
-    mesh = Mesh(np.array(devices), ("runs",))
-
-    def chunk(states, runs, first_episode):
-        body = lambda st, rn, first: jax.vmap(train_chunk, in_axes=(0, 0, None, None))(st, rn, first, 1)  # noqa: E731
-        return jax.shard_map(body, mesh=mesh, in_specs=(P("runs"), P("runs"), P()), out_specs=P("runs"),
-                             check_vma=False)(states, runs, first_episode)
-
-    return jax.jit(chunk, donate_argnums=0)
-
-
-# --------------------------------------------------------------------------------------------
-# Cases: one compiled program and its state per (trainer, run count)
+# Cases: one compiled program and its state per run count
 # --------------------------------------------------------------------------------------------
 
 
 class Case:
-    def __init__(self, name: str, setup: Setup, n: int, reference: bool = False):
+    def __init__(self, name: str, setup: Setup, n: int):
         self.name, self.n = name, n
         n_dev = len(jax.local_devices())
         runs, self.keys = setup.runs(n)
@@ -270,19 +208,16 @@ class Case:
         self.n_padded = int(jax.tree.leaves(self.runs)[0].shape[0])
         self.steps = setup.env.episode_steps
         self.updates = (self.steps // setup.agent.train_every) * setup.agent.updates_per_step
-        init, _ = train.make_batched(setup.spec)
-        if reference:
-            chunk = batched_chunk(make_reference_train(setup.spec), jax.local_devices())
-            lower = lambda st: chunk.lower(st, self.runs, 0)  # noqa: E731
-        else:
-            _, chunk = train.make_batched(setup.spec)
-            lower = lambda st: chunk.lower(st, self.runs, 0, 1)  # noqa: E731
+        init, chunk = train.make_batched(setup.spec)
+        # One episode per call: n_episodes = 1 is static (dropped from the compiled call), the
+        # trip count is traced (see train.make_batched / train_chunk).
+        self.trips = jnp.int32(1)
         t0 = time.perf_counter()
         self.states = init(self.runs)
         jax.block_until_ready(self.states)
         self.init_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        self.compiled = lower(self.states).compile()
+        self.compiled = chunk.jitted.lower(self.states, self.runs, 0, 1, self.trips).compile()
         self.compile_s = time.perf_counter() - t0
         self.walls, self.cpus = [], []
         # The first call of a fresh executable carries one-off costs: a throw-away episode first.
@@ -296,7 +231,7 @@ class Case:
 
     def step(self):
         c0, t0 = time.process_time(), time.perf_counter()
-        self.states, self.metrics = self.compiled(self.states, self.runs, self.episode)
+        self.states, self.metrics = self.compiled(self.states, self.runs, self.episode, self.trips)
         jax.block_until_ready((self.states, self.metrics))
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         self.episode += 1
@@ -330,92 +265,56 @@ class Case:
 
 
 # --------------------------------------------------------------------------------------------
-# Checks
+# Stable-Baselines3 (benchmarks/sb3_peer.py)
 # --------------------------------------------------------------------------------------------
 
 
-def check_update_matches_reference(setup: Setup) -> dict:
-    """The trainer's update (fast path) against ``dqn.update`` on the same batch, for one run
-    after two short episodes: every learner leaf (params, Adam moments, count) must agree to
-    float rounding. Both ways of evaluating the target net are checked: precomputed for the
-    whole replay (a small replay) and per batch (a replay much larger than an episode samples)."""
-    config = EnvConfig(episode_steps=500, d_max_steps=setup.config.d_max_steps)
-    env = make_env(STRUCTURE, config)
-    run = train.RunParams(env=make_params(STRUCTURE, setup.motion, config, delay_s=0.5),
-                          target=targets.n_step(3, 0.99, 8), seed=jnp.uint32(7))
-    out = {}
-    for name, buffer in (("precomputed", 1500), ("per_batch", 20000)):
-        agent = dqn.DQNConfig(buffer_transitions=buffer)
-        spec = train.TrainSpec(env=env, agent=agent, n_episodes=10)
-        init, chunk = train.make_train(spec)
-        state, _ = jax.jit(chunk, static_argnums=3)(jax.jit(init)(run), run, 0, 2)
-        index = replay.draw_transitions(state.replay, jax.random.PRNGKey(11), (agent.batch_size,))
-        fast, fast_loss, fast_q = jax.jit(chunk.check_step)(state.learner, state.replay, index)
-        net, opt = spec.network, dqn.make_optimizer(agent)
-        ref, ref_loss, ref_q = jax.jit(lambda l, b: dqn.update(l, b, net, opt, agent))(  # noqa: E741
-            state.learner, replay.batch_at(state.replay, index)
-        )
-        diff = max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree.leaves(fast), jax.tree.leaves(ref)))
-        step = max(float(jnp.max(jnp.abs(a - b)))
-                   for a, b in zip(jax.tree.leaves(fast.params), jax.tree.leaves(state.learner.params)))
-        res = {"max_abs_diff": diff, "param_step": step, "loss": [float(fast_loss), float(ref_loss)],
-               "q_mean": [float(fast_q), float(ref_q)]}
-        ok = diff <= 1e-6 and abs(float(fast_loss) - float(ref_loss)) <= 1e-5 * max(1.0, abs(float(ref_loss)))
-        if not ok or step == 0.0:
-            raise AssertionError(f"fast update != dqn.update ({name}): {res}")
-        out[name] = res
-    out["max_abs_diff"] = max(v["max_abs_diff"] for v in out.values())
-    out["ok"] = True
+def bench_sb3_setups(setup: Setup, args) -> dict:
+    """SB3 DQN on the NumPy env copy and through the JAX adapter, round-robin, plus env-only rates."""
+    hp = sb3_peer.host_params(setup.params[args.sb3_delay_s])
+    out = {"delay_s": args.sb3_delay_s, "settings": None, "env_only": [], "setups": {}}
+
+    env_cases = [(kind, vec) for vec in (False, True) for kind in SB3_KINDS]
+    env_rates = {c: [] for c in env_cases}
+    for _ in range(args.sb3_rounds):
+        for kind, vec in env_cases:
+            r = sb3_peer.bench_env_only(hp, args.env_only_steps, kind, through_vecenv=vec)
+            if "skipped" in r:
+                return {"skipped": r["skipped"]}
+            env_rates[(kind, vec)].append(r["env_steps_per_s"])
+    for (kind, vec), rates in env_rates.items():
+        out["env_only"].append({"env_kind": kind, "through_vecenv": vec, "env_steps_per_s_best": max(rates),
+                                "env_steps_per_s_median": statistics.median(rates),
+                                "us_per_step_best": 1e6 / max(rates), "timed_steps": args.env_only_steps})
+        label = f"{kind}{' via DummyVecEnv+Monitor' if vec else ' (raw)'}"
+        print(f"  env only, {label:<34s} {max(rates):>10,.0f} steps/s ({1e6 / max(rates):5.1f} us/step)", flush=True)
+
+    runs = {k: [] for k in SB3_KINDS}
+    for _ in range(args.sb3_rounds):  # a fresh model per round, setups interleaved
+        for kind in SB3_KINDS:
+            r = sb3_peer.bench_sb3(hp, args.sb3_steps, SB3_WARMUP_STEPS, kind, agent=setup.agent)
+            if "skipped" in r:
+                return {"skipped": r["skipped"]}
+            runs[kind].append(r)
+            print(f"  SB3 DQN on {kind:<12s}: {r['env_steps_per_s']:8,.0f} env-steps/s ({r['timed_steps']} steps "
+                  f"in {r['wall_s']:.1f} s, cpu {r['cpu_s']:.1f} s, {r['gradient_updates_timed']} updates; "
+                  f"warm-up {r['warmup_s']:.1f} s)", flush=True)
+    for kind, rs in runs.items():
+        rates = [r["env_steps_per_s"] for r in rs]
+        out["setups"][kind] = {"env_steps_per_s_best": max(rates), "env_steps_per_s_median": statistics.median(rates),
+                               "env": rs[0]["env"], "rounds": rs}
+    first = runs[SB3_KINDS[0]][0]
+    out["settings"] = first["settings"]
+    out["torch_threads"] = first["torch_threads"]
+    out["versions"] = first["versions"]
+    out["timed_steps"] = args.sb3_steps
+    out["warmup_steps"] = first["warmup_steps"]
+    best = {k: v["env_steps_per_s_best"] for k, v in out["setups"].items()}
+    out["faster_setup"] = max(best, key=best.get)
+    out["env_steps_per_s"] = best[out["faster_setup"]]  # the figure the JAX ratios are quoted against
+    out["env_steps_per_s_median"] = out["setups"][out["faster_setup"]]["env_steps_per_s_median"]
+    out["numpy_over_jax_adapter"] = best["numpy"] / best["jax_adapter"]
     return out
-
-
-# --------------------------------------------------------------------------------------------
-# Stable-Baselines3
-# --------------------------------------------------------------------------------------------
-
-
-def bench_sb3(setup: Setup, delay_s: float, steps: int) -> dict:
-    try:
-        import torch
-        from stable_baselines3 import DQN
-    except ImportError as err:
-        return {"skipped": f"stable-baselines3/torch not installed ({err}); pip install -e .[sb3]"}
-    from jaxrl_delay.envs.gym_adapter import make_gym_env
-
-    torch.set_num_threads(1)
-    episode = setup.env.episode_steps
-    genv = make_gym_env(setup.env, setup.params[delay_s])
-    agent = setup.agent
-    model = DQN(
-        "MlpPolicy", genv, learning_rate=agent.learning_rate, buffer_size=agent.buffer_transitions,
-        learning_starts=episode, batch_size=agent.batch_size, gamma=agent.gamma, train_freq=agent.train_every,
-        gradient_steps=agent.updates_per_step, target_update_interval=episode,
-        exploration_fraction=agent.epsilon_decay_fraction, exploration_initial_eps=agent.epsilon_start,
-        exploration_final_eps=agent.epsilon_end, max_grad_norm=agent.max_grad_norm,
-        policy_kwargs=dict(net_arch=list(agent.hidden)), device="cpu", seed=0, verbose=0,
-    )
-    warm = 2000
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=episode + warm)
-    warm_s = time.perf_counter() - t0
-    c0, t0 = time.process_time(), time.perf_counter()
-    model.learn(total_timesteps=steps, reset_num_timesteps=False)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return {
-        "env_steps_per_s": steps / wall,
-        "timed_steps": steps,
-        "wall_s": wall,
-        "cpu_s": cpu,
-        "warmup_s": warm_s,
-        "warmup_steps": episode + warm,
-        "delay_s": delay_s,
-        "torch_threads": torch.get_num_threads(),
-        "versions": {"torch": torch.__version__, "stable_baselines3": __import__("stable_baselines3").__version__,
-                     "gymnasium": __import__("gymnasium").__version__},
-        "settings": "MlpPolicy net_arch=[40, 40], batch 50, train_freq 4, gradient_steps 1, buffer 60000, "
-                    "learning_starts = target_update_interval = one episode, Adam lr 1e-3, Huber, "
-                    "max_grad_norm 10",
-    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -432,6 +331,8 @@ def machine_info() -> dict:
         pass
     import jaxlib
 
+    import jaxrl_delay
+
     return {
         "cpu_count": os.cpu_count(),
         "cpu_model": model,
@@ -443,6 +344,7 @@ def machine_info() -> dict:
         "backend": jax.default_backend(),
         "devices": [str(d) for d in jax.devices()],
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "package": str(Path(jaxrl_delay.__file__).resolve().parent),
         "loadavg_start": list(os.getloadavg()),
     }
 
@@ -454,23 +356,21 @@ def fmt(r: float) -> str:
 def main(args) -> dict:
     t_start = time.perf_counter()
     name = "bench_train_quick.json" if args.quick else "bench_train.json"
-    out_path = Path(args.out) if args.out else Path(__file__).resolve().parent / "results" / name
+    out_path = Path(args.out) if args.out else _HERE / "results" / name
     result = {"machine": machine_info(), "settings": {
         "quick": args.quick, "episode_steps": args.episode_steps, "d_max_steps": args.d_max_steps,
         "delays_s": list(args.delays_s), "run_counts": list(args.run_counts), "rounds": args.rounds,
-        "agent": dqn.DQNConfig().__dict__, "structure": "paper_matched", "motion": "default_motion()",
+        "sb3_steps": args.sb3_steps, "sb3_rounds": args.sb3_rounds, "sb3_warmup_steps": SB3_WARMUP_STEPS,
+        "env_only_steps": args.env_only_steps,
+        "agent": dict(dqn.DQNConfig().__dict__), "structure": "paper_matched", "motion": "default_motion()",
     }}
     setup = Setup(args)
     result["settings"]["filter_lengths"] = {str(k): v for k, v in setup.filter_lengths.items()}
     result["settings"]["l_max"] = setup.l_max
-    result["settings"]["agent"]["hidden"] = list(setup.agent.hidden)
+    result["settings"]["agent"] = {**setup.agent.__dict__, "hidden": list(setup.agent.hidden)}
     print(f"devices {len(jax.local_devices())}, XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r}, "
-          f"episode {args.episode_steps} steps, filter lengths {setup.filter_lengths}", flush=True)
-
-    t0 = time.perf_counter()
-    result["check_update"] = check_update_matches_reference(setup)
-    print(f"check: fast update == dqn.update to {result['check_update']['max_abs_diff']:.1e} "
-          f"({time.perf_counter() - t0:.1f} s)", flush=True)
+          f"episode {args.episode_steps} steps, filter lengths {setup.filter_lengths}, "
+          f"package {result['machine']['package']}", flush=True)
 
     cases = []
     rss0 = maxrss_mb()
@@ -479,10 +379,6 @@ def main(args) -> dict:
         c = cases[-1]
         print(f"  {c.name}: compile {c.compile_s:.1f} s, collect episode {c.collect_s:.2f} s, "
               f"first learning episode {c.warmup_s:.2f} s, maxrss {c.maxrss_mb:.0f} MB", flush=True)
-    if args.reference:
-        cases.append(Case("reference_30", setup, 30, reference=True))
-        c = cases[-1]
-        print(f"  {c.name}: compile {c.compile_s:.1f} s, first learning episode {c.warmup_s:.2f} s", flush=True)
     for _ in range(args.rounds):
         for c in cases:
             c.sample()
@@ -493,27 +389,35 @@ def main(args) -> dict:
     if args.skip_sb3:
         result["sb3"] = {"skipped": "--skip-sb3"}
     else:
-        print(f"SB3 DQN: warm-up {args.episode_steps + 2000} steps, then {args.sb3_steps} timed steps ...", flush=True)
-        result["sb3"] = bench_sb3(setup, args.sb3_delay_s, args.sb3_steps)
+        print(f"SB3 DQN (delay {args.sb3_delay_s} s), setups {', '.join(SB3_KINDS)}, {args.sb3_rounds} round(s): "
+              f"warm-up {args.episode_steps + SB3_WARMUP_STEPS} steps, then {args.sb3_steps} timed steps ...",
+              flush=True)
+        result["sb3"] = bench_sb3_setups(setup, args)
+        if "skipped" in result["sb3"]:
+            print(f"SB3 skipped: {result['sb3']['skipped']}")
     result["memory"]["maxrss_mb_end"] = maxrss_mb()
 
-    sb3_rate = result["sb3"].get("env_steps_per_s")
-    print(f"\n{'case':>14s} {'env-steps/s best':>17s} {'median':>10s} {'updates/s':>10s} {'compile':>8s} "
-          f"{'cpu util':>8s}" + ("  x SB3" if sb3_rate else ""))
+    sb3 = result["sb3"]
+    sb3_rate = sb3.get("env_steps_per_s")
+    vs = f"  x SB3 ({sb3['faster_setup']})" if sb3_rate else ""
+    print(f"\n{'case':>16s} {'env-steps/s best':>17s} {'median':>10s} {'updates/s':>10s} {'compile':>8s} "
+          f"{'cpu util':>8s}{vs}")
     for c in cases:
         s = result["jax"][c.name]
         ratio = f"  {s['env_steps_per_s_best'] / sb3_rate:6.0f}x" if sb3_rate else ""
-        print(f"{c.name:>14s} {fmt(s['env_steps_per_s_best']):>17s} {fmt(s['env_steps_per_s_median']):>10s} "
+        print(f"{c.name:>16s} {fmt(s['env_steps_per_s_best']):>17s} {fmt(s['env_steps_per_s_median']):>10s} "
               f"{fmt(s['updates_per_s_best']):>10s} {s['compile_s']:7.1f}s {s['cpu_utilisation']:8.2f}{ratio}")
     if sb3_rate:
-        result["sb3"]["ratio_jax_over_sb3"] = {c.name: result["jax"][c.name]["env_steps_per_s_best"] / sb3_rate
-                                               for c in cases}
-        print(f"{'sb3_dqn':>14s} {fmt(sb3_rate):>17s}   (1 env, torch {result['sb3']['torch_threads']} thread)")
-    if "jax_30" in result["jax"] and "reference_30" in result["jax"]:
-        best = {k: v["env_steps_per_s_best"] for k, v in result["jax"].items()}
-        speedup = best["jax_30"] / best["reference_30"]
-        result["speedup_over_reference_30"] = speedup
-        print(f"fast path / reference trainer at 30 runs: {speedup:.2f}x")
+        sb3["ratio_against"] = sb3["faster_setup"]
+        sb3["ratio_jax_over_sb3"] = {c.name: result["jax"][c.name]["env_steps_per_s_best"] / sb3_rate for c in cases}
+        sb3["ratio_jax_over_sb3_median"] = {
+            c.name: result["jax"][c.name]["env_steps_per_s_median"] / sb3["env_steps_per_s_median"] for c in cases}
+        for kind in SB3_KINDS:
+            s = sb3["setups"][kind]
+            mark = "  <- the ratios' setup (faster)" if kind == sb3["faster_setup"] else ""
+            print(f"{'sb3_' + kind:>16s} {fmt(s['env_steps_per_s_best']):>17s} {fmt(s['env_steps_per_s_median']):>10s}"
+                  f"   (1 env, torch {sb3['torch_threads']} thread){mark}")
+        print(f"SB3 on the NumPy env copy / through the JAX adapter: {sb3['numpy_over_jax_adapter']:.2f}x")
     print(f"peak RSS {result['memory']['maxrss_mb_end']:.0f} MB; device memory stats: "
           f"{result['memory']['device_memory_stats']}")
 
@@ -522,7 +426,7 @@ def main(args) -> dict:
         r30 = result["jax"]["jax_30"]["env_steps_per_s_best"]
         targets_met["env_steps_per_s_30_runs >= 250k"] = r30 >= TARGET_STEPS_PER_S
         if sb3_rate:
-            targets_met["jax_30 / sb3 >= 150"] = r30 / sb3_rate >= TARGET_SB3_RATIO
+            targets_met[f"jax_30 / sb3 ({sb3['faster_setup']}, the faster) >= 150"] = r30 / sb3_rate >= TARGET_SB3_RATIO
     result["targets_met"] = targets_met
     for k, v in targets_met.items():
         print(f"target {k}: {'met' if v else 'NOT met'}")
