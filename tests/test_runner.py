@@ -49,10 +49,17 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     assert resolved.name == "smoke" and list(resolved.agent.methods) == ["one_step", "filtered"]
     rows = (out / "results.csv").read_text().splitlines()
     delays, methods, quantities = 3, 2 + 2, 3  # two learners + LQR with and without predictor
-    assert len(rows) - 1 == delays * methods * quantities
+    bounds = 2  # clairvoyant and causal, peak displacement only
+    assert len(rows) - 1 == delays * (methods * quantities + bounds)
+    results = json.loads((out / "results.json").read_text())
+    for delay, b in next(iter(results["evaluations"].values()))["bounds"].items():
+        # No causal controller beats the record known in advance; the tuned one never does harm.
+        assert b["clairvoyant"]["peak_displacement"] <= b["causal"]["peak_displacement"] + 1e-12, delay
+        assert b["causal"]["peak_displacement"] <= b["uncontrolled_peak_displacement"] * (1 + 1e-9), delay
     md = (out / "results.md").read_text()
     for needle in ("Peak Dis.", "Peak Vel.", "Peak Acc.", "one-step DQN", "filtered DQN", "lqr", "chance level",
-                   "best of training", "4.39 / 2.36 / 46.1", "Paired comparisons"):
+                   "best of training", "4.39 / 2.36 / 46.1", "Paired comparisons", "clairvoyant bound",
+                   "causal bound", "between bounds"):
         assert needle in md, needle
     curves = (out / "learning_curves.csv").read_text().splitlines()
     assert len(curves) - 1 == 12 * 6  # runs x episodes

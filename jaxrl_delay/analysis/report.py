@@ -29,6 +29,8 @@ PAPER = {
 }
 
 METHOD_NAMES = {
+    "clairvoyant": "clairvoyant bound (record known in advance)",
+    "causal": "causal bound (tuned LQR, exact predictor)",
     "one_step": "one-step DQN (paper: original)",
     "n_step": "n-step DQN",
     "delay_shifted": "delay-shifted n-step DQN",
@@ -41,6 +43,14 @@ QUANTITIES = (
     ("Peak Vel.", "velocity", 1.0, "m/s"),
     ("Peak Acc.", "acceleration", 1.0, "m/s^2"),
 )
+
+
+MODEL_BASED = ("lqr", "lqr_no_predictor", "clairvoyant", "causal")
+
+
+def is_model_based(method: str) -> bool:
+    """LQR rows and the two bounds: the same in every job that shares the structure, records and delays."""
+    return method in MODEL_BASED
 
 
 def _metric(key: str, acceleration: str) -> str:
@@ -74,6 +84,8 @@ def results_rows(results: dict) -> list[dict]:
                                          controlled=c * scale, controlled_low=c * scale, controlled_high=c * scale,
                                          improvement=100 * (1 - c / u), improvement_low=100 * (1 - c / u),
                                          improvement_high=100 * (1 - c / u), n=1))
+                if key == "displacement" and str(delay) in block.get("bounds", {}):
+                    rows += bound_rows(record, block, delay, label, scale, unit)
                 for method in methods:
                     idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
                     final = np.asarray(block["final"][metric])[idx]
@@ -93,12 +105,50 @@ def results_rows(results: dict) -> list[dict]:
                         chance = np.asarray(block["chance"][metric])[idx]
                         ci_ch = _interval(100 * (1 - chance / u))
                         row.update(chance=ci_ch.mean, chance_low=ci_ch.low, chance_high=ci_ch.high)
+                    if key == "displacement":
+                        row.update(between_bounds(block, delay, row))
                     paper = PAPER.get((method, float(delay))) if block["protocol"] == "in_sample" else None
                     if paper:
                         pu, pc, pi = paper[key]
                         row.update(paper_uncontrolled=pu, paper_controlled=pc, paper_improvement=pi)
                     rows.append(row)
     return rows
+
+
+def bound_rows(record: str, block: dict, delay, label: str, scale: float, unit: str) -> list[dict]:
+    """The clairvoyant and the causal bound's rows (peak displacement only: what both minimise)."""
+    b = block["bounds"][str(delay)]
+    u = b["uncontrolled_peak_displacement"]
+    rows = []
+    for name in ("clairvoyant", "causal"):
+        c = b[name]["peak_displacement"]
+        impr = 100 * (1 - c / u)
+        rows.append(dict(record=record, protocol=block["protocol"], method=name, delay_s=delay, quantity=label,
+                         unit=unit, uncontrolled=u * scale, controlled=c * scale, controlled_low=c * scale,
+                         controlled_high=c * scale, improvement=impr, improvement_low=impr, improvement_high=impr, n=1))
+    return rows
+
+
+def bound_improvements(block: dict, delay) -> tuple[float, float] | None:
+    """(causal, clairvoyant) peak-displacement improvement [%] at ``delay``, if the block has them."""
+    b = block.get("bounds", {}).get(str(delay))
+    if b is None:
+        return None
+    u = b["uncontrolled_peak_displacement"]
+    return 100 * (1 - b["causal"]["peak_displacement"] / u), 100 * (1 - b["clairvoyant"]["peak_displacement"] / u)
+
+
+def between_bounds(block: dict, delay, row: dict) -> dict:
+    """Where the final and best-of improvements sit between the bounds: 0 at the causal bound, 1 at
+    the clairvoyant bound (below 0: worse than a causal controller can do; above 1 cannot happen)."""
+    pair = bound_improvements(block, delay)
+    if pair is None or pair[1] - pair[0] <= 1e-9:
+        return {}
+    causal, clairvoyant = pair
+    out = {"between_final": (row["improvement"] - causal) / (clairvoyant - causal)}
+    if "best" in row:
+        out["between_best"] = (row["best"] - causal) / (clairvoyant - causal)
+    return out
 
 
 def seed_reductions(results: dict, record: str, method: str, delay: float,
@@ -219,18 +269,21 @@ def markdown_table(rows: list[dict]) -> str:
         }.get(protocol, "held-out (never used in training or selection)")
         buf.write(f"\n### {record} — {label}\n\n")
         buf.write("| delay [s] | method | quantity | uncontrolled | controlled (final) | improvement % (final) "
-                  "| best of training % | chance level % | paper: unc. / ctrl. / impr. % |\n")
-        buf.write("|---|---|---|---|---|---|---|---|---|\n")
+                  "| best of training % | chance level % | between bounds: final / best | "
+                  "paper: unc. / ctrl. / impr. % |\n")
+        buf.write("|---|---|---|---|---|---|---|---|---|---|\n")
         for r in sel:
             paper = ""
             if "paper_uncontrolled" in r:
                 paper = f"{r['paper_uncontrolled']:g} / {r['paper_controlled']:g} / {r['paper_improvement']:g}"
             best = _fmt(r.get("best"), r.get("best_low"), r.get("best_high"), 1) if "best" in r else ""
             chance = _fmt(r.get("chance"), r.get("chance_low"), r.get("chance_high"), 1) if "chance" in r else ""
+            between = " / ".join(f"{r[k]:.2f}" for k in ("between_final", "between_best") if k in r)
             buf.write(
                 f"| {r['delay_s']:g} | {METHOD_NAMES.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
                 f"| {r['uncontrolled']:.3g} | {_fmt(r['controlled'], r['controlled_low'], r['controlled_high'], 3)} "
-                f"| {_fmt(r['improvement'], r['improvement_low'], r['improvement_high'], 1)} | {best} | {chance} | {paper} |\n"
+                f"| {_fmt(r['improvement'], r['improvement_low'], r['improvement_high'], 1)} | {best} | {chance} "
+                f"| {between} | {paper} |\n"
             )
     return buf.getvalue()
 
@@ -342,7 +395,13 @@ def write_report(out_dir: Path, results: dict) -> dict:
              f"Acceleration is the {results['acceleration']} acceleration. "
              "'best of training' is the best greedy evaluation during training, selected on the peak displacement "
              f"of `{results['best_selected_on']}`; 'chance level' is the same selection over as many untrained "
-             "networks. LQR rows use the known model (with a predictor through the delay line).\n")
+             "networks. LQR rows use the known model (with a predictor through the delay line). Two bounds frame "
+             "the peak displacement: the clairvoyant bound is the best force plan for the record known in advance "
+             "(zero before the delay, within the force cap: a linear programme); the causal bound is the LQR with "
+             "the exact predictor, its weight tuned per delay on the training record (never below doing nothing "
+             "there). 'between bounds' places each learner's improvement on that scale: 0 = the causal bound, "
+             "1 = the clairvoyant bound; below 0 is worse than a causal controller can do, and a positive in-sample "
+             "number under delay is memory of the record, not control.\n")
     md.write(markdown_table(rows))
     if paired:
         md.write("\n## Paired comparisons (final policy, peak displacement reduction, paired by seed)\n\n")

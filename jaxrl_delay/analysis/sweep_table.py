@@ -71,7 +71,7 @@ def collect(sweep_dir: Path, reference: str | None = None, metric_key: str = "di
             for p in report.paired_across(results, finished[ref_name], "job", "reference", metric_key=metric_key):
                 paired[(p["record"], p["delay_s"], p["method"].split(" (")[0])] = p
         for r in report.results_rows(results):
-            if r["quantity"] != "Peak Dis." or r["method"].startswith("lqr"):
+            if r["quantity"] != "Peak Dis." or report.is_model_based(r["method"]):
                 continue
             p = paired.get((r["record"], r["delay_s"], r["method"]))
             rows.append(dict(job=label[name], folder=name, record=r["record"], protocol=r["protocol"],

@@ -20,12 +20,15 @@ learner observes) are separate programs: sweep them with Hydra multirun. The ``g
 from __future__ import annotations
 
 import dataclasses
+import os
 import types
 import typing
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import List, Optional, Union
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
 
 from ..envs.structural import EnvConfig
 from ..learn.dqn import DQNConfig
@@ -164,6 +167,7 @@ class EvalConf:
     chance_level: bool = True  # evaluate as many untrained networks as checkpoints, same best-of
     lqr: bool = True
     lqr_r_weight: Optional[float] = None
+    bounds: bool = True  # the clairvoyant and the tuned causal bound on the peak displacement, per record and delay
 
 
 @dataclass
@@ -184,9 +188,19 @@ class Config:
     paper_reference: bool = True  # print the paper's reported numbers beside ours
 
 
+REPOSITORY = Path(__file__).resolve().parents[2]
+
+
+def records_dir() -> str:
+    """Where ``${records:}`` in a config points: ``$JAXRL_DELAY_RECORDS``, else the ``shared/data/records``
+    folder beside this repository; never relative to where the command runs."""
+    return os.environ.get("JAXRL_DELAY_RECORDS") or str(REPOSITORY.parent / "shared" / "data" / "records")
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="schema", node=Config)
+    OmegaConf.register_new_resolver("records", records_dir, replace=True)
 
 
 class ConfigError(ValueError):

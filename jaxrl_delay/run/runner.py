@@ -38,6 +38,7 @@ from omegaconf import OmegaConf
 
 from .. import stats
 from ..baselines import lqr
+from ..baselines.bounds import causal_bound, clairvoyant_bound, score_lqr
 from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, run_key
@@ -338,9 +339,45 @@ def chance_level(prep: Prepared, k: int) -> dict:
 
 
 def baselines(prep: Prepared, records: dict) -> dict:
-    """``{record: {"lqr": {delay: metrics}, "lqr_no_predictor": ...}}`` (empty with eval.lqr=false)."""
-    if not prep.cfg.eval.lqr:
-        return {}
+    """``{record: {"lqr": {delay: metrics}, "lqr_no_predictor": ..., "bounds": ...}}``: the LQR rows
+    (``eval.lqr``) and the two bounds (``eval.bounds``, see :func:`bounds`)."""
+    out = lqr_rows(prep, records) if prep.cfg.eval.lqr else {}
+    if prep.cfg.eval.bounds:
+        for record, block in bounds(prep, records).items():
+            out.setdefault(record, {})["bounds"] = block
+    return out
+
+
+def bounds(prep: Prepared, records: dict) -> dict:
+    """``{record: {delay: {"clairvoyant": ..., "causal": ...}}}`` on the peak displacement.
+
+    The clairvoyant bound knows the record in advance (the best force plan for it, zero before
+    the delay, within the cap). The causal bound is the LQR with the exact predictor, its weight
+    tuned per delay on the training record (never below doing nothing there) and scored with
+    that weight on every record.
+    """
+    exp, cfg = prep.exp, prep.exp.env_config
+    force_max = float(np.abs(cfg.levels).max())
+    kw = dict(control_dt=cfg.control_dt, episode_steps=cfg.episode_steps, interpolation=cfg.ground_interpolation)
+    motions = {next(iter(records)): exp.motion, **exp.eval_motions}
+    out = {record: {} for record in records}
+    for d in exp.env_params:
+        tuned = causal_bound(exp.structure, exp.motion, delay_s=d, env_config=cfg)
+        for record, motion in motions.items():
+            plan = clairvoyant_bound(exp.structure, motion, delay_s=d, force_max=force_max, **kw)
+            causal = tuned if motion is exp.motion else score_lqr(exp.structure, motion, delay_s=d,
+                                                                  r_weight=tuned.r_weight, env_config=cfg)
+            out[record][str(d)] = {
+                "uncontrolled_peak_displacement": plan.uncontrolled_peak,
+                "clairvoyant": {"peak_displacement": plan.peak_displacement, "gap": plan.gap,
+                                "pre_arrival_peak": plan.pre_arrival_peak},
+                "causal": {"peak_displacement": causal.peak_displacement, "peak_force": causal.peak_force,
+                           "r_weight": tuned.r_weight, "tuned_on": next(iter(records))},
+            }
+    return out
+
+
+def lqr_rows(prep: Prepared, records: dict) -> dict:
     exp = prep.exp
     controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=prep.cfg.eval.lqr_r_weight)
     out = {}
