@@ -75,6 +75,7 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
     "filtered": (["filtered"], "paper"),
     "delay_aware": (["one_step"], "pending"),
     "delay_predicted": (["one_step"], "predicted"),
+    "delay_curve": (["one_step", "delay_shifted", "filtered"], "paper"),
 }
 
 
@@ -82,7 +83,7 @@ def test_every_agent_group_is_listed_here():
     assert {p.stem for p in (ROOT / "conf" / "agent").glob("*.yaml")} == set(AGENTS)
 
 
-@pytest.mark.parametrize("experiment", [None, "smoke", "paper", "paper_matched", "generalisation"])
+@pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))])
 @pytest.mark.parametrize("agent", sorted(AGENTS))
 def test_agent_x_runs_learner_x_under_every_experiment(hydra_compose, agent, experiment):
     from jaxrl_delay.run.experiment import build_structure  # noqa: F401  (import check only)

@@ -19,7 +19,7 @@ METRICS = ("peak_displacement", "peak_velocity", "peak_relative_acceleration")
 @pytest.fixture(scope="module")
 def composed_parts():
     register()
-    spec = study.parts(seeds=10, episodes=7)
+    spec = study.parts(seeds=10, episodes=400)
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfgs = {name: compose(config_name="config", overrides=part["overrides"]) for name, part in spec.items()}
     return spec, cfgs
@@ -32,7 +32,7 @@ def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
         obj = OmegaConf.to_object(cfg)
         validate(obj)
         assert list(obj.grid.seeds) == list(range(10)), name
-        assert obj.train.episodes == 7, name
+        assert obj.train.episodes == 400, name
     assert {0.0, 5.0, 10.0} <= set(cfgs["methods"].grid.delays)
     assert cfgs["paper_structure"].structure.preset == "paper"
     assert list(cfgs["paper_structure"].grid.delays) == [0.0]
@@ -49,7 +49,15 @@ def test_parts_run_what_their_description_says(composed_parts):
     for name in ("ablation_unscaled", "ablation_p05", "ablation_p30", "ablation_geometric_bootstrap"):
         assert list(cfgs[name].agent.methods) == ["filtered"], name
         assert spec[name]["against"]["part"] == "methods"
-    assert cfgs["ablation_sync50"].agent.target_period_episodes == 50
+    # The slow-sync ablation keeps the paper's number of syncs (20 over the run), not its period.
+    assert cfgs["ablation_sync20"].agent.target_period_episodes == 20
+    assert "(20 target syncs over 400 episodes)" in spec["ablation_sync20"]["about"]
+    assert "(400 target syncs over 400 episodes)" in spec["ablation_p05"]["about"]
+    # The delay curve is a part of the study: its four jobs, 11 delays each.
+    curve = [n for n in spec if n.startswith("delay_curve_")]
+    assert len(curve) == 4 and all(len(cfgs[n].grid.delays) == 11 for n in curve)
+    assert list(cfgs["delay_curve_in_sample"].agent.methods) == ["one_step", "delay_shifted", "filtered"]
+    assert cfgs["delay_curve_held_out_predicted"].agent.observe == "predicted"
     assert cfgs["ablation_p05"].target.filter_threshold == pytest.approx(0.05)
     assert cfgs["synthetic_training"].protocol == "held_out"
 

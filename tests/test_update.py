@@ -21,8 +21,14 @@ from _reference import update as reference_update
 
 from jaxrl_delay.learn import dqn, replay
 from jaxrl_delay.learn.trainer import TrainSpec
-from jaxrl_delay.learn.update import (BatchDoubleTarget, BatchTarget, PackedObs, PrecomputedDoubleTarget,
-                                      PrecomputedTarget, ReplayObs)
+from jaxrl_delay.learn.update import (
+    BatchDoubleTarget,
+    BatchTarget,
+    PackedObs,
+    PrecomputedDoubleTarget,
+    PrecomputedTarget,
+    ReplayObs,
+)
 
 STEPS, EPISODES, BATCH = 24, 3, 32
 

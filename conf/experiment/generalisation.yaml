@@ -8,6 +8,6 @@ protocol: held_out
 eval:
   every_episodes: 10
   records:
-    - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN260.AT2
-    - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN345.AT2
-    - ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN6_IMPVALL.I_I-ELC180.AT2
+    - ${records:}/RSN879_LANDERS_LCN260.AT2
+    - ${records:}/RSN879_LANDERS_LCN345.AT2
+    - ${records:}/RSN6_IMPVALL.I_I-ELC180.AT2

@@ -1,2 +1,2 @@
 # The paper's record (PEER NGA RSN879, Landers 1992, Lucerne 260). Point this at your own copy.
-source: ${oc.env:JAXRL_DELAY_RECORDS,../shared/data/records}/RSN879_LANDERS_LCN260.AT2
+source: ${records:}/RSN879_LANDERS_LCN260.AT2

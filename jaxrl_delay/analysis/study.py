@@ -1,6 +1,6 @@
 """A study: several experiments (programs of different shapes) and one report over all of them.
 
-``python -m jaxrl_delay.study [--episodes N] [--seeds N] [--out DIR] [--only PART ...]`` runs each
+``python -m jaxrl_delay.analysis.study [--episodes N] [--seeds N] [--out DIR] [--only PART ...]`` runs each
 part as its own ``python -m jaxrl_delay`` job in ``DIR/<part>/`` (so every part checkpoints,
 resumes and is never recomputed once finished), then writes ``DIR/study.md``:
 
@@ -23,20 +23,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 from .. import stats
-from . import report
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _records_dir() -> Path:
-    return Path(os.environ.get("JAXRL_DELAY_RECORDS", ROOT.parent / "shared" / "data" / "records"))
+from . import delay_curve, report
+from .jobs import ROOT, _records_dir, run_part
 
 
 def parts(seeds: int, episodes: int) -> dict[str, dict]:
@@ -52,7 +43,7 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
     # depend on the seed alone, train.run_key), so the report pairs it with that run instead.
     both = ["experiment=paper_matched", *common, two_delays, "agent.methods=[one_step,filtered]", "eval.lqr=false"]
     filtered_only = ["experiment=paper_matched", *common, two_delays, "agent.methods=[filtered]", "eval.lqr=false"]
-    return {
+    spec = {
         "methods": {
             "about": "paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
                   "every learner that shares one program",
@@ -81,8 +72,10 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
                           "grid.delays=[5.0,10.0]", held, "eval.lqr=false"],
             "method_label": "delay-aware DQN, predicted state (one-step, observes u, v predicted through the delay)",
             "against": {"part": "methods", "method": "one_step"}},
-        "ablation_sync50": {"about": "target network synced every 50 episodes (the paper) instead of every episode",
-                                "overrides": [*both, "agent.target_period_episodes=50"], "against": {"part": "methods"}},
+        "ablation_sync20": {"about": "the paper's slow target sync: 20 syncs over the run, as the paper's every 50 of "
+                                     "1000 episodes (its number of syncs, not its period), instead of every episode",
+                            "overrides": [*both, f"agent.target_period_episodes={max(1, episodes // 20)}"],
+                            "against": {"part": "methods"}},
         "ablation_penalty_per_N": {"about": "the paper's literal force penalty, 0.005 per N",
                                        "overrides": [*both, "env.force_unit=N"], "against": {"part": "methods"}},
         "ablation_no_penalty": {"about": "no force penalty", "overrides": [*both, "env.force_penalty=0.0"],
@@ -97,14 +90,16 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
                                              "overrides": [*filtered_only, "target.filter_bootstrap=geometric"],
                                              "against": {"part": "methods"}},
     }
-
-
-def run_part(name: str, overrides: list[str], out: Path) -> float:
-    cmd = [sys.executable, "-m", "jaxrl_delay", *overrides, f"name={name}", f"hydra.run.dir={out / name}"]
-    print("$", " ".join(cmd), flush=True)
-    t0 = time.time()
-    subprocess.run(cmd, cwd=ROOT, check=True)
-    return time.time() - t0
+    for name, part in spec.items():
+        if name.startswith("ablation"):
+            period = next((int(o.split("=")[1]) for o in part["overrides"]
+                           if o.startswith("agent.target_period_episodes=")), 1)
+            part["about"] += f" ({episodes // period} target syncs over {episodes} episodes)"
+    # The delay curve (analysis/delay_curve.py): its four jobs, with the study's seeds and episodes.
+    for job, overrides in delay_curve.JOBS.items():
+        spec[f"delay_curve_{job}"] = {"about": f"the delay curve, {job.replace('_', ' ')}: 11 delays from 0 to 10 s",
+                                      "overrides": [*overrides, *common], "curve": job}
+    return spec
 
 
 DELAY_AWARE = ("delay_aware", "delay_predicted")
@@ -148,7 +143,7 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
         if name not in loaded:
             continue
         for r in _displacement_rows(loaded[name]):
-            if r["protocol"] != "in_sample" or (name != "methods" and r["method"].startswith("lqr")):
+            if r["protocol"] != "in_sample" or (name != "methods" and report.is_model_based(r["method"])):
                 continue
             cells = _row_cells(r)
             if name != "methods":
@@ -167,7 +162,7 @@ def _held_out_table(loaded: dict, spec: dict) -> list[str]:
         if name not in loaded:
             continue
         for r in _displacement_rows(loaded[name]):
-            lqr_row = r["method"].startswith("lqr")
+            lqr_row = report.is_model_based(r["method"])
             if r["protocol"] != "held_out" or (lqr_row and name != "methods"):
                 continue
             if r["record"] not in records:
@@ -275,6 +270,19 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     return md
 
 
+def _curve_section(loaded: dict, spec: dict, out: Path) -> list[str]:
+    """The delay curve's figure and its where-each-learner-stops table, from its finished parts."""
+    jobs = {part["curve"]: loaded[name] for name, part in spec.items() if "curve" in part and name in loaded}
+    if not jobs:
+        return []
+    learners, bounds = delay_curve.curve_points(jobs)
+    delay_curve.figure(out / "delay_curve.png", learners, bounds)
+    return ["## The delay curve", "", "Final policies (and in-sample best of training) from 0 to 10 s, between "
+            "the clairvoyant and the causal bound (parts `delay_curve_*`).", "", "![delay curve](delay_curve.png)", "",
+            *_table(["protocol", "learner", "improvement at 0 s %", "largest delay keeping ≥ half of it [s]",
+                     "smallest delay below 0 [s]"], delay_curve.marks_table(learners))]
+
+
 def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     """``out/study.md`` from every part that has finished (a part not yet run is listed as such)."""
     loaded = {name: json.loads((out / name / "results.json").read_text())
@@ -311,7 +319,7 @@ def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     md += ["## Ablations (each against the default run of the same seeds, in-sample)", "",
            *_ablation_table(loaded, spec),
            "## Which method wins, under the default and under each ablation (in-sample, paired by seed)", "",
-           *_winner_table(loaded, spec), "## Parts", ""]
+           *_winner_table(loaded, spec), *_curve_section(loaded, spec, out), "## Parts", ""]
     for name, part in spec.items():
         if name in loaded:
             md += _part_section(name, part, loaded[name], out)
@@ -345,7 +353,7 @@ def main(argv=None):
             if args.only and name not in args.only:
                 continue
             run_part(name, part["overrides"], out)
-    command = f"python -m jaxrl_delay.study --seeds {args.seeds} --episodes {args.episodes} --out {args.out}"
+    command = f"python -m jaxrl_delay.analysis.study --seeds {args.seeds} --episodes {args.episodes} --out {args.out}"
     print(f"report: {write_study(out, spec, command)}")
 
 

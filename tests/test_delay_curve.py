@@ -1,0 +1,61 @@
+"""The delay curve's report: every number is read from the jobs' results files."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from jaxrl_delay.analysis import delay_curve
+
+DELAYS = [0.0, 0.1, 1.0, 10.0]
+UNC = 0.04  # m
+
+
+def fake_results(protocol: str, improvements: dict, seeds=(0, 1, 2)) -> dict:
+    """results.json of a curve job whose final improvement of (method, delay) is improvements[m][i] + seed."""
+    runs = [{"index": i, "method": m, "delay_s": d, "seed": s}
+            for i, (m, d, s) in enumerate((m, d, s) for m in improvements for d in DELAYS for s in seeds)]
+    final = [UNC * (1 - (improvements[r["method"]][DELAYS.index(r["delay_s"])] + r["seed"]) / 100) for r in runs]
+    block = {"uncontrolled": {"peak_displacement": UNC}, "final": {"peak_displacement": final}}
+    bounds = {str(d): {"uncontrolled_peak_displacement": UNC, "clairvoyant": {"peak_displacement": UNC * (0.1 + d / 20)},
+                       "causal": {"peak_displacement": UNC * (0.2 + d / 11)}} for d in DELAYS}
+    if protocol == "in_sample":
+        evaluations = {"Lucerne": {**block, "protocol": "in_sample", "best": block["final"], "chance": block["final"],
+                                   "bounds": bounds}}
+    else:
+        held = {**block, "protocol": "held_out", "bounds": bounds}
+        evaluations = {"synthetic": {**block, "protocol": "training_reference", "bounds": bounds},
+                       "A": held, "B": {**held, "final": {"peak_displacement": [UNC * 2] * len(runs)}}}
+    return {"runs": runs, "evaluations": evaluations, "episodes": 5,
+            "timings": {"total_s": 60.0, "env_steps_per_s": 1e5}}
+
+
+def test_delay_marks():
+    assert delay_curve.delay_marks(DELAYS, [80, 50, 30, -5]) == (0.1, 10.0)
+    assert delay_curve.delay_marks(DELAYS, [80, 20, 60, 10]) == (0.0, None)  # the first drop ends the run
+    assert delay_curve.delay_marks(DELAYS, [-3, -5, -1, -2]) == (None, 0.0)
+
+
+def test_curve_report_reads_every_number_from_the_runs(tmp_path):
+    jobs = {"in_sample": fake_results("in_sample", {"one_step": [90, 60, 10, -40]}),
+            "held_out": fake_results("held_out", {"one_step": [70, 20, -10, -30], "filtered": [30, 20, 16, 1]})}
+    for name, results in jobs.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.json").write_text(json.dumps(results))
+    md = delay_curve.write_curve(tmp_path).read_text()
+    assert (tmp_path / "delay_curve.png").stat().st_size > 0
+    rows = {tuple(c.strip() for c in line.strip("|").split("|")[:2]): [c.strip() for c in line.strip("|").split("|")]
+            for line in md.splitlines() if line.startswith("| held") or line.startswith("| in-")}
+    # Held out: record A gives the table's number + seed; record B always -100 %; mean over records, then seeds.
+    held_zero = np.mean([(70 + s - 100) / 2 for s in (0, 1, 2)])
+    assert rows[("held-out", "one-step DQN")][2:] == [f"{held_zero:.1f}", "—", "0"]
+    assert rows[("held-out", "filtered DQN")][2:] == [f"{np.mean([(30 + s - 100) / 2 for s in (0, 1, 2)]):.1f}", "—", "0"]
+    assert rows[("in-sample", "one-step DQN")][2:] == ["91.0", "0.1", "10"]
+    table = list(csv.DictReader(open(tmp_path / "delay_curve.csv")))
+    clair = [r for r in table if r["column"] == "clairvoyant" and r["protocol"] == "in_sample"]
+    assert [float(r["mean"]) for r in clair] == pytest.approx([100 * (1 - (0.1 + d / 20)) for d in DELAYS], rel=1e-3)
+    finals = [r for r in table if r["column"] == "final" and r["protocol"] == "in_sample"]
+    assert [float(r["mean"]) for r in finals] == pytest.approx([91, 61, 11, -39], rel=1e-3)
