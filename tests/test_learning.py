@@ -485,3 +485,19 @@ def test_termination_stops_bootstrapping_and_truncation_bootstraps(terminate, q_
     assert np.all(metrics["return"] == 1.0) and np.all(metrics["mean_reward"] == 1.0)
     filled = spec.n_episodes  # the ring (1250 slots) has not wrapped
     assert np.all(states.replay.length[:, :filled] == 1) and np.all(states.replay.length[:, filled:] == 0)
+
+
+def test_padded_run_count_splits_each_devices_share_into_even_groups():
+    from jaxrl_delay.learn.trainer import _GROUP_MAX, _groups, padded_run_count
+
+    for n in range(1, 400):
+        for devices in (1, 2, 4):
+            count = padded_run_count(n, devices)
+            share = count // devices
+            assert count % devices == 0 and count >= n, (n, devices)
+            groups = _groups(share)
+            assert share % groups == 0 and share // groups <= _GROUP_MAX, (n, devices, share, groups)
+            # The smallest such share: every smaller one would train as one oversized group.
+            for smaller in range(-(-n // devices), share):
+                assert smaller > _GROUP_MAX and smaller // _groups(smaller) > _GROUP_MAX, (n, devices, smaller)
+    assert padded_run_count(165, 2) == 168  # 83 per device (prime) -> 84 = 6 groups of 14

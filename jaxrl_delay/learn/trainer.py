@@ -312,6 +312,17 @@ def _groups(local_runs: int) -> int:
     return 1
 
 
+def padded_run_count(n_runs: int, n_devices: int) -> int:
+    """The run count to pad ``n_runs`` to: a multiple of the device count whose per-device share
+    is at most ``_GROUP_MAX`` or splits into equal groups of at most ``_GROUP_MAX`` runs. A prime share
+    above ``_GROUP_MAX`` (83 runs per device for a 165-run grid) would train as one large group,
+    measured 1.75x slower per step than groups of 14; one padding run fixes that."""
+    share = -(-n_runs // n_devices)
+    while share // _groups(share) > _GROUP_MAX:
+        share += 1
+    return share * n_devices
+
+
 def pad_runs(runs, multiple: int):
     """Repeat the last run so the run count is a multiple of ``multiple``; returns (runs, n_real)."""
     n = jax.tree.leaves(runs)[0].shape[0]

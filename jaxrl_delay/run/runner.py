@@ -41,7 +41,7 @@ from ..baselines import lqr
 from ..baselines.bounds import causal_bound, clairvoyant_bound, score_lqr
 from ..envs.structural import make_params
 from ..files import write_text_atomic
-from ..learn.trainer import make_batched, pad_runs, run_key
+from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
 from . import checkpoint, evaluate, outputs
 from .experiment import Experiment, build
 from .tracking import open_tracker
@@ -137,7 +137,7 @@ def prepare(cfg, out_dir) -> Prepared:
     if cfg.train.devices is not None:
         devices = devices[: cfg.train.devices]
     write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
-    run_params, _ = pad_runs(exp.run_params, len(devices))
+    run_params, _ = pad_runs(exp.run_params, padded_run_count(len(exp.runs), len(devices)))
     init, chunk = make_batched(exp.train_spec, devices)
     metrics_fn, histories_fn = evaluate.make_evaluator(exp.env, exp.train_spec.network)
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
@@ -291,7 +291,7 @@ def record_params(prep: Prepared) -> dict:
         per_delay = {d: make_params(exp.structure, motion, exp.env_config, d).replace(
             obs_scale=p.obs_scale, response_max=p.response_max) for d, p in exp.env_params.items()}
         stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay_s] for r in exp.runs])
-        out[name] = ("held_out", pad_runs(stacked, len(prep.devices))[0], per_delay)
+        out[name] = ("held_out", pad_runs(stacked, prep.run_params.seed.shape[0])[0], per_delay)
     return out
 
 
