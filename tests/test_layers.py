@@ -87,3 +87,12 @@ def test_the_checker_sees_a_violation():
         "learn", "baselines", "run"}
     assert upward_imports("jaxrl_delay.learn.probe", imports_in("from ..baselines import lqr", "jaxrl_delay.learn"))
     assert upward_imports("jaxrl_delay.run.probe", imports_in("from ..learn import dqn", "jaxrl_delay.run")) == []
+
+
+def test_no_function_runs_past_80_lines():
+    long = []
+    for path in SOURCES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
+                long.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1})")
+    assert not long, long
