@@ -429,15 +429,7 @@ def read_text(path, dt: float | None = None, units: str = "m/s2", name: str | No
 
 
 def _dt_argument(dt):
-    if dt is None:
-        return None
-    try:
-        dt_arg = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"read_text: dt must be a number [s], got dt={dt!r}") from None
-    if not (math.isfinite(dt_arg) and dt_arg > 0.0):
-        raise ValueError(f"read_text: dt must be finite and > 0 [s], got dt={dt!r}")
-    return dt_arg
+    return None if dt is None else _positive_float(dt, "read_text: dt [s]")
 
 
 def _text_table(p, lines):
