@@ -12,8 +12,8 @@ import os
 import sys
 from pathlib import Path
 
-# XLA:CPU runs faster with the run axis split over two host devices on a 2-core machine
-# (measured: see DESIGN.md); this must be set before jax is imported.
+# XLA:CPU runs faster with the run axis split over two host devices on a 2-core machine (measured
+# about 2.8x at 30 runs, with bit-identical results); this must be set before jax is imported.
 if "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "") and (os.cpu_count() or 1) > 1:
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={min(os.cpu_count(), 2)}").strip()
 

@@ -176,7 +176,7 @@ def max_q(layers, obs, activation: str):
 
     The max over actions is written as an elementwise maximum of the action columns, not a
     reduce: with a reduce at its root, XLA:CPU (jaxlib 0.10) hands the whole MLP to one YNNPACK
-    fusion, which ran the table about twice as slowly as separate matmuls (benchmarks/README.md).
+    fusion, which ran the table about twice as slowly as separate matmuls (measured on 2 vCPUs).
     """
     q = q_values(layers, obs, activation)
     return functools.reduce(jnp.maximum, [q[..., k] for k in range(q.shape[-1])])
