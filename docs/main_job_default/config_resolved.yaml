@@ -23,6 +23,7 @@ env:
   d_max_steps: null
   force_max: 10000.0
   n_actions: 11
+  force_levels: null
   reward_weights:
   - 1.0
   - 1.0
@@ -32,10 +33,8 @@ env:
   penalise: applied
   acceleration: relative
   ground_interpolation: linear
-  observe_pending: false
   normalise_observation: true
 agent:
-  name: dqn
   hidden:
   - 40
   - 40
@@ -56,6 +55,11 @@ agent:
   learning_starts_episodes: 1
   buffer_transitions: 60000
   max_grad_norm: 10.0
+  name: paper
+  methods:
+  - one_step
+  - filtered
+  observe: paper
 target:
   n_step: 10
   filter_threshold: 0.15
@@ -73,20 +77,22 @@ grid:
   - 0.0
   - 5.0
   - 10.0
-  methods:
-  - one_step
-  - filtered
 train:
   episodes: 1000
   chunk_episodes: 10
   devices: null
   checkpoint_every_chunks: 1
 eval:
-  every_chunks: 1
+  every_episodes: 10
   records: []
   chance_level: true
   lqr: true
   lqr_r_weight: null
+  bounds: true
+tracking:
+  tensorboard: false
+  wandb: false
+  wandb_project: jaxrl_delay
 figures: true
 resume: true
 paper_reference: true
