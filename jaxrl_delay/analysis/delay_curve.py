@@ -140,6 +140,12 @@ def marks_table(learners: dict) -> list[list[str]]:
     return rows
 
 
+def marks_lines(learners: dict) -> list[str]:
+    """The where-each-learner-stops table (:func:`marks_table`) as Markdown lines."""
+    return report.table_lines(["protocol", "learner", "improvement at 0 s %", "largest delay keeping ≥ half of it [s]",
+                               "smallest delay below 0 [s]"], marks_table(learners))
+
+
 def write_csv_rows(learners: dict, bounds: dict) -> str:
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -216,10 +222,9 @@ def write_curve(out: Path, command: str | None = None) -> Path:
           *([f"Regenerate: `{command}` (finished jobs are read, not rerun).", ""] if command else []),
           "![delay curve](delay_curve.png)", "",
           "## Where each learner stops helping", "",
-          *_table(["protocol", "learner", "improvement at 0 s %", "largest delay keeping ≥ half of it [s]",
-                   "smallest delay below 0 [s]"], marks_table(learners)),
+          *marks_lines(learners),
           "## Jobs", "",
-          *_table(["job", "runs", "episodes", "wall time [min]", "env-steps/s"],
+          *report.table_lines(["job", "runs", "episodes", "wall time [min]", "env-steps/s"],
                   [[n, str(len(r["runs"])), str(r["episodes"]), f"{minutes[n]:.1f}",
                     f"{r['timings']['env_steps_per_s']:,.0f}"] for n, r in loaded.items()]),
           f"Every number per delay: [`delay_curve.csv`](delay_curve.csv). Total job time {sum(minutes.values()):.1f} min.",
@@ -227,11 +232,6 @@ def write_curve(out: Path, command: str | None = None) -> Path:
     path = out / "delay_curve.md"
     write_text_atomic(path, "\n".join(md))
     return path
-
-
-def _table(header, rows) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-            *("| " + " | ".join(row) + " |" for row in rows), ""]
 
 
 def main(argv=None):

@@ -258,6 +258,12 @@ def _fmt(mean, low, high, digits=2):
     return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+def table_lines(header: list[str], rows) -> list[str]:
+    """A Markdown table (header, rule, one line per row of cells) and a blank line, as lines."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(str(c) for c in row) + " |" for row in rows), ""]
+
+
 def markdown_table(rows: list[dict]) -> str:
     buf = io.StringIO()
     records = list(dict.fromkeys((r["record"], r["protocol"]) for r in rows))

@@ -131,11 +131,6 @@ def _row_cells(r: dict) -> list[str]:
     return [final, best, chance, paper]
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-            *("| " + " | ".join(str(c) for c in row) + " |" for row in rows), ""]
-
-
 def _baseline_table(loaded: dict, spec: dict) -> list[str]:
     """Every controller on the paper's record and structure, in-sample, in one table."""
     rows = []
@@ -151,7 +146,7 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
             rows.append((r["delay_s"], [f"{r['delay_s']:g}", _method_label(spec[name], r["method"]),
                                         f"{r['uncontrolled']:.2f}", *cells]))
     rows.sort(key=lambda t: t[0])
-    return _table(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
+    return report.table_lines(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
                    "best of training %", "chance level %", "paper %"], [r for _, r in rows])
 
 
@@ -172,7 +167,7 @@ def _held_out_table(loaded: dict, spec: dict) -> list[str]:
             cells.setdefault(key, {})[r["record"]] = _ci(r["improvement"], r["improvement_low"], r["improvement_high"])
     rows = [[trained, f"{delay:g}", method, *(by_record.get(rec, "") for rec in records)]
             for (trained, delay, method), by_record in sorted(cells.items(), key=lambda kv: kv[0][1])]
-    return _table(["trained on", "delay [s]", "controller", *records], rows)
+    return report.table_lines(["trained on", "delay [s]", "controller", *records], rows)
 
 
 def _holm_by(rows: list[dict], family) -> list[bool]:
@@ -194,7 +189,7 @@ def _paired_table(rows: list[dict]) -> list[str]:
               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
               f"{p['p_wilcoxon']:.3g}", "yes" if p["significant"] else "no", "yes" if rej else "no"]
              for p, rej in zip(rows, reject)]
-    return _table(["record", "delay [s]", "difference", "pp, mean [95 % CI]", "p (sign-flip)", "p (Wilcoxon)",
+    return report.table_lines(["record", "delay [s]", "difference", "pp, mean [95 % CI]", "p (sign-flip)", "p (Wilcoxon)",
                    "significant at 0.05", "significant after Holm (family: the record's rows)"], cells)
 
 
@@ -217,7 +212,7 @@ def _ablation_table(loaded: dict, spec: dict) -> list[str]:
               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
               f"{p['p_wilcoxon']:.3g}", "yes" if rej else "no"]
              for (name, p), rej in zip(rows, reject)]
-    return _table(["ablation", "change", "delay [s]", "method", "ablated final %", "default final %",
+    return report.table_lines(["ablation", "change", "delay [s]", "method", "ablated final %", "default final %",
                    "ablated − default, pp", "p (sign-flip)",
                    "p (Wilcoxon)", "significant after Holm (family: the ablation's rows)"], cells)
 
@@ -248,7 +243,7 @@ def _winner_table(loaded: dict, spec: dict) -> list[str]:
                                f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]",
                                f"{p['p_sign_flip']:.3g}"] if p else [""] * 4)
                 rows.append(cells)
-    return _table(["setting", "delay [s]", "filtered final %", "one-step final %", "final: filtered − one-step, pp",
+    return report.table_lines(["setting", "delay [s]", "filtered final %", "one-step final %", "final: filtered − one-step, pp",
                    "p", "filtered best %", "one-step best %", "best of training: filtered − one-step, pp", "p"], rows)
 
 
@@ -259,7 +254,7 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
            f"({results['n_seeds']} seeds, {results['episodes']} episodes)."), ""]
     rows = [[r["record"], r["protocol"], f"{r['delay_s']:g}", _method_label(part, r["method"]), *_row_cells(r)]
             for r in _displacement_rows(results)]
-    md += _table(["record", "protocol", "delay [s]", "method", "final %", "best of training %", "chance level %",
+    md += report.table_lines(["record", "protocol", "delay [s]", "method", "final %", "best of training %", "chance level %",
                   "paper %"], rows)
     paired = report.paired_rows(results)
     if paired:
@@ -279,8 +274,7 @@ def _curve_section(loaded: dict, spec: dict, out: Path) -> list[str]:
     delay_curve.figure(out / "delay_curve.png", learners, bounds)
     return ["## The delay curve", "", "Final policies (and in-sample best of training) from 0 to 10 s, between "
             "the clairvoyant and the causal bound (parts `delay_curve_*`).", "", "![delay curve](delay_curve.png)", "",
-            *_table(["protocol", "learner", "improvement at 0 s %", "largest delay keeping ≥ half of it [s]",
-                     "smallest delay below 0 [s]"], delay_curve.marks_table(learners))]
+            *delay_curve.marks_lines(learners)]
 
 
 def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
