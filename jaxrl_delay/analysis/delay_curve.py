@@ -61,11 +61,13 @@ def learner_points(results: dict, predicted: bool) -> list[dict]:
             point = {"method": "predicted" if predicted else method, "delay_s": delay,
                      "protocol": results.get("protocol", evaluations[training]["protocol"])}
             block = evaluations[training]
-            for column in ("final", "best", "chance"):
+            for column in ("final", "calibrated", "best", "chance"):
                 if column in block:
                     point[column] = _improvement(block, column, idx)
-            if held_out:
-                point["held_out_final"] = np.mean([_improvement(evaluations[r], "final", idx) for r in held_out], axis=0)
+            for column in ("final", "calibrated"):
+                if held_out and column in evaluations[held_out[0]]:
+                    point[f"held_out_{column}"] = np.mean([_improvement(evaluations[r], column, idx)
+                                                           for r in held_out], axis=0)
             points.append(point)
     return points
 
@@ -152,7 +154,7 @@ def write_csv_rows(learners: dict, bounds: dict) -> str:
     w.writerow(["protocol", "method", "delay_s", "column", "mean", "low", "high", "n"])
     for protocol, pts in learners.items():
         for p in pts:
-            for column in ("final", "best", "chance", "held_out_final"):
+            for column in ("final", "calibrated", "best", "chance", "held_out_final", "held_out_calibrated"):
                 if column in p:
                     w.writerow([protocol, p["method"], p["delay_s"], column, *(f"{v:.4g}" for v in _summary(p[column])),
                                 len(p[column])])

@@ -105,6 +105,10 @@ def results_rows(results: dict) -> list[dict]:
                         chance = np.asarray(block["chance"][metric])[idx]
                         ci_ch = _interval(100 * (1 - chance / u))
                         row.update(chance=ci_ch.mean, chance_low=ci_ch.low, chance_high=ci_ch.high)
+                    if "calibrated" in block:
+                        calibrated = np.asarray(block["calibrated"][metric])[idx]
+                        ci_a = _interval(100 * (1 - calibrated / u))
+                        row.update(calibrated=ci_a.mean, calibrated_low=ci_a.low, calibrated_high=ci_a.high)
                     if key == "displacement":
                         row.update(between_bounds(block, delay, row))
                     paper = PAPER.get((method, float(delay))) if block["protocol"] == "in_sample" else None
@@ -155,8 +159,9 @@ def seed_reductions(results: dict, record: str, method: str, delay: float,
                     metric_key: str = "displacement", column: str = "final") -> dict[int, float]:
     """Each seed's peak improvement (%) of ``method`` at ``delay`` on ``record``.
 
-    ``column``: ``final`` (the policy at the end of training), ``best`` (best of training) or
-    ``chance`` (the same best-of selection over untrained networks).
+    ``column``: ``final`` (the policy at the end of training), ``calibrated`` (the final policy
+    abstaining with its validated margin), ``best`` (best of training) or ``chance`` (the same
+    best-of selection over untrained networks).
     """
     block = results["evaluations"][record]
     if column not in block:  # e.g. no best-of on a held-out record
@@ -273,11 +278,13 @@ def markdown_table(rows: list[dict]) -> str:
             "in_sample": "in-sample (trained and scored on this record, the paper's protocol)",
             "training_reference": "a reference draw from the synthetic training distribution (selection record)",
         }.get(protocol, "held-out (never used in training or selection)")
+        abstaining = any("calibrated" in r for r in sel)
         buf.write(f"\n### {record} — {label}\n\n")
         buf.write("| delay [s] | method | quantity | uncontrolled | controlled (final) | improvement % (final) "
-                  "| best of training % | chance level % | between bounds: final / best | "
+                  + ("| final, abstaining (validated margin) % " if abstaining else "")
+                  + "| best of training % | chance level % | between bounds: final / best | "
                   "paper: unc. / ctrl. / impr. % |\n")
-        buf.write("|---|---|---|---|---|---|---|---|---|---|\n")
+        buf.write("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if abstaining else "") + "\n")
         for r in sel:
             paper = ""
             if "paper_uncontrolled" in r:
@@ -288,7 +295,10 @@ def markdown_table(rows: list[dict]) -> str:
             buf.write(
                 f"| {r['delay_s']:g} | {METHOD_NAMES.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
                 f"| {r['uncontrolled']:.3g} | {_fmt(r['controlled'], r['controlled_low'], r['controlled_high'], 3)} "
-                f"| {_fmt(r['improvement'], r['improvement_low'], r['improvement_high'], 1)} | {best} | {chance} "
+                f"| {_fmt(r['improvement'], r['improvement_low'], r['improvement_high'], 1)} "
+                + (f"| {_fmt(r.get('calibrated'), r.get('calibrated_low'), r.get('calibrated_high'), 1)} "
+                   if abstaining else "")
+                + f"| {best} | {chance} "
                 f"| {between} | {paper} |\n"
             )
     return buf.getvalue()

@@ -130,6 +130,20 @@ def epsilon_greedy(q_values, eps, uniform, random_action):
     return jnp.where(uniform < eps, random_action, jnp.argmax(q_values, axis=-1))
 
 
+def abstaining_greedy(q_values, margin, default_action):
+    """argmax Q, unless its advantage over ``default_action`` (the zero force) is at most
+    ``margin * |Q(default)|``: then the default. ``margin`` 0 is greedy (ties go to the
+    default), ``inf`` never acts.
+
+    The margin is relative to ``|Q(default)|`` so that one grid of margins fits every target:
+    one-step values are sums of about 1 / (1 - gamma) rewards, sum-scaled targets are averages.
+    """
+    best = jnp.argmax(q_values, axis=-1)
+    q_default = q_values[..., default_action]
+    advantage = jnp.take_along_axis(q_values, best[..., None], axis=-1)[..., 0] - q_default
+    return jnp.where(advantage > margin * jnp.abs(q_default), best, default_action)
+
+
 # --------------------------------------------------------------------------
 # The trainer's fast path (see jaxrl_delay.learn.trainer): the same loss and step as td_loss and
 # update, arranged for XLA:CPU.

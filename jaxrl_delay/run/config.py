@@ -20,6 +20,7 @@ learner observes) are separate programs: sweep them with Hydra multirun. The ``g
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import types
 import typing
@@ -100,6 +101,11 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     ("name", str, "dqn"),  # the agent group's label
     ("methods", List[str], ("one_step",)),  # target methods trained side by side (see METHODS)
     ("observe", str, "paper"),  # paper | pending (the forces in flight) | predicted (the Smith predictor's u, v)
+    # Abstention (empty: off): after training, each run's final policy acts only where its advantage over
+    # the zero force exceeds margin * |Q(zero force)|, with the margin chosen from this list, or "never act",
+    # by the mean peak-displacement improvement on `validation_motions` synthetic draws (never a scored record).
+    ("abstain_margins", List[float], ()),
+    ("validation_motions", int, 5),
 ))
 TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
@@ -231,6 +237,10 @@ def validate_agent(agent):
     for m in methods:
         _check(m in METHODS, "agent.methods", m, f"each method must be one of {list(METHODS)}")
     _check(agent.observe in OBSERVATIONS, "agent.observe", agent.observe, f"must be one of {list(OBSERVATIONS)}")
+    for m in agent.abstain_margins:
+        _check(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
+               "each margin must be finite and non-negative (never acting is always a candidate)")
+    _check(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
 
 
 def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..envs.structural import Env, EnvParams
-from ..learn.dqn import QNetwork
+from ..learn.dqn import QNetwork, abstaining_greedy
 
 RESPONSES = ("displacement", "velocity", "absolute_acceleration", "relative_acceleration")
 
@@ -63,6 +63,21 @@ def make_greedy_rollout(env: Env, network: QNetwork):
         return _rollout(env, lambda obs: jnp.argmax(network.apply(q_params, obs)), params)
 
     return rollout
+
+
+def make_abstaining_evaluator(env: Env, network: QNetwork, default_action: int):
+    """jit(vmap) ``metrics(q_params, margin, env_params)`` over runs, for the abstaining greedy
+    policy (:func:`jaxrl_delay.learn.dqn.abstaining_greedy`): each run has its own margin."""
+
+    def metrics_one(q_params, margin, params):
+        policy = lambda obs: abstaining_greedy(network.apply(q_params, obs), margin, default_action)  # noqa: E731
+        rewards, info = _rollout(env, policy, params)
+        m = history_metrics(info, params.monitored)
+        m["mean_reward"] = rewards.mean()
+        m["acting_fraction"] = jnp.mean(info["force_commanded"] != 0)  # steps that command a force
+        return m
+
+    return jax.jit(jax.vmap(metrics_one))
 
 
 def uncontrolled_rollout(env: Env, params: EnvParams):

@@ -105,6 +105,24 @@ def synthetic_episode_params(conf, env_config: EnvConfig):
     return episode_params
 
 
+# The validation motions' key: one fixed set for every run and seed, on a key no training draw uses
+# (training draws fold the run's seed and the episode index into PRNGKey(seed)).
+VALIDATION_KEY = 0x5A1E
+
+
+def validation_windows(conf, env_config: EnvConfig, n: int) -> jnp.ndarray:
+    """``(n, episode_steps, substeps + 1)`` ground windows [m/s^2]: ``n`` Clough-Penzien draws from
+    the synthetic training distribution (scaled to ``ground_motion.scale_to_pga`` if set), on which
+    an abstaining policy's margin is chosen. They are never a record the policy is scored on."""
+    sampler = WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
+    keys = jax.random.split(jax.random.PRNGKey(VALIDATION_KEY), n)
+    windows = jax.vmap(sampler)(keys)
+    if conf.scale_to_pga is not None:
+        peak = jnp.max(jnp.abs(windows), axis=(1, 2), keepdims=True)
+        windows = windows * (conf.scale_to_pga / jnp.maximum(peak, 1e-12))
+    return windows
+
+
 @dataclasses.dataclass(frozen=True)
 class Run:
     index: int
@@ -192,8 +210,25 @@ def build(cfg: Config) -> Experiment:
         spec = method_spec(method, steps[d], cfg.target, agent.gamma, filters.get(d), l_max)
         params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
     run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+    if cfg.agent.abstain_margins:
+        _check_validation_sampling(env_config, env_params[delays[0]])
     return Experiment(cfg, structure, motion, env_config, agent, tracking, env, runs, env_params, filters, run_params,
                       l_max, load_eval_motions(cfg.eval.records))
+
+
+def _check_validation_sampling(env_config: EnvConfig, params: EnvParams) -> None:
+    """Validation draws must share the training motion's samples per control step (the env's
+    ground-motion operator is built for that count)."""
+    try:
+        sampler = WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
+    except ValueError as err:
+        raise ConfigError(f"agent.abstain_margins: no synthetic validation motions for this env: {err}") from None
+    have = params.ground_windows.shape[-1] - 1
+    if sampler.substeps != have:
+        raise ConfigError(
+            f"agent.abstain_margins: the validation motions are sampled every {SyntheticMotionSpec().dt} s "
+            f"({sampler.substeps} samples per control step) but the training motion has {have}; resample the "
+            f"record to {SyntheticMotionSpec().dt} s or set agent.abstain_margins=[]")
 
 
 def load_eval_motions(paths) -> dict[str, GroundMotion]:

@@ -7,7 +7,8 @@ process:
 2. :func:`train`: the chunked training loop; after every chunk, the callbacks (NaN check,
    evaluation for best-of, experiment tracking, checkpoint, progress) see a :class:`Chunk`.
 3. :func:`final_evaluation`: the final greedy policies on every record, the uncontrolled
-   structure, best of training and its chance level.
+   structure, best of training and its chance level; :func:`calibrate_abstention`: with
+   ``agent.abstain_margins``, the final policies with a validated abstention margin.
 4. :func:`baselines`: LQR with and without its delay predictor.
 5. :func:`assemble_results`: one JSON-able dict.
 6. :func:`write_outputs`: learning curves, figure data and, last, ``results.json``.
@@ -43,7 +44,7 @@ from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
 from . import checkpoint, evaluate, outputs
-from .experiment import Experiment, build
+from .experiment import Experiment, build, validation_windows
 from .tracking import open_tracker
 
 CHECKPOINT = "checkpoint.ckpt"
@@ -70,6 +71,7 @@ class Prepared:
     chunk: Callable
     metrics_fn: Callable
     histories_fn: Callable
+    abstaining_fn: Callable  # metrics(q_params, margin, env_params) of the abstaining policy (agent.abstain_margins)
 
     @property
     def n_runs(self) -> int:
@@ -140,8 +142,14 @@ def prepare(cfg, out_dir) -> Prepared:
     run_params, _ = pad_runs(exp.run_params, padded_run_count(len(exp.runs), len(devices)))
     init, chunk = make_batched(exp.train_spec, devices)
     metrics_fn, histories_fn = evaluate.make_evaluator(exp.env, exp.train_spec.network)
+    abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, exp.train_spec.network, zero_force_action(exp))
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
-                    histories_fn)
+                    histories_fn, abstaining_fn)
+
+
+def zero_force_action(exp: Experiment) -> int:
+    """The action whose force level is closest to zero: what an abstaining policy does instead."""
+    return int(np.argmin(np.abs(exp.env_config.levels)))
 
 
 def start_training(prep: Prepared, log=print) -> Training:
@@ -335,6 +343,43 @@ def chance_level(prep: Prepared, k: int) -> dict:
     return {key: v[np.arange(n), chance_idx] for key, v in scores.items()}
 
 
+def calibrate_abstention(prep: Prepared, training: Training, records: dict, evaluations: dict) -> None:
+    """With ``agent.abstain_margins``: choose each run's margin on the validation motions, then score
+    the final policy with it on every record (the ``calibrated`` column beside ``final``).
+
+    The candidates are "never act" first, then the margins from the largest down, so a tie goes to
+    the more cautious one; each is scored by the mean peak-displacement improvement over
+    ``agent.validation_motions`` synthetic draws (:func:`experiment.validation_windows`), which no
+    record in ``records`` is. Never acting scores exactly 0, so a run whose every margin does harm
+    on validation is switched off.
+    """
+    agent, exp, n = prep.cfg.agent, prep.exp, prep.n_runs
+    if not agent.abstain_margins:
+        return
+    candidates = np.array([np.inf, *sorted({float(m) for m in agent.abstain_margins}, reverse=True)])
+    params = training.state.learner.params
+    padded = prep.run_params.seed.shape[0]
+    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, agent.validation_motions)
+    reference = next(iter(exp.env_params.values()))
+    scores = np.zeros((n, len(candidates)))
+    for w in windows:
+        unc = evaluate.uncontrolled_metrics(exp.env, reference.replace(ground_windows=w))["peak_displacement"]
+        env_batch = prep.run_params.env.replace(ground_windows=jnp.broadcast_to(
+            w, (padded,) + w.shape).astype(reference.ground_windows.dtype))
+        for c, margin in enumerate(candidates[1:], start=1):
+            peak = np.asarray(prep.abstaining_fn(params, jnp.full((padded,), margin, jnp.float32),
+                                                 env_batch)["peak_displacement"])[:n]
+            scores[:, c] += 100.0 * (1.0 - peak / unc) / len(windows)
+    chosen = np.argmax(scores, axis=1)  # the first maximum: the most cautious of equals
+    margin = jnp.asarray(np.concatenate([candidates[chosen], np.full(padded - n, np.inf)]), jnp.float32)
+    for record, (_, env_batch, _) in records.items():
+        ev = prep.abstaining_fn(params, margin, env_batch)
+        evaluations[record]["calibrated"] = {k: np.asarray(v)[:n] for k, v in ev.items()}
+    evaluations[next(iter(records))]["calibration"] = {
+        "candidates": [None if np.isinf(c) else float(c) for c in candidates],  # None: never act
+        "chosen": chosen, "validation_improvement": scores, "validation_motions": int(agent.validation_motions)}
+
+
 # ----------------------------------------------------------------------------- 4. baselines
 
 
@@ -349,6 +394,11 @@ def baselines(prep: Prepared, records: dict) -> dict:
 
 
 def bounds(prep: Prepared, records: dict) -> dict:
+    """:func:`experiment_bounds` for the records of :func:`record_params` (the training record first)."""
+    return experiment_bounds(prep.exp, list(records))
+
+
+def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
     """``{record: {delay: {"clairvoyant": ..., "causal": ...}}}`` on the peak displacement.
 
     The clairvoyant bound knows the record in advance (the best force plan for it, zero before
@@ -356,11 +406,11 @@ def bounds(prep: Prepared, records: dict) -> dict:
     tuned per delay on the training record (never below doing nothing there) and scored with
     that weight on every record.
     """
-    exp, cfg = prep.exp, prep.exp.env_config
+    cfg = exp.env_config
     force_max = float(np.abs(cfg.levels).max())
     kw = dict(control_dt=cfg.control_dt, episode_steps=cfg.episode_steps, interpolation=cfg.ground_interpolation)
-    motions = {next(iter(records)): exp.motion, **exp.eval_motions}
-    out = {record: {} for record in records}
+    motions = {record_names[0]: exp.motion, **exp.eval_motions}
+    out = {record: {} for record in record_names}
     for d in exp.env_params:
         tuned = causal_bound(exp.structure, exp.motion, delay_s=d, env_config=cfg)
         for record, motion in motions.items():
@@ -372,7 +422,7 @@ def bounds(prep: Prepared, records: dict) -> dict:
                 "clairvoyant": {"peak_displacement": plan.peak_displacement, "gap": plan.gap,
                                 "pre_arrival_peak": plan.pre_arrival_peak},
                 "causal": {"peak_displacement": causal.peak_displacement, "peak_force": causal.peak_force,
-                           "r_weight": tuned.r_weight, "tuned_on": next(iter(records))},
+                           "r_weight": tuned.r_weight, "tuned_on": record_names[0]},
             }
     return out
 
@@ -453,6 +503,7 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     train_s, t_eval = time.time() - t_train, time.time()
     records = record_params(prep)
     evaluations = final_evaluation(prep, training, records)
+    calibrate_abstention(prep, training, records, evaluations)
     lqr_rows = baselines(prep, records)
     timings = {"train_s": train_s, "eval_s": time.time() - t_eval, "total_s": time.time() - t_start}
     results = assemble_results(prep, training, evaluations, lqr_rows, timings)
