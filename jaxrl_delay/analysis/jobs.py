@@ -22,3 +22,10 @@ def run_part(name: str, overrides: list[str], out: Path) -> float:
     t0 = time.time()
     subprocess.run(cmd, cwd=ROOT, check=True)
     return time.time() - t0
+
+
+def add_bounds_to_part(name: str, overrides: list[str], out: Path) -> None:
+    """``python -m jaxrl_delay.run.add_bounds`` on a finished part (a no-op where it has its bounds)."""
+    cmd = [sys.executable, "-m", "jaxrl_delay.run.add_bounds", str(out / name), *overrides, f"name={name}"]
+    print("$", " ".join(cmd), flush=True)
+    subprocess.run(cmd, cwd=ROOT, check=True)
