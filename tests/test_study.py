@@ -31,7 +31,8 @@ def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
         check_known_keys(cfg)
         obj = OmegaConf.to_object(cfg)
         validate(obj)
-        assert list(obj.grid.seeds) == list(range(10)), name
+        # The delay curve's parts keep its own protocol (5 seeds); every other part has the study's 10.
+        assert list(obj.grid.seeds) == list(range(5 if "curve" in spec[name] else 10)), name
         assert obj.train.episodes == 400, name
     assert {0.0, 5.0, 10.0} <= set(cfgs["methods"].grid.delays)
     assert cfgs["paper_structure"].structure.preset == "paper"
@@ -58,6 +59,11 @@ def test_parts_run_what_their_description_says(composed_parts):
     assert len(curve) == 4 and all(len(cfgs[n].grid.delays) == 11 for n in curve)
     assert list(cfgs["delay_curve_in_sample"].agent.methods) == ["one_step", "delay_shifted", "filtered"]
     assert cfgs["delay_curve_held_out_predicted"].agent.observe == "predicted"
+    # The safe learner: held out along the curve, and in-sample at 0 s, with its abstention margins.
+    assert cfgs["safe_held_out"].agent.observe == "predicted" and len(cfgs["safe_held_out"].grid.delays) == 11
+    assert list(cfgs["safe_held_out"].agent.methods) == ["one_step", "delay_shifted"]
+    assert cfgs["safe_held_out"].protocol == "held_out" and cfgs["safe_held_out"].agent.abstain_margins
+    assert list(cfgs["safe_in_sample_0s"].grid.delays) == [0.0] and cfgs["safe_in_sample_0s"].protocol == "in_sample"
     assert cfgs["ablation_p05"].target.filter_threshold == pytest.approx(0.05)
     assert cfgs["synthetic_training"].protocol == "held_out"
 

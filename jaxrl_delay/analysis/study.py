@@ -26,12 +26,13 @@ import json
 from pathlib import Path
 
 from .. import stats
-from . import delay_curve, report
-from .jobs import ROOT, _records_dir, run_part
+from . import delay_curve, report, safe_learner
+from .jobs import ROOT, _records_dir, add_bounds_to_part, run_part
 
 
-def parts(seeds: int, episodes: int) -> dict[str, dict]:
-    """Each part: overrides for ``python -m jaxrl_delay`` and a description."""
+def parts(seeds: int, episodes: int, curve_seeds: int = 5) -> dict[str, dict]:
+    """Each part: overrides for ``python -m jaxrl_delay`` and a description. The delay curve's parts
+    run ``curve_seeds`` seeds (its own protocol: 11 delays x 4 learners, at least 5 seeds)."""
     rec = _records_dir()
     held_out = [str(rec / n) for n in ("RSN879_LANDERS_LCN345.AT2", "RSN6_IMPVALL.I_I-ELC180.AT2", "elCentro.AT2")]
     seed_list = "[" + ",".join(str(s) for s in range(seeds)) + "]"
@@ -96,9 +97,15 @@ def parts(seeds: int, episodes: int) -> dict[str, dict]:
                            if o.startswith("agent.target_period_episodes=")), 1)
             part["about"] += f" ({episodes // period} target syncs over {episodes} episodes)"
     # The delay curve (analysis/delay_curve.py): its four jobs, with the study's seeds and episodes.
+    curve_common = ["grid.seeds=[" + ",".join(str(s) for s in range(curve_seeds)) + "]", f"train.episodes={episodes}"]
     for job, overrides in delay_curve.JOBS.items():
-        spec[f"delay_curve_{job}"] = {"about": f"the delay curve, {job.replace('_', ' ')}: 11 delays from 0 to 10 s",
-                                      "overrides": [*overrides, *common], "curve": job}
+        spec[f"delay_curve_{job}"] = {"about": f"the delay curve, {job.replace('_', ' ')}: 11 delays from 0 to 10 s, "
+                                               f"{curve_seeds} seeds",
+                                      "overrides": [*overrides, *curve_common], "curve": job}
+    # The safe learner (analysis/safe_learner.py): agent=safe held out along the curve, and in-sample at 0 s.
+    for job, overrides in safe_learner.JOBS.items():
+        spec[f"safe_{job}"] = {"about": f"the safe learner (agent=safe), {job.replace('_', ' ')}",
+                               "overrides": [*overrides, *common], "safe": job}
     return spec
 
 
@@ -277,6 +284,24 @@ def _curve_section(loaded: dict, spec: dict, out: Path) -> list[str]:
             *delay_curve.marks_lines(learners)]
 
 
+def _safe_section(loaded: dict, spec: dict) -> list[str]:
+    """The safe learner's goals and levers, from its finished parts (the state lever's base is the
+    delay curve's held-out part)."""
+    jobs = {part["safe"]: loaded[name] for name, part in spec.items() if "safe" in part and name in loaded}
+    if "held_out" not in jobs:
+        return []
+    held = jobs["held_out"]
+    md = ["## The safe learner (`agent=safe`)", "",
+          "Final policies held out, abstaining with a margin validated on synthetic motions (parts `safe_*`; "
+          "details in `safe_learner.md` of `python -m jaxrl_delay.analysis.safe_learner`).", "",
+          *safe_learner.goal_summary(held), *safe_learner.goal_table(held),
+          "Levers, paired by seed, Holm's correction within each lever:", "",
+          *safe_learner.lever_table(safe_learner.lever_rows(held, loaded.get("delay_curve_held_out")))]
+    if "in_sample_0s" in jobs:
+        md += ["In-sample at 0 s:", "", *safe_learner.in_sample_lines(jobs["in_sample_0s"])]
+    return md
+
+
 def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     """``out/study.md`` from every part that has finished (a part not yet run is listed as such)."""
     loaded = {name: json.loads((out / name / "results.json").read_text())
@@ -313,7 +338,8 @@ def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     md += ["## Ablations (each against the default run of the same seeds, in-sample)", "",
            *_ablation_table(loaded, spec),
            "## Which method wins, under the default and under each ablation (in-sample, paired by seed)", "",
-           *_winner_table(loaded, spec), *_curve_section(loaded, spec, out), "## Parts", ""]
+           *_winner_table(loaded, spec), *_curve_section(loaded, spec, out), *_safe_section(loaded, spec),
+           "## Parts", ""]
     for name, part in spec.items():
         if name in loaded:
             md += _part_section(name, part, loaded[name], out)
@@ -332,22 +358,31 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--only", nargs="*", help="run only these parts (the report covers all that exist)")
+    ap.add_argument("--curve-seeds", type=int, default=5, help="seeds of the delay curve's parts")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--add-bounds", action="store_true",
+                    help="first add the two bounds to finished parts that predate them (python -m "
+                         "jaxrl_delay.run.add_bounds, from each part's overrides; no learner number changes)")
     args = ap.parse_args(argv)
-    if args.seeds < 1 or args.episodes < 1:
-        ap.error("--seeds and --episodes must be at least 1")
+    if args.seeds < 1 or args.episodes < 1 or args.curve_seeds < 1:
+        ap.error("--seeds, --episodes and --curve-seeds must be at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    spec = parts(args.seeds, args.episodes)
+    spec = parts(args.seeds, args.episodes, args.curve_seeds)
     unknown = set(args.only or []) - set(spec)
     if unknown:
         ap.error(f"--only: unknown parts {sorted(unknown)}; choose from {sorted(spec)}")
+    if args.add_bounds:
+        for name, part in spec.items():
+            if (out / name / "results.json").exists():
+                add_bounds_to_part(name, part["overrides"], out)
     if not args.report_only:
         for name, part in spec.items():
             if args.only and name not in args.only:
                 continue
             run_part(name, part["overrides"], out)
-    command = f"python -m jaxrl_delay.analysis.study --seeds {args.seeds} --episodes {args.episodes} --out {args.out}"
+    command = (f"python -m jaxrl_delay.analysis.study --seeds {args.seeds} --episodes {args.episodes} "
+               f"--curve-seeds {args.curve_seeds} --out {args.out}")
     print(f"report: {write_study(out, spec, command)}")
 
 
