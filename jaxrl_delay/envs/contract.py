@@ -20,6 +20,9 @@ Domain metrics are optional (:class:`HasStepMetrics`): an env that has ``step_me
 the trainer which per-step magnitudes to log as episode peaks (``peak_<name>``); an env without
 it trains the same and logs the return and the losses only.
 
+Observations that hold the env's own recent actions are optional too (:class:`HasCommandWindow`):
+the learner then stores observations without that block and rebuilds it from its stored actions.
+
 The contract is structural (``typing.Protocol``): an env does not inherit from anything, and
 ``isinstance(env, Environment)`` checks that it has the attributes.
 """
@@ -60,6 +63,25 @@ class HasStepMetrics(Protocol):
 
     def step_metrics(self, info: dict, params) -> dict:
         """Scalars of this step (from ``info``); the trainer logs each one's episode maximum."""
+
+
+@runtime_checkable
+class HasCommandWindow(Protocol):
+    """An env whose observation holds its own recent actions (the commands in flight), so the
+    learner may store observations without them and rebuild them from the actions it stored."""
+
+    @property
+    def command_window(self) -> tuple[int, int] | None:
+        """``(offset, width)`` of the block in the observation, or None if it has none."""
+
+    def command_values(self, params) -> tuple:
+        """``(delay, values)``: entry j of the block at step t is ``values[a_(t - delay + j)]`` for
+        ``j < delay`` and ``t - delay + j >= 0``, else 0."""
+
+
+def command_window_of(env) -> tuple[int, int] | None:
+    """The env's ``(offset, width)`` command window, or None."""
+    return env.command_window if isinstance(env, HasCommandWindow) else None
 
 
 def step_metrics_of(env):

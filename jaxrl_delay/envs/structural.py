@@ -197,6 +197,17 @@ class Env:
     def observation_size(self) -> int:
         return 6 + (self.d_max_steps if self.observe_pending else 0) + (2 if self.observe_predicted else 0)
 
+    @property
+    def command_window(self) -> tuple[int, int] | None:
+        """``(offset, width)`` of the commands in flight in the observation (``observe_pending``),
+        else None: the optional hook of :class:`jaxrl_delay.envs.contract.HasCommandWindow`."""
+        return (6, self.d_max_steps) if self.observe_pending else None
+
+    def command_values(self, params: EnvParams):
+        """``(delay, values)``: the window's entry j is ``values[a_(t - delay + j)]`` (see
+        :class:`jaxrl_delay.learn.replay.CommandWindow`), the commanded force over its scale."""
+        return params.delay, params.force_levels / params.force_scale
+
     def reset(self, key, params: EnvParams):
         del key  # the episode is deterministic given params
         n2 = 2 * self.n_dof

@@ -14,6 +14,8 @@ what makes long filters cheap, and it needs the episode-shaped layout below.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -103,10 +105,61 @@ def bootstrap_obs_index(replay: EpisodeReplay) -> jnp.ndarray:
     return (start + replay.bootstrap_index).reshape(-1)
 
 
-def per_episode(fn, replay: EpisodeReplay):
+def per_episode(fn, replay: EpisodeReplay, expand=None):
     """``fn(obs, bootstrap_index, partial_return, bootstrap_weight)`` over the episode slots, one
-    at a time (``lax.map``: the intermediates stay one episode large); returns the stacked results."""
+    at a time (``lax.map``: the intermediates stay one episode large); returns the stacked results.
+    ``expand(stored_obs, actions)``, if given, rebuilds one episode's observations from what the
+    replay stores (see :class:`CommandWindow`)."""
+
+    def one(xs):
+        obs, actions, *rest = xs
+        return fn(obs if expand is None else expand(obs, actions), *rest)
+
     return jax.lax.map(
-        lambda xs: fn(*xs),
-        (replay.obs, replay.bootstrap_index, replay.partial_return, replay.bootstrap_weight),
-    )
+        one, (replay.obs, replay.actions, replay.bootstrap_index, replay.partial_return, replay.bootstrap_weight))
+
+
+# --------------------------------------------------------------------------
+# Observations that hold the commands in flight: stored without them, rebuilt from the actions.
+# --------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class CommandWindow:
+    """Columns ``offset .. offset + width`` of the env's observation hold the commands in flight:
+    entry j of s_t is ``values[a_(t - delay + j)]`` for ``j < delay`` and ``t - delay + j >= 0``,
+    else 0 (the delay line starts empty). Those columns are a function of the episode's actions,
+    which the replay keeps anyway, so it stores the other columns only (1000 commands in flight
+    would make a 10-episode replay 240 MB per run instead of about 1.5 MB) and rebuilds the block
+    when an observation is read. ``delay`` and ``values`` are the run's (traced); see
+    :meth:`jaxrl_delay.envs.structural.Env.command_window`.
+    """
+
+    offset: int
+    width: int
+
+    def strip(self, obs):
+        """The stored columns of ``obs`` (..., full size)."""
+        return jnp.concatenate([obs[..., :self.offset], obs[..., self.offset + self.width:]], axis=-1)
+
+    def rebuild(self, stored, t, actions_of, steps: int, delay, values):
+        """Full observations from ``stored`` rows (..., stored size) of steps ``t`` (...);
+        ``actions_of(step indices)`` gives the actions of each row's episode (``steps`` long) there."""
+        j = jnp.arange(self.width)
+        src = t[..., None] - delay + j
+        valid = (j < delay) & (src >= 0)
+        window = jnp.where(valid, values[actions_of(jnp.clip(src, 0, steps - 1))], 0.0).astype(stored.dtype)
+        return jnp.concatenate([stored[..., :self.offset], window, stored[..., self.offset:]], axis=-1)
+
+    def complete(self, stored, rows, replay: EpisodeReplay, delay, values):
+        """Full observations from the ``stored`` columns of rows ``rows`` of :func:`flat_obs`
+        (``e * (T + 1) + t``)."""
+        steps = replay.actions.shape[1]
+        episode, t = rows // (steps + 1), rows % (steps + 1)
+        flat_actions = replay.actions.reshape(-1)
+        return self.rebuild(stored, t, lambda s: flat_actions[episode[..., None] * steps + s], steps, delay, values)
+
+    def episode(self, stored, actions, delay, values):
+        """One episode's full observations (T + 1, full size) from its stored rows and actions (T,)."""
+        return self.rebuild(stored, jnp.arange(stored.shape[0]), lambda s: actions[s], actions.shape[0], delay,
+                            values)

@@ -34,9 +34,14 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ..envs.contract import Environment, check_environment, step_metrics_of
+from ..envs.contract import (
+    Environment,
+    check_environment,
+    command_window_of,
+    step_metrics_of,
+)
 from . import dqn, replay, targets
-from .update import Update, choose
+from .update import StoredView, Update, WindowView, choose
 
 
 @struct.dataclass
@@ -61,12 +66,17 @@ class TrainSpec:
     (``episode_params(key, params) -> params``: domain randomisation, e.g. a fresh synthetic
     ground motion every episode); it runs inside the training program, so what an episode trains
     on depends only on the seed and the episode index, never on how episodes are chunked.
+    ``store_commands``: where the env's observation holds its commands in flight
+    (:class:`jaxrl_delay.envs.contract.HasCommandWindow`), the replay stores them as the actions it
+    keeps anyway and rebuilds them when it reads an observation (bit for bit the same numbers;
+    False stores whole observations).
     """
 
     env: Environment
     agent: dqn.DQNConfig
     n_episodes: int
     episode_params: Callable | None = None
+    store_commands: bool = True  # store an env's command window as actions only (see command_window)
 
     def __post_init__(self):
         check_environment(self.env)
@@ -86,15 +96,29 @@ class TrainSpec:
     def capacity_episodes(self) -> int:
         return replay.capacity_in_episodes(self.agent.buffer_transitions, self.env.episode_steps)
 
+    @property
+    def command_window(self) -> replay.CommandWindow | None:
+        """The env's commands-in-flight block, which the replay stores as actions only
+        (:class:`jaxrl_delay.learn.replay.CommandWindow`), or None."""
+        window = command_window_of(self.env) if self.store_commands else None
+        return None if window is None else replay.CommandWindow(*window)
+
+    @property
+    def stored_obs_size(self) -> int:
+        window = self.command_window
+        return self.env.observation_size - (0 if window is None else window.width)
+
     def make_update(self, precompute: bool | None = None, pack_obs: bool | None = None) -> Update:
         """The update this trainer runs; ``None`` lets the sizes choose (see :func:`update.choose`)."""
         cfg, steps = self.agent, self.env.episode_steps
         sampled = (steps // cfg.train_every) * cfg.updates_per_step * cfg.batch_size
-        obs_source, target_source = choose(cfg, self.env.observation_size, self.capacity_episodes * (steps + 1),
+        obs_source, target_source = choose(cfg, self.stored_obs_size, self.capacity_episodes * (steps + 1),
                                            sampled, precompute=precompute, pack_obs=pack_obs)
         params_shape = jax.eval_shape(self.network.init, jax.random.PRNGKey(0),
                                       jnp.zeros((self.env.observation_size,), jnp.float32))
-        return Update(obs_source, target_source, dqn.FlatParams.of(params_shape), dqn.make_optimizer(cfg), cfg)
+        window = self.command_window
+        view = StoredView() if window is None else WindowView(window)
+        return Update(obs_source, target_source, dqn.FlatParams.of(params_shape), dqn.make_optimizer(cfg), cfg, view)
 
 
 # Stream ids for fold_in: each random quantity has its own stream.
@@ -129,7 +153,13 @@ class _Program:
         spec, obs_size = self.spec, self.spec.env.observation_size
         params = spec.network.init(run_key(run.seed, 0, _INIT), jnp.zeros((obs_size,), jnp.float32))
         learner = dqn.LearnerState(params=params, target_params=params, opt_state=self.update.optimizer.init(params))
-        return RunState(learner=learner, replay=replay.init(spec.capacity_episodes, spec.env.episode_steps, obs_size))
+        return RunState(learner=learner, replay=replay.init(spec.capacity_episodes, spec.env.episode_steps,
+                                                            spec.stored_obs_size))
+
+    def stored(self, obs):
+        """What the replay keeps of an observation (all of it, unless the env has a command window)."""
+        window = self.spec.command_window
+        return obs if window is None else window.strip(obs)
 
     def episode_env(self, run: RunParams, index):
         if self.spec.episode_params is None:
@@ -151,7 +181,8 @@ class _Program:
             # Every update's sample of this episode, drawn at once: (rounds, updates, batch).
             draws = replay.draw_transitions(buf, run_key(run.seed, index, _SAMPLE),
                                             (rounds, cfg.updates_per_step, cfg.batch_size))
-            tables = update.tables(buf, target_params)
+            window_values = None if self.spec.command_window is None else env.command_values(env_params)
+            tables = update.tables(buf, target_params, window_values)
         else:
             draws = jnp.zeros((rounds, 0), jnp.int32)
         obs0, env_state = env.reset(run_key(run.seed, index, _ENV_RESET), env_params)
@@ -167,7 +198,7 @@ class _Program:
                 q = dqn.q_values(layers, obs, cfg.activation, last_transposed=True)
                 action = dqn.epsilon_greedy(q, eps, u, random_action)
                 next_obs, env_state, reward, terminated, truncated, info = env.step(key, env_state, action, env_params)
-                return (env_state, next_obs), (obs, action, reward, terminated, truncated,
+                return (env_state, next_obs), (self.stored(obs), action, reward, terminated, truncated,
                                                self.step_metrics(info, env_params))
 
             (env_state, obs), out = jax.lax.scan(step_body, (env_state, obs), (u_block, a_block, key_block))
@@ -201,7 +232,7 @@ class _Program:
         )
         obs, actions, rewards, terminated, truncated, step_metrics = jax.tree.map(
             lambda x: x.reshape((steps,) + x.shape[2:]), out)
-        obs = jnp.concatenate([obs, last_obs[None]], axis=0)
+        obs = jnp.concatenate([obs, self.stored(last_obs)[None]], axis=0)
         length, ended_by_termination = _episode_end(terminated, truncated)
         partial, boot_index, boot_weight = targets.episode_targets(rewards, run.target, ended_by_termination, length)
         new_replay = replay.add_episode(state.replay, obs, actions, partial, boot_index, boot_weight, length)
