@@ -31,7 +31,8 @@ _EXPORTS = {
     "learn.trainer": ["TrainSpec", "RunParams", "make_train", "make_batched"],
     "baselines.lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
     "baselines.bounds": ["clairvoyant_bound", "causal_bound", "score_lqr"],
-    "envs.contract": ["Environment", "HasStepMetrics"],
+    "envs.contract": ["Environment", "HasStepMetrics", "HasCommandWindow"],
+    "envs.gymnax_delay": ["DelayedAction", "DelayedObservation"],  # needs the gymnax extra
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

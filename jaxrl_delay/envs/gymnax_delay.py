@@ -1,0 +1,170 @@
+"""Delays for any gymnax environment: ``DelayedAction`` and ``DelayedObservation``.
+
+Both wrap a gymnax (>= 1.0) ``Environment`` and are gymnax environments themselves: ``reset``,
+``step`` (with gymnax's auto-reset and ``info["truncated"]``), ``default_params``,
+``action_space`` and ``observation_space`` work as on the inner env. Their params hold the
+inner env's params and ``delay`` in steps as a traced field, so ``params.replace(delay=d)``
+vmaps delays inside one compiled program (``0 <= delay <= d_max``, ``d_max`` static).
+
+* ``DelayedAction(env, d_max, noop_action)``: the action applied at step t is the one chosen at
+  step t - delay; for the first ``delay`` steps of an episode ``noop_action`` acts (a required
+  argument: most envs have no natural noop). Action pytrees work. ``augment=True`` appends the
+  actions in flight, one-hot and soonest first (zero beyond the delay), to the observation: the
+  standard delay-aware baseline (discrete action spaces).
+* ``DelayedObservation(env, d_max)``: the observation returned at step t is the inner env's from
+  step t - delay; for the first ``delay`` steps, the episode's first observation. Rewards and
+  terminations are not delayed. (For control, a constant action delay and a constant observation
+  delay of the same length are equivalent; users ask for either.)
+
+Neither wrapper draws random numbers: the inner env gets exactly the keys it would get unwrapped
+(gymnax's ``step`` splits its key into the step's and the auto-reset's, and both wrappers pass
+them through), and an auto-reset starts an empty delay line.
+
+Hand-written rather than taken from ``delayed_env_wrapper``: that wrapper sizes its buffer by the
+delay itself (a static shape, so delays cannot vmap), hard-codes CartPole's observation bounds,
+and returns all-ones observations while its buffer fills.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+from gymnax.environments import environment, spaces
+
+
+@struct.dataclass
+class DelayedParams:
+    inner: Any  # the wrapped env's params
+    delay: jnp.ndarray  # int32 steps, 0 <= delay <= d_max (traced: vmap it)
+
+
+@struct.dataclass
+class DelayedState:
+    inner: Any  # the wrapped env's state
+    line: Any  # (d_max + 1, ...) ring of actions or observations (a pytree)
+    head: jnp.ndarray  # int32 index of the newest entry
+    time: jnp.ndarray  # int32 steps in this episode
+
+
+def _ring(value, d_max: int):
+    return jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (d_max + 1,) + jnp.shape(x)), value)
+
+
+def _push(line, head, value, d_max: int):
+    head = (head + 1) % (d_max + 1)
+    return jax.tree.map(lambda buf, x: buf.at[head].set(x), line, value), head
+
+
+def _read(line, head, lag, d_max: int):
+    """The entry pushed ``lag`` pushes ago (0 = the newest)."""
+    return jax.tree.map(lambda buf: buf[(head - lag) % (d_max + 1)], line)
+
+
+class _Delayed(environment.Environment):
+    def __init__(self, env: environment.Environment, d_max: int):
+        if int(d_max) != d_max or d_max < 0:
+            raise ValueError(f"d_max: must be a whole number of steps >= 0, got {d_max!r}")
+        self.env, self.d_max = env, int(d_max)
+
+    @property
+    def default_params(self) -> DelayedParams:
+        return DelayedParams(inner=self.env.default_params, delay=jnp.zeros((), jnp.int32))
+
+    def params(self, delay: int, inner=None) -> DelayedParams:
+        """Params with ``delay`` steps (checked against ``d_max``) and the inner params (default: its defaults)."""
+        if int(delay) != delay or not 0 <= delay <= self.d_max:
+            raise ValueError(f"delay: must be a whole number of steps in [0, d_max={self.d_max}], got {delay!r}")
+        return DelayedParams(inner=self.env.default_params if inner is None else inner,
+                             delay=jnp.asarray(delay, jnp.int32))
+
+    def is_truncated(self, state: DelayedState, params: DelayedParams):
+        return self.env.is_truncated(state.inner, params.inner)
+
+    def is_terminated(self, state: DelayedState, params: DelayedParams):
+        return self.env.is_terminated(state.inner, params.inner)
+
+    def action_space(self, params: DelayedParams | None = None):
+        return self.env.action_space(None if params is None else params.inner)
+
+    @property
+    def num_actions(self) -> int:
+        return self.env.num_actions
+
+    @property
+    def name(self) -> str:
+        return f"{type(self).__name__}({self.env.name}, d_max={self.d_max})"
+
+
+class DelayedAction(_Delayed):
+    """The action chosen at step t acts at step t + delay (see the module docstring)."""
+
+    def __init__(self, env: environment.Environment, d_max: int, noop_action, augment: bool = False):
+        super().__init__(env, d_max)
+        self.noop_action = noop_action
+        self.augment = bool(augment)
+        if self.augment and not isinstance(env.action_space(env.default_params), spaces.Discrete):
+            raise ValueError("augment: the one-hot actions in flight need a Discrete action space")
+
+    def reset_env(self, key, params: DelayedParams):
+        obs, inner = self.env.reset_env(key, params.inner)
+        state = DelayedState(inner=inner, line=_ring(self.noop_action, self.d_max), head=jnp.zeros((), jnp.int32),
+                             time=jnp.zeros((), jnp.int32))
+        return self._observe(obs, state, params), state
+
+    def step_env(self, key, state: DelayedState, action, params: DelayedParams):
+        line, head = _push(state.line, state.head, action, self.d_max)
+        # Before `delay` actions were chosen this episode, the line still holds the noop there.
+        applied = _read(line, head, params.delay, self.d_max)
+        obs, inner, reward, terminated, info = self.env.step_env(key, state.inner, applied, params.inner)
+        state = DelayedState(inner=inner, line=line, head=head, time=state.time + 1)
+        return self._observe(obs, state, params), state, reward, terminated, {**info, "applied_action": applied}
+
+    def pending(self, state: DelayedState, params: DelayedParams):
+        """The actions in flight, soonest first: entry j acts j + 1 steps from now (j < delay);
+        entries j >= delay repeat the noop (nothing is in flight that far)."""
+        j = jnp.arange(self.d_max)
+        lag = params.delay - 1 - j
+        values = jax.tree.map(lambda buf: buf[(state.head - lag) % (self.d_max + 1)], state.line)
+        return values, j < params.delay
+
+    def _observe(self, obs, state: DelayedState, params: DelayedParams):
+        if not self.augment:
+            return obs
+        values, in_flight = self.pending(state, params)
+        one_hot = jax.nn.one_hot(values, self.env.num_actions) * in_flight[:, None]
+        return jnp.concatenate([jnp.ravel(obs), one_hot.reshape(-1).astype(jnp.result_type(obs, jnp.float32))])
+
+    def observation_space(self, params: DelayedParams | None = None):
+        inner = self.env.observation_space(self.env.default_params if params is None else params.inner)
+        if not self.augment:
+            return inner
+        size = int(jnp.prod(jnp.asarray(inner.shape))) + self.d_max * self.env.num_actions
+        low = jnp.concatenate([jnp.ravel(jnp.broadcast_to(inner.low, inner.shape)), jnp.zeros(size - _size(inner))])
+        high = jnp.concatenate([jnp.ravel(jnp.broadcast_to(inner.high, inner.shape)), jnp.ones(size - _size(inner))])
+        return spaces.Box(low, high, (size,), jnp.float32)
+
+
+class DelayedObservation(_Delayed):
+    """The observation returned at step t is the inner env's from step t - delay."""
+
+    def reset_env(self, key, params: DelayedParams):
+        obs, inner = self.env.reset_env(key, params.inner)
+        state = DelayedState(inner=inner, line=_ring(obs, self.d_max), head=jnp.zeros((), jnp.int32),
+                             time=jnp.zeros((), jnp.int32))
+        return obs, state
+
+    def step_env(self, key, state: DelayedState, action, params: DelayedParams):
+        obs, inner, reward, terminated, info = self.env.step_env(key, state.inner, action, params.inner)
+        line, head = _push(state.line, state.head, obs, self.d_max)
+        state = DelayedState(inner=inner, line=line, head=head, time=state.time + 1)
+        return _read(line, head, params.delay, self.d_max), state, reward, terminated, {**info, "current_observation": obs}
+
+    def observation_space(self, params: DelayedParams | None = None):
+        return self.env.observation_space(self.env.default_params if params is None else params.inner)
+
+
+def _size(space) -> int:
+    return int(jnp.prod(jnp.asarray(space.shape)))
