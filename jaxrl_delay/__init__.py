@@ -32,7 +32,8 @@ _EXPORTS = {
     "baselines.lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
     "baselines.bounds": ["clairvoyant_bound", "causal_bound", "score_lqr"],
     "envs.contract": ["Environment", "HasStepMetrics", "HasCommandWindow"],
-    "envs.gymnax_delay": ["DelayedAction", "DelayedObservation"],  # needs the gymnax extra
+    "envs.gymnax_delay": ["DelayedAction", "DelayedObservation"],  # these two modules need the gymnax extra
+    "envs.gymnax_envs": ["make", "StructuralControl", "GymnaxTask"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

@@ -135,7 +135,8 @@ def _row_cells(r: dict) -> list[str]:
     best = _ci(r["best"], r["best_low"], r["best_high"]) if "best" in r else ""
     chance = _ci(r["chance"], r["chance_low"], r["chance_high"]) if "chance" in r else ""
     paper = f"{r['paper_improvement']:g}" if "paper_improvement" in r else ""
-    return [final, best, chance, paper]
+    between = " / ".join(f"{r[k]:.2f}" for k in ("between_final", "between_best") if k in r)
+    return [final, best, chance, between, paper]
 
 
 def _baseline_table(loaded: dict, spec: dict) -> list[str]:
@@ -154,7 +155,8 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
                                         f"{r['uncontrolled']:.2f}", *cells]))
     rows.sort(key=lambda t: t[0])
     return report.table_lines(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
-                   "best of training %", "chance level %", "paper %"], [r for _, r in rows])
+                   "best of training %", "chance level %", "between bounds: final / best", "paper %"],
+                              [r for _, r in rows])
 
 
 def _held_out_table(loaded: dict, spec: dict) -> list[str]:
@@ -262,7 +264,7 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     rows = [[r["record"], r["protocol"], f"{r['delay_s']:g}", _method_label(part, r["method"]), *_row_cells(r)]
             for r in _displacement_rows(results)]
     md += report.table_lines(["record", "protocol", "delay [s]", "method", "final %", "best of training %", "chance level %",
-                  "paper %"], rows)
+                  "between bounds: final / best", "paper %"], rows)
     paired = report.paired_rows(results)
     if paired:
         md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", ""]
@@ -319,6 +321,9 @@ def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
           *([f"Regenerate every part and this report: `{command}` (finished parts are read, not rerun).", ""]
             if command else []),
           "## Every controller, in-sample (paper_matched, trained and scored on Lucerne 260)", "",
+          "'between bounds' places a learner's final and best-of numbers between the causal bound (0: what a "
+          "controller that cannot see the future achieves) and the clairvoyant bound (1: the best plan for the "
+          "record known in advance); above 0 under delay, in-sample, is memory of the record, not control.", "",
           *_baseline_table(loaded, spec),
           "## Held-out records", "", *_held_out_table(loaded, spec),
           "## Paired comparisons", ""]
