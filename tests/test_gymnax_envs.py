@@ -70,3 +70,16 @@ def test_delayed_cartpole_trains_with_delays_vmapped():
     assert np.all(lengths < 500)  # random CartPole episodes terminate early: the trainer ends them there
     np.testing.assert_array_equal(np.asarray(metrics["return"]), lengths)  # +1 per step until the pole falls
     assert np.all(np.isfinite(np.asarray(metrics["loss"])[:, 1:]))
+
+
+def test_the_readme_gymnax_example_runs():
+    """The README's example, as written there (its code block under '### gymnax environments')."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("### gymnax environments", 1)[1]
+    code = section.split("```python", 1)[1].split("```", 1)[0]
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    returns = np.asarray(scope["metrics"]["return"])
+    assert returns.shape == (4, 20) and np.all(returns >= 1) and np.all(returns <= 500)
