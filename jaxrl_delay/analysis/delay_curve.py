@@ -19,7 +19,6 @@ Held-out numbers are means over the held-out records of each seed's improvement,
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -30,7 +29,7 @@ import numpy as np
 from .. import stats
 from ..files import write_text_atomic
 from . import report
-from .jobs import ROOT, run_part
+from .jobs import job_parser, run_jobs
 
 JOBS = {
     "in_sample": ["experiment=delay_curve"],
@@ -237,26 +236,9 @@ def write_curve(out: Path, command: str | None = None) -> Path:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "outputs" / "delay_curve"))
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--episodes", type=int, default=400)
-    ap.add_argument("--only", nargs="*", choices=sorted(JOBS), help="run only these jobs")
-    ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("overrides", nargs="*", help="more key=value overrides for every job")
+    ap = job_parser(__doc__.splitlines()[0], "delay_curve", JOBS, seeds=5)
     args = ap.parse_args(argv)
-    if args.seeds < 1 or args.episodes < 1:
-        ap.error("--seeds and --episodes must be at least 1")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    seeds = "[" + ",".join(str(s) for s in range(args.seeds)) + "]"
-    if not args.report_only:
-        for name, overrides in JOBS.items():
-            if not args.only or name in args.only:
-                run_part(name, [*overrides, f"grid.seeds={seeds}", f"train.episodes={args.episodes}",
-                                *args.overrides], out)
-    command = (f"python -m jaxrl_delay.analysis.delay_curve --seeds {args.seeds} --episodes {args.episodes} "
-               f"--out {args.out}")
+    out, command = run_jobs(ap, args, JOBS, "jaxrl_delay.analysis.delay_curve")
     print(f"report: {write_curve(out, command)}")
 
 

@@ -3,6 +3,7 @@ resumes, and is never recomputed once finished)."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import subprocess
 import sys
@@ -29,3 +30,31 @@ def add_bounds_to_part(name: str, overrides: list[str], out: Path) -> None:
     cmd = [sys.executable, "-m", "jaxrl_delay.run.add_bounds", str(out / name), *overrides, f"name={name}"]
     print("$", " ".join(cmd), flush=True)
     subprocess.run(cmd, cwd=ROOT, check=True)
+
+
+def job_parser(description: str, name: str, jobs: dict, seeds: int) -> argparse.ArgumentParser:
+    """The command line shared by the job runners (the delay curve, the safe learner)."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out", default=str(ROOT / "outputs" / name))
+    ap.add_argument("--seeds", type=int, default=seeds)
+    ap.add_argument("--episodes", type=int, default=400)
+    ap.add_argument("--only", nargs="*", choices=sorted(jobs), help="run only these jobs")
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("overrides", nargs="*", help="more key=value overrides for every job")
+    return ap
+
+
+def run_jobs(ap: argparse.ArgumentParser, args, jobs: dict, module: str) -> tuple[Path, str]:
+    """Run the jobs ``args`` asks for (finished ones are read, not rerun); returns the output folder
+    and the command that regenerates it."""
+    if args.seeds < 1 or args.episodes < 1:
+        ap.error("--seeds and --episodes must be at least 1")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = "[" + ",".join(str(s) for s in range(args.seeds)) + "]"
+    if not args.report_only:
+        for name, overrides in jobs.items():
+            if not args.only or name in args.only:
+                run_part(name, [*overrides, f"grid.seeds={seeds}", f"train.episodes={args.episodes}",
+                                *args.overrides], out)
+    return out, f"python -m {module} --seeds {args.seeds} --episodes {args.episodes} --out {args.out}"

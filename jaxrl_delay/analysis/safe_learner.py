@@ -4,8 +4,9 @@
 runs two ``python -m jaxrl_delay`` jobs in ``DIR/<job>/`` (each checkpoints, resumes and is never
 recomputed once finished):
 
-* ``held_out``: ``experiment=delay_curve_held_out agent=safe``: trained on a fresh synthetic motion
-  every episode, scored on three real records, at the curve's eleven delays;
+* ``held_out``: ``experiment=delay_curve_held_out agent=safe``, with the delay-shifted target beside
+  the one-step one (a lever): trained on a fresh synthetic motion every episode, scored on three
+  real records, at the curve's eleven delays;
 * ``in_sample_0s``: ``experiment=delay_curve agent=safe`` at 0 s: trained and scored on Lucerne 260;
 
 then writes ``DIR/safe_learner.md`` and ``DIR/safe_learner.png`` from their ``results.json`` (and,
@@ -19,7 +20,6 @@ and at or above it at 0-0.1 s, and at least 90 % in-sample at 0 s.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -28,13 +28,14 @@ import numpy as np
 from .. import stats
 from ..files import write_text_atomic
 from . import delay_curve, report
-from .jobs import ROOT, run_part
+from .jobs import ROOT, job_parser, run_jobs
 
 JOBS = {
-    "held_out": ["experiment=delay_curve_held_out", "agent=safe"],
+    "held_out": ["experiment=delay_curve_held_out", "agent=safe", "agent.methods=[one_step,delay_shifted]"],
     "in_sample_0s": ["experiment=delay_curve", "agent=safe", "grid.delays=[0.0]"],
 }
-LABELS = {"one_step": "safe, one-step target", "delay_shifted": "safe, delay-shifted target"}
+LABELS = {"one_step": "safe, one-step target", "delay_shifted": "safe, delay-shifted target",
+          "filtered": "safe, filtered target", "n_step": "safe, n-step target"}
 NO_HARM_MEAN, NO_HARM_LOW, NEAR_BOUND, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
 
 
@@ -138,7 +139,7 @@ def lever_rows(results: dict, curve: dict | None) -> list[dict]:
     """Each lever against its base, paired by seed, on the held-out mean of the final policies."""
     delays, methods = _delays(results), _methods(results)
     rows = _lever_rows("abstention (validated margin) vs greedy", delays, lambda d: [
-        (LABELS[m], held_out_by_seed(results, m, d, "calibrated"), held_out_by_seed(results, m, d, "final"))
+        (LABELS.get(m, m), held_out_by_seed(results, m, d, "calibrated"), held_out_by_seed(results, m, d, "final"))
         for m in methods])
     if {"one_step", "delay_shifted"} <= set(methods):
         rows += _lever_rows("delay-shifted vs one-step target (both abstaining)", delays, lambda d: [
@@ -147,7 +148,7 @@ def lever_rows(results: dict, curve: dict | None) -> list[dict]:
     if curve is not None:
         shared = [m for m in methods if m in _methods(curve)]
         rows += _lever_rows("predicted state vs the paper's state (greedy)", delays, lambda d: [
-            (LABELS[m].replace("safe, ", ""), held_out_by_seed(results, m, d, "final"),
+            (LABELS.get(m, m).replace("safe, ", ""), held_out_by_seed(results, m, d, "final"),
              held_out_by_seed(curve, m, d, "final")) for m in shared])
     return rows
 
@@ -189,7 +190,7 @@ def figure(path: Path, results: dict) -> None:
             pts = [(d, _interval(list(held_out_by_seed(results, method, d, column).values()))) for d in _delays(results)]
             x = [d for d, _ in pts]
             ax.plot(x, [iv.mean for _, iv in pts], style, color=f"C{i}", marker="o", ms=3,
-                    label=f"{LABELS[method]} ({suffix})")
+                    label=f"{LABELS.get(method, method)} ({suffix})")
             if column == "calibrated":
                 ax.fill_between(x, [iv.low for _, iv in pts], [iv.high for _, iv in pts], color=f"C{i}", alpha=0.15)
     bounds = sorted(delay_curve.bound_points(results), key=lambda p: p["delay_s"])
@@ -240,28 +241,11 @@ def write_report(out: Path, curve_dir: Path | None, command: str | None = None) 
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "outputs" / "safe_learner"))
+    ap = job_parser(__doc__.splitlines()[0], "safe_learner", JOBS, seeds=10)
     ap.add_argument("--curve", default=str(ROOT / "docs" / "delay_curve"),
                     help="the delay curve's folder (its held_out job is the base of the state lever)")
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--episodes", type=int, default=400)
-    ap.add_argument("--only", nargs="*", choices=sorted(JOBS), help="run only these jobs")
-    ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("overrides", nargs="*", help="more key=value overrides for every job")
     args = ap.parse_args(argv)
-    if args.seeds < 1 or args.episodes < 1:
-        ap.error("--seeds and --episodes must be at least 1")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    seeds = "[" + ",".join(str(s) for s in range(args.seeds)) + "]"
-    if not args.report_only:
-        for name, overrides in JOBS.items():
-            if not args.only or name in args.only:
-                run_part(name, [*overrides, f"grid.seeds={seeds}", f"train.episodes={args.episodes}",
-                                *args.overrides], out)
-    command = (f"python -m jaxrl_delay.analysis.safe_learner --seeds {args.seeds} --episodes {args.episodes} "
-               f"--out {args.out}")
+    out, command = run_jobs(ap, args, JOBS, "jaxrl_delay.analysis.safe_learner")
     print(f"report: {write_report(out, Path(args.curve), command)}")
 
 
