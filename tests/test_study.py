@@ -62,6 +62,7 @@ def test_parts_run_what_their_description_says(composed_parts):
     # The safe learner: held out along the curve, and in-sample at 0 s, with its abstention margins.
     assert cfgs["safe_held_out"].agent.observe == "predicted" and len(cfgs["safe_held_out"].grid.delays) == 11
     assert list(cfgs["safe_held_out"].agent.methods) == ["one_step", "delay_shifted"]
+    assert list(cfgs["safe_in_sample_0s"].agent.methods) == ["one_step"]
     assert cfgs["safe_held_out"].protocol == "held_out" and cfgs["safe_held_out"].agent.abstain_margins
     assert list(cfgs["safe_in_sample_0s"].grid.delays) == [0.0] and cfgs["safe_in_sample_0s"].protocol == "in_sample"
     assert cfgs["ablation_p05"].target.filter_threshold == pytest.approx(0.05)

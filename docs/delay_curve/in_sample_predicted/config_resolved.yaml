@@ -59,6 +59,8 @@ agent:
   methods:
   - one_step
   observe: predicted
+  abstain_margins: []
+  validation_motions: 5
 target:
   n_step: 10
   filter_threshold: 0.15
