@@ -16,7 +16,8 @@ from jaxrl_delay.run.tracking import TrackingConfig
 ROOT = Path(__file__).resolve().parents[1]
 
 # Fields that differ on purpose, and why.
-SCHEMA_ONLY = {"name", "methods", "observe"}  # the agent group's label, its targets, what it observes
+# The agent group's label, its targets, what it observes, and its abstention (applied after training).
+SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions"}
 LIBRARY_ONLY = {"observe_pending", "observe_predicted"}  # set through agent.observe
 DIFFERENT_DEFAULT = {"d_max_steps"}  # null in the schema: sized to the grid's longest delay
 
@@ -76,6 +77,7 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
     "delay_aware": (["one_step"], "pending"),
     "delay_predicted": (["one_step"], "predicted"),
     "delay_curve": (["one_step", "delay_shifted", "filtered"], "paper"),
+    "safe": (["one_step"], "predicted"),
 }
 
 
