@@ -165,6 +165,18 @@ def write_csv_rows(learners: dict, bounds: dict) -> str:
     return buf.getvalue()
 
 
+def delay_axes(ax, ylabel: str) -> None:
+    """Improvement against delay: a symlog delay axis that still shows 0, the zero line, and the
+    improvement cut at -150 % (harm beyond that is off the chart, not off the table)."""
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xscale("symlog", linthresh=0.01)
+    ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=max(-150.0, ax.get_ylim()[0]), top=105)
+    ax.set_xlabel("delay [s] (symlog)")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+
+
 def figure(path: Path, learners: dict, bounds: dict) -> None:
     """Improvement against delay (symlog axis: 0 is shown), one panel per protocol."""
     plt = report._plt()
@@ -193,14 +205,8 @@ def figure(path: Path, learners: dict, bounds: dict) -> None:
             bx = [p["delay_s"] for p in b]
             ax.plot(bx, [p[prefix + "clairvoyant"] for p in b], color="k", lw=2, label="clairvoyant bound")
             ax.plot(bx, [p[prefix + "causal"] for p in b], color="k", lw=2, ls="-.", label="causal bound (tuned LQR)")
-        ax.axhline(0.0, color="0.6", lw=0.8)
-        ax.set_xscale("symlog", linthresh=0.01)
-        ax.set_xlim(left=0.0)
-        ax.set_ylim(bottom=max(-150.0, ax.get_ylim()[0]), top=105)
-        ax.set_xlabel("delay [s] (symlog)")
-        ax.set_ylabel("peak displacement improvement [%]")
+        delay_axes(ax, "peak displacement improvement [%]")
         ax.set_title(title)
-        ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -96,19 +96,12 @@ def results_rows(results: dict) -> list[dict]:
                                controlled=ci_c.mean, controlled_low=ci_c.low, controlled_high=ci_c.high,
                                improvement=ci_i.mean, improvement_low=ci_i.low, improvement_high=ci_i.high,
                                n=len(idx))
-                    if "best" in block:
-                        best = np.asarray(block["best"][metric])[idx]
-                        ci_b = _interval(100 * (1 - best / u))
-                        row.update(best=ci_b.mean, best_low=ci_b.low, best_high=ci_b.high,
-                                   best_selected_on=block["best_selected_on"])
-                    if "chance" in block:
-                        chance = np.asarray(block["chance"][metric])[idx]
-                        ci_ch = _interval(100 * (1 - chance / u))
-                        row.update(chance=ci_ch.mean, chance_low=ci_ch.low, chance_high=ci_ch.high)
-                    if "calibrated" in block:
-                        calibrated = np.asarray(block["calibrated"][metric])[idx]
-                        ci_a = _interval(100 * (1 - calibrated / u))
-                        row.update(calibrated=ci_a.mean, calibrated_low=ci_a.low, calibrated_high=ci_a.high)
+                    for column in ("best", "chance", "calibrated"):  # beside the final policy, where the block has them
+                        if column in block:
+                            ci = _interval(100 * (1 - np.asarray(block[column][metric])[idx] / u))
+                            row.update({column: ci.mean, f"{column}_low": ci.low, f"{column}_high": ci.high})
+                            if column == "best":
+                                row["best_selected_on"] = block["best_selected_on"]
                     if key == "displacement":
                         row.update(between_bounds(block, delay, row))
                     paper = PAPER.get((method, float(delay))) if block["protocol"] == "in_sample" else None
@@ -140,6 +133,21 @@ def bound_improvements(block: dict, delay) -> tuple[float, float] | None:
         return None
     u = b["uncontrolled_peak_displacement"]
     return 100 * (1 - b["causal"]["peak_displacement"] / u), 100 * (1 - b["clairvoyant"]["peak_displacement"] / u)
+
+
+def between_cell(row: dict) -> str:
+    """A row's ``between bounds`` cell: ``final / best`` (whichever it has), two decimals."""
+    return " / ".join(f"{row[k]:.2f}" for k in ("between_final", "between_best") if k in row)
+
+
+def holm_by(rows: list[dict], family) -> list[bool]:
+    """Holm's correction of the sign-flip p-values within each family (``family(row)`` names it)."""
+    reject = [False] * len(rows)
+    for fam in dict.fromkeys(family(p) for p in rows):
+        idx = [i for i, p in enumerate(rows) if family(p) == fam]
+        for i, rej in zip(idx, stats.holm_bonferroni([rows[i]["p_sign_flip"] for i in idx])):
+            reject[i] = bool(rej)
+    return reject
 
 
 def between_bounds(block: dict, delay, row: dict) -> dict:
@@ -291,7 +299,7 @@ def markdown_table(rows: list[dict]) -> str:
                 paper = f"{r['paper_uncontrolled']:g} / {r['paper_controlled']:g} / {r['paper_improvement']:g}"
             best = _fmt(r.get("best"), r.get("best_low"), r.get("best_high"), 1) if "best" in r else ""
             chance = _fmt(r.get("chance"), r.get("chance_low"), r.get("chance_high"), 1) if "chance" in r else ""
-            between = " / ".join(f"{r[k]:.2f}" for k in ("between_final", "between_best") if k in r)
+            between = between_cell(r)
             buf.write(
                 f"| {r['delay_s']:g} | {METHOD_NAMES.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
                 f"| {r['uncontrolled']:.3g} | {_fmt(r['controlled'], r['controlled_low'], r['controlled_high'], 3)} "

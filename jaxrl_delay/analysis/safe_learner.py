@@ -156,11 +156,7 @@ def lever_rows(results: dict, curve: dict | None) -> list[dict]:
 def lever_table(rows: list[dict]) -> list[str]:
     if not rows:
         return ["No lever has finished yet.", ""]
-    reject = [False] * len(rows)
-    for lever in dict.fromkeys(r["lever"] for r in rows):
-        idx = [i for i, r in enumerate(rows) if r["lever"] == lever]
-        for i, rej in zip(idx, stats.holm_bonferroni([rows[i]["p_sign_flip"] for i in idx])):
-            reject[i] = bool(rej)
+    reject = report.holm_by(rows, lambda r: r["lever"])
     cells = [[r["lever"], r["method"], f"{r['delay_s']:g}", f"{r['mean_a']:.1f}", f"{r['mean_b']:.1f}",
               f"{r['mean_difference']:+.1f} [{r['low']:.1f}, {r['high']:.1f}]", str(r["n"]),
               f"{r['p_sign_flip']:.3g}", "yes" if rej else "no"] for r, rej in zip(rows, reject)]
@@ -197,14 +193,8 @@ def figure(path: Path, results: dict) -> None:
     bx = [p["delay_s"] for p in bounds]
     ax.plot(bx, [p["held_out_clairvoyant"] for p in bounds], color="k", lw=2, label="clairvoyant bound")
     ax.plot(bx, [p["held_out_causal"] for p in bounds], color="k", lw=2, ls="-.", label="causal bound (tuned LQR)")
-    ax.axhline(0.0, color="0.6", lw=0.8)
     ax.axhline(NO_HARM_MEAN, color="r", lw=0.6, ls="--", label="no-harm line (−2 %)")
-    ax.set_xscale("symlog", linthresh=0.01)
-    ax.set_xlim(left=0.0)
-    ax.set_ylim(bottom=max(-150.0, ax.get_ylim()[0]), top=105)
-    ax.set_xlabel("delay [s] (symlog)")
-    ax.set_ylabel("held-out peak displacement improvement [%]")
-    ax.grid(alpha=0.3)
+    delay_curve.delay_axes(ax, "held-out peak displacement improvement [%]")
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -25,7 +25,6 @@ import argparse
 import json
 from pathlib import Path
 
-from .. import stats
 from . import delay_curve, report, safe_learner
 from .jobs import ROOT, _records_dir, add_bounds_to_part, run_part
 
@@ -135,8 +134,7 @@ def _row_cells(r: dict) -> list[str]:
     best = _ci(r["best"], r["best_low"], r["best_high"]) if "best" in r else ""
     chance = _ci(r["chance"], r["chance_low"], r["chance_high"]) if "chance" in r else ""
     paper = f"{r['paper_improvement']:g}" if "paper_improvement" in r else ""
-    between = " / ".join(f"{r[k]:.2f}" for k in ("between_final", "between_best") if k in r)
-    return [final, best, chance, between, paper]
+    return [final, best, chance, report.between_cell(r), paper]
 
 
 def _baseline_table(loaded: dict, spec: dict) -> list[str]:
@@ -179,21 +177,11 @@ def _held_out_table(loaded: dict, spec: dict) -> list[str]:
     return report.table_lines(["trained on", "delay [s]", "controller", *records], rows)
 
 
-def _holm_by(rows: list[dict], family) -> list[bool]:
-    """Holm's correction of the sign-flip p-values within each family (``family(row)`` names it)."""
-    reject = [False] * len(rows)
-    for fam in dict.fromkeys(family(p) for p in rows):
-        idx = [i for i, p in enumerate(rows) if family(p) == fam]
-        for i, rej in zip(idx, stats.holm_bonferroni([rows[i]["p_sign_flip"] for i in idx])):
-            reject[i] = bool(rej)
-    return reject
-
-
 def _paired_table(rows: list[dict]) -> list[str]:
     """Paired comparisons as a table; Holm's correction within each record (one family per record)."""
     if not rows:
         return ["None finished yet.", ""]
-    reject = _holm_by(rows, lambda p: p["record"])
+    reject = report.holm_by(rows, lambda p: p["record"])
     cells = [[p["record"], f"{p['delay_s']:g}", f"{p['method']} − {p['baseline']}",
               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",
               f"{p['p_wilcoxon']:.3g}", "yes" if p["significant"] else "no", "yes" if rej else "no"]
@@ -215,7 +203,7 @@ def _ablation_table(loaded: dict, spec: dict) -> list[str]:
                 rows.append((name, p))
     if not rows:
         return ["No ablation has finished yet.", ""]
-    reject = _holm_by([p | {"ablation": name} for name, p in rows], lambda p: p["ablation"])
+    reject = report.holm_by([p | {"ablation": name} for name, p in rows], lambda p: p["ablation"])
     cells = [[name.removeprefix("ablation_"), spec[name]["about"], f"{p['delay_s']:g}", p["method"].split(" (")[0],
               f"{p['mean_a']:.1f}", f"{p['mean_b']:.1f}",
               f"{p['mean_difference']:+.1f} [{p['low']:.1f}, {p['high']:.1f}]", f"{p['p_sign_flip']:.3g}",

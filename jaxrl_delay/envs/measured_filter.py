@@ -48,12 +48,9 @@ def reward_differences(env, params, key, *, n_states: int, horizon: int, perturb
         state = jax.tree.map(lambda a, b: jnp.where(terminated | truncated, a, b), fresh, state)
         return state, state
 
-    walked = n_states * spacing - 1
-    if walked > 0:
-        _, states = jax.lax.scan(walk, state0, jax.random.split(k_walk, walked))
-        starts = jax.tree.map(lambda s0, xs: jnp.concatenate([jnp.asarray(s0)[None], xs])[::spacing], state0, states)
-    else:
-        starts = jax.tree.map(lambda s0: jnp.asarray(s0)[None], state0)
+    # Every spacing-th state of the walk, the reset state first (a walk of 0 steps is just that).
+    _, states = jax.lax.scan(walk, state0, jax.random.split(k_walk, n_states * spacing - 1))
+    starts = jax.tree.map(lambda s0, xs: jnp.concatenate([jnp.asarray(s0)[None], xs])[::spacing], state0, states)
 
     def play(start, first, keys, later):
         def body(carry, x):

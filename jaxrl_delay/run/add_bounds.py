@@ -22,7 +22,7 @@ from omegaconf import OmegaConf
 from ..files import write_text_atomic
 from .config import REPOSITORY, ConfigError, check_known_keys, register
 from .experiment import build
-from .runner import RESULTS, experiment_bounds
+from .runner import RESULTS, experiment_bounds, training_record_name
 
 
 def compose_config(overrides: list[str]):
@@ -46,7 +46,7 @@ def add_bounds(run_dir: Path, overrides: list[str]) -> bool:
     delays = sorted({float(r["delay_s"]) for r in results["runs"]})
     if sorted(exp.env_params) != delays:
         raise ConfigError(f"grid.delays: the overrides give {sorted(exp.env_params)} but {path} ran {delays}")
-    if (exp.motion.name or "training motion") != records[0] or sorted(exp.eval_motions) != sorted(records[1:]):
+    if training_record_name(exp) != records[0] or sorted(exp.eval_motions) != sorted(records[1:]):
         raise ConfigError(f"eval.records / ground_motion: the overrides give {[exp.motion.name, *exp.eval_motions]} "
                           f"but {path} scored {records}")
     for record, block in experiment_bounds(exp, records).items():
@@ -59,7 +59,11 @@ def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if not argv:
         sys.exit(__doc__)
-    added = add_bounds(Path(argv[0]), argv[1:])
+    try:
+        added = add_bounds(Path(argv[0]), argv[1:])
+    except (ConfigError, ValueError, FileNotFoundError) as err:  # one line naming the key or file, as the main job
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
     print(f"{argv[0]}: {'bounds added' if added else 'already has its bounds'}")
 
 

@@ -102,9 +102,13 @@ def make_evaluator(env: Env, network: QNetwork):
     return jax.jit(jax.vmap(metrics_one)), jax.jit(jax.vmap(histories_one))
 
 
+# One compiled rollout per env (a static, hashable argument), reused for every record and motion.
+_uncontrolled_jit = jax.jit(uncontrolled_rollout, static_argnums=0)
+
+
 def uncontrolled_history(env: Env, params: EnvParams) -> dict:
     """Response histories of the uncontrolled structure for a single (unbatched) EnvParams."""
-    _, info = jax.jit(lambda p: uncontrolled_rollout(env, p))(params)
+    _, info = _uncontrolled_jit(env, params)
     return {k: np.asarray(v) for k, v in info.items()}
 
 

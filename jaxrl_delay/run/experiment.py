@@ -87,19 +87,28 @@ def build_motion(conf) -> GroundMotion:
     return motion
 
 
+def window_sampler(env_config: EnvConfig) -> WindowSampler:
+    """Clough-Penzien draws shaped as the env's ground windows (the synthetic training distribution)."""
+    return WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
+
+
+def scaled_to_pga(windows, pga):
+    """One draw's windows scaled to peak ground acceleration ``pga`` [m/s^2] (unchanged if None)."""
+    if pga is None:
+        return windows
+    return windows * (pga / jnp.maximum(jnp.max(jnp.abs(windows)), 1e-12))
+
+
 def synthetic_episode_params(conf, env_config: EnvConfig):
     """For ``ground_motion.source=synthetic``: ``episode_params(key, params)`` that gives every
     episode a fresh Clough-Penzien draw (scaled to ``ground_motion.scale_to_pga`` if set), inside
     the training program (see :class:`jaxrl_delay.learn.trainer.TrainSpec`); otherwise None."""
     if conf.source != "synthetic":
         return None
-    sampler = WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
-    pga = conf.scale_to_pga
+    sampler = window_sampler(env_config)
 
     def episode_params(key, params):
-        windows = sampler(key)
-        if pga is not None:
-            windows = windows * (pga / jnp.maximum(jnp.max(jnp.abs(windows)), 1e-12))
+        windows = scaled_to_pga(sampler(key), conf.scale_to_pga)
         return params.replace(ground_windows=windows.astype(params.ground_windows.dtype))
 
     return episode_params
@@ -114,13 +123,9 @@ def validation_windows(conf, env_config: EnvConfig, n: int) -> jnp.ndarray:
     """``(n, episode_steps, substeps + 1)`` ground windows [m/s^2]: ``n`` Clough-Penzien draws from
     the synthetic training distribution (scaled to ``ground_motion.scale_to_pga`` if set), on which
     an abstaining policy's margin is chosen. They are never a record the policy is scored on."""
-    sampler = WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
+    sampler = window_sampler(env_config)
     keys = jax.random.split(jax.random.PRNGKey(VALIDATION_KEY), n)
-    windows = jax.vmap(sampler)(keys)
-    if conf.scale_to_pga is not None:
-        peak = jnp.max(jnp.abs(windows), axis=(1, 2), keepdims=True)
-        windows = windows * (conf.scale_to_pga / jnp.maximum(peak, 1e-12))
-    return windows
+    return jax.vmap(lambda k: scaled_to_pga(sampler(k), conf.scale_to_pga))(keys)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,7 +225,7 @@ def _check_validation_sampling(env_config: EnvConfig, params: EnvParams) -> None
     """Validation draws must share the training motion's samples per control step (the env's
     ground-motion operator is built for that count)."""
     try:
-        sampler = WindowSampler(SyntheticMotionSpec(), env_config.control_dt, env_config.episode_steps)
+        sampler = window_sampler(env_config)
     except ValueError as err:
         raise ConfigError(f"agent.abstain_margins: no synthetic validation motions for this env: {err}") from None
     have = params.ground_windows.shape[-1] - 1

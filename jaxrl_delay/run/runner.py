@@ -288,11 +288,16 @@ def _untrained_params(exp: Experiment, seeds, k: int):
     return jax.jit(jax.vmap(jax.vmap(init, in_axes=(None, 0)), in_axes=(0, None)))(seeds, jnp.arange(k))
 
 
+def training_record_name(exp: Experiment) -> str:
+    """The training record's key in ``results["evaluations"]`` (always the first)."""
+    return exp.motion.name or "training motion"
+
+
 def record_params(prep: Prepared) -> dict:
     """``{record: (protocol, batched env params, {delay: env params})}``, the training record first.
     Held-out records keep the training normalisers: the policy must not see the test record's peaks."""
     exp = prep.exp
-    reference = exp.motion.name or "training motion"
+    reference = training_record_name(exp)
     protocol = "in_sample" if exp.train_spec.episode_params is None else "training_reference"
     out = {reference: (protocol, prep.run_params.env, exp.env_params)}
     for name, motion in exp.eval_motions.items():
