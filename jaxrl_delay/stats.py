@@ -9,37 +9,41 @@ Conventions
   untrained networks for a chance level).
 * :func:`paired_comparison` treats ``a[i]`` and ``b[i]`` as the same seed (and
   the same evaluation record), and works on the differences ``d = a - b``.
-  Its p-value is an exact sign-flip permutation test of the mean difference
-  (the null hypothesis is that each ``d[i]`` is symmetric about 0); the
-  Wilcoxon signed-rank p-value is reported beside it as a rank-based check.
+  Its p-value is a sign-flip permutation test of the mean difference (the
+  null hypothesis is that each ``d[i]`` is symmetric about 0), exact over all
+  ``2**n`` sign flips for ``n <= 12``; the Wilcoxon signed-rank p-value is
+  reported beside it as a rank-based check.
 * :func:`best_of` is the single place where "best checkpoint" selection
   happens.  :func:`best_of_selected` and :func:`chance_level` call it (through
   the module attribute, so a monkeypatched spy sees the calls), which
   guarantees that "best of training" and its chance level are computed by the
   same selection code.
 
-Bootstrap methods
------------------
-``method="percentile"``
+Resampling is scipy's
+---------------------
+The bootstrap is :func:`scipy.stats.bootstrap` and the sign-flip test is
+:func:`scipy.stats.permutation_test`; this module only validates inputs, fixes
+the random generator (``numpy.random.default_rng(seed)``, so the same input
+and seed give the same numbers), handles the cases scipy rejects or warns on
+(one value, all values equal, a degenerate BCa interval) and packages the
+results.  Nothing here imports jax or the rest of the package.
+
+``method="percentile"`` (the default)
     The interval is the ``(1-c)/2`` and ``(1+c)/2`` quantiles of the bootstrap
     distribution of the mean.  At small n it under-covers somewhat (for normal
     data its coverage is roughly that of a z-interval with the plug-in
     variance: ~90 % nominal-95 % at n=10, ~93 % at n=20).
 
 ``method="bca"``
-    Bias-corrected and accelerated (Efron 1987), implemented here:
+    Bias-corrected and accelerated (Efron 1987), scipy's ``method="BCa"``:
+    bias correction from the fraction of bootstrap means below the sample
+    mean, acceleration from the jackknife.  Where scipy cannot form it (the
+    bias correction is infinite because every bootstrap mean lies on one side
+    of the sample mean, which needs a tiny ``n_resamples``), the percentile
+    interval of the same bootstrap distribution is returned instead.
 
-    * bias correction ``z0 = Phi^-1(p0)`` where ``p0`` is the fraction of
-      bootstrap means below the sample mean, counting ties as one half, and
-      clipped to ``[1/(2B), 1 - 1/(2B)]`` so that ``z0`` stays finite;
-    * acceleration from the jackknife: with leave-one-out means ``t_i`` and
-      their average ``t_.``, ``a = sum((t_. - t_i)^3) / (6 (sum((t_. - t_i)^2))^1.5)``;
-    * the interval end points are the bootstrap quantiles at
-      ``Phi(z0 + (z0 + z_q) / (1 - a (z0 + z_q)))`` for ``z_q = Phi^-1((1-c)/2)``
-      and ``Phi^-1((1+c)/2)``.
-
-    When all values are equal the bootstrap distribution is degenerate and
-    both methods return ``low == high == mean``.
+When all values are equal the bootstrap distribution is degenerate and both
+methods return ``low == high == mean`` without calling scipy.
 """
 
 from __future__ import annotations
@@ -49,7 +53,6 @@ import math
 import warnings
 
 import numpy as np
-import scipy.special
 import scipy.stats
 
 __all__ = [
@@ -63,15 +66,16 @@ __all__ = [
     "holm_bonferroni",
 ]
 
-#: Largest n for which the sign-flip test enumerates all 2**n flips.
-EXACT_SIGN_FLIP_MAX_N = 16
+#: Largest n for which the sign-flip test always enumerates all 2**n flips
+#: (4096 at n = 12: cheaper than the default 100000 Monte-Carlo flips, and
+#: free of Monte-Carlo error, which matters at the few seeds compared here).
+EXACT_SIGN_FLIP_MAX_N = 12
 
-# Number of float64 cells materialised at once when resampling.
+# Number of float64 cells materialised at once when resampling (scipy's
+# ``batch``), so that memory stays bounded for large n or many resamples.
+# It depends only on n, so the random stream, and with it the result, is a
+# function of the input and the seed alone.
 _BLOCK_CELLS = 1 << 21
-
-# Relative tolerance for treating numerically distinct but theoretically equal
-# statistics as ties (the same rule as scipy.stats.permutation_test).
-_TIE_RTOL = 100 * np.finfo(np.float64).eps
 
 
 # --------------------------------------------------------------------------
@@ -153,16 +157,14 @@ class Interval:
         return self.format()
 
 
-def _bootstrap_means(x: np.ndarray, n_resamples: int, rng: np.random.Generator) -> np.ndarray:
-    """Means of ``n_resamples`` resamples (with replacement) of ``x``."""
-    n = x.size
-    out = np.empty(n_resamples, dtype=np.float64)
-    block = max(1, _BLOCK_CELLS // n)
-    for start in range(0, n_resamples, block):
-        stop = min(n_resamples, start + block)
-        idx = rng.integers(0, n, size=(stop - start, n))
-        out[start:stop] = x[idx].mean(axis=1)
-    return out
+def _mean(x, axis=-1):
+    """The statistic handed to scipy: vectorised (``axis``), so scipy calls it once per batch."""
+    return np.mean(x, axis=axis)
+
+
+def _batch(n: int, per_observation: int = 1) -> int:
+    """Resamples per scipy batch so that one batch holds about ``_BLOCK_CELLS`` floats."""
+    return max(1, _BLOCK_CELLS // (per_observation * n))
 
 
 def bootstrap_ci(
@@ -172,12 +174,15 @@ def bootstrap_ci(
     seed: int = 0,
     method: str = "percentile",
 ) -> Interval:
-    """Mean of ``values`` with a bootstrap confidence interval.
+    """Mean of ``values`` with a bootstrap confidence interval (:func:`scipy.stats.bootstrap`).
 
     ``values`` is 1-D and finite (NaN or inf raise ``ValueError`` naming
-    ``values``).  Resampling is with replacement over the values; the
-    interval is ``"percentile"`` or ``"bca"`` (see the module docstring).
-    Deterministic given ``seed``.  With one value, ``low == high == mean``.
+    ``values``, where scipy would propagate NaN silently).  Resampling is
+    with replacement over the values; the interval is ``"percentile"`` or
+    ``"bca"`` (see the module docstring).  Deterministic given ``seed``: scipy
+    draws from a fresh ``numpy.random.default_rng(seed)``.  With one value, or
+    all values equal, ``low == high == mean`` (scipy rejects n = 1 and gives
+    NaN with a warning for BCa on constant data).
     """
     x = _as_1d_finite(values, "values")
     c = _check_confidence(confidence)
@@ -190,35 +195,31 @@ def bootstrap_ci(
     if n == 1 or np.all(x == x[0]):
         return Interval(mean=mean, low=mean, high=mean, n=n, confidence=c)
 
-    rng = np.random.default_rng(seed)
-    boot = _bootstrap_means(x, n_resamples, rng)
-    tail = (1.0 - c) / 2.0
-
-    if method == "percentile":
-        probs = np.array([tail, 1.0 - tail])
-    else:
-        # bias correction (ties count one half; clipped so z0 is finite)
-        p0 = (np.count_nonzero(boot < mean) + 0.5 * np.count_nonzero(boot == mean)) / n_resamples
-        p0 = min(max(p0, 0.5 / n_resamples), 1.0 - 0.5 / n_resamples)
-        z0 = float(scipy.special.ndtri(p0))
-        # jackknife acceleration
-        jack = (x.sum() - x) / (n - 1)
-        dev = jack.mean() - jack
-        denom = 6.0 * float(np.sum(dev**2)) ** 1.5
-        accel = float(np.sum(dev**3)) / denom if denom > 0 else 0.0
-        zq = scipy.special.ndtri(np.array([tail, 1.0 - tail]))
-        shifted = z0 + zq
-        with np.errstate(divide="ignore", invalid="ignore"):
-            adj = z0 + shifted / (1.0 - accel * shifted)
-        # 1 - a (z0 + z) <= 0 only for absurd accelerations; fall back to the
-        # extreme quantile on that side.
-        bad = ~np.isfinite(adj) | (1.0 - accel * shifted <= 0)
-        probs = scipy.special.ndtr(adj)
-        probs = np.where(bad, np.array([0.0, 1.0]), probs)
-
-    low, high = np.quantile(boot, probs)
+    common = dict(vectorized=True, confidence_level=c, batch=_batch(n))
+    with warnings.catch_warnings():
+        # The inputs are finite, so scipy's RuntimeWarnings only come from the
+        # degenerate cases handled here (a NaN BCa interval, or the standard
+        # error of a single resample, which this function does not report).
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", scipy.stats.DegenerateDataWarning)
+        res = scipy.stats.bootstrap(
+            (x,),
+            _mean,
+            n_resamples=n_resamples,
+            method="BCa" if method == "bca" else "percentile",
+            rng=np.random.default_rng(seed),
+            **common,
+        )
+        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if not (np.isfinite(low) and np.isfinite(high)):
+            # BCa's bias correction is infinite (every bootstrap mean on one side
+            # of the mean): the percentile interval of the same resamples instead.
+            res = scipy.stats.bootstrap(
+                (x,), _mean, n_resamples=0, method="percentile", bootstrap_result=res, **common
+            )
+            low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     # guard against rounding putting the mean a hair outside [low, high]
-    return Interval(mean=mean, low=float(min(low, mean)), high=float(max(high, mean)), n=n, confidence=c)
+    return Interval(mean=mean, low=min(low, mean), high=max(high, mean), n=n, confidence=c)
 
 
 # --------------------------------------------------------------------------
@@ -227,31 +228,41 @@ def bootstrap_ci(
 
 
 def _sign_flip_p(d: np.ndarray, n_permutations: int, seed: int) -> float:
-    """Two-sided sign-flip permutation p-value of ``mean(d)``.
+    """Two-sided sign-flip p-value of ``mean(d)`` by :func:`scipy.stats.permutation_test`.
 
-    Exact (all ``2**n`` sign vectors, each with probability ``2**-n``) for
-    ``n <= EXACT_SIGN_FLIP_MAX_N``; otherwise ``n_permutations`` random sign
-    vectors with ``p = (k + 1) / (n_permutations + 1)``.  Because the null
-    distribution is symmetric, ``P(|T| >= |t|)`` equals scipy's two-sided
-    ``2 * min(P(T <= t), P(T >= t))`` (clipped to 1) in the exact case.
+    ``permutation_type="samples"`` on the single sample ``d`` flips the sign
+    of each difference independently, which is the paired test's null
+    (``a[i]`` and ``b[i]`` exchangeable within each seed).
+
+    * ``n <= EXACT_SIGN_FLIP_MAX_N`` (12): ``n_resamples = 2**n``, which makes
+      scipy enumerate every sign vector once, so the p-value is exact and
+      involves no randomness.
+    * larger n: ``n_resamples = n_permutations`` random sign vectors from
+      ``default_rng(seed)`` (Monte Carlo, deterministic for the seed), with
+      scipy's ``(k + 1) / (n_permutations + 1)`` one-sided counts.  If
+      ``n_permutations >= 2**n`` scipy switches to the exact test on its own
+      (it never draws more resamples than there are distinct flips).
+
+    Two-sided is scipy's ``2 * min(P(T <= t), P(T >= t))`` clipped to 1; the
+    sign-flip null is symmetric, so in the exact case this is ``P(|T| >= |t|)``.
+    Null values within ``100 eps`` of ``t`` count as ties (scipy's rule).
+    scipy needs two observations: with n = 1 the two flips give ``p = 1``.
     """
     n = d.size
-    observed = abs(float(d.mean()))
-    threshold = observed - _TIE_RTOL * observed
-    if n <= EXACT_SIGN_FLIP_MAX_N:
-        codes = np.arange(2**n, dtype=np.int64)[:, None]
-        signs = 1.0 - 2.0 * ((codes >> np.arange(n, dtype=np.int64)) & 1)
-        stats_ = np.abs((signs * d).mean(axis=1))
-        return float(np.count_nonzero(stats_ >= threshold)) / (2**n)
-
-    rng = np.random.default_rng(seed)
-    count = 0
-    block = max(1, _BLOCK_CELLS // n)
-    for start in range(0, n_permutations, block):
-        stop = min(n_permutations, start + block)
-        signs = 1.0 - 2.0 * rng.integers(0, 2, size=(stop - start, n))
-        count += int(np.count_nonzero(np.abs((signs * d).mean(axis=1)) >= threshold))
-    return (count + 1.0) / (n_permutations + 1.0)
+    if n == 1:
+        return 1.0
+    n_resamples = 2**n if n <= EXACT_SIGN_FLIP_MAX_N else n_permutations
+    res = scipy.stats.permutation_test(
+        (d,),
+        _mean,
+        permutation_type="samples",
+        vectorized=True,
+        n_resamples=n_resamples,
+        batch=_batch(n, per_observation=2),  # scipy stacks d and -d
+        alternative="two-sided",
+        rng=np.random.default_rng(seed),
+    )
+    return float(res.pvalue)
 
 
 def _format_p(p: float) -> str:
@@ -327,8 +338,10 @@ def paired_comparison(
     """Compare ``a`` and ``b`` paired by seed (``a[i]`` and ``b[i]`` share seed i).
 
     * ``interval``: bootstrap CI (``method``) of the mean of ``d = a - b``;
-    * ``p_value``: two-sided sign-flip permutation test of ``mean(d)``, exact
-      for ``n <= 16``, otherwise ``n_permutations`` Monte-Carlo flips (seeded);
+    * ``p_value``: two-sided sign-flip permutation test of ``mean(d)``
+      (:func:`scipy.stats.permutation_test`), exact over all ``2**n`` sign
+      flips for ``n <= 12``, otherwise ``n_permutations`` Monte-Carlo flips
+      drawn from ``seed`` (exact again if ``n_permutations >= 2**n``);
     * ``wilcoxon_p``: ``scipy.stats.wilcoxon(d)`` with its defaults (exact
       where scipy can be); NaN if every difference is 0;
     * ``direction``: sign of ``mean(d)`` ("a > b", "a < b", "no difference");
@@ -336,7 +349,7 @@ def paired_comparison(
 
     At small n the percentile bootstrap interval is somewhat too narrow (see
     the module docstring), so it can exclude 0 while ``p_value >= alpha``;
-    ``significant`` follows the exact permutation test, not the interval.
+    ``significant`` follows the permutation test, not the interval.
     """
     x = _as_1d_finite(a, "a")
     y = _as_1d_finite(b, "b")

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
+from _reference import peak_reductions
 
 from jaxrl_delay.baselines import lqr as L
 from jaxrl_delay.envs import delay as delay_line
@@ -170,7 +171,7 @@ def _reductions(matched, lucerne, delay_s, predictor):
     structure, config, env, controller = matched
     params = E.make_params(structure, lucerne, config, delay_s=delay_s)
     hist = L.lqr_policy_rollout(env, params, controller, predictor=predictor)
-    return L.peak_reductions(hist, params), hist, params
+    return peak_reductions(hist, params), hist, params
 
 
 def test_rollout_zero_delay_reduces_peaks(matched, lucerne):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -59,19 +61,33 @@ def test_coverage_n10(method):
 
 
 def test_bca_matches_scipy_bootstrap_bca():
-    # Different random streams, so agreement is up to Monte-Carlo error: with
-    # 20000 resamples each the end points agree to a few percent of the width.
+    # Another random stream (rng 5 against seed 3), so agreement is up to
+    # Monte-Carlo error: with 20000 resamples each the end points agree to a few
+    # percent of the width.
     rng = np.random.default_rng(7)
     x = rng.exponential(1.0, size=12)  # skewed, so BCa differs from percentile
     ours = bootstrap_ci(x, n_resamples=20_000, seed=3, method="bca")
     ref = scipy.stats.bootstrap(
-        (x,), np.mean, n_resamples=20_000, method="BCa", confidence_level=0.95, random_state=np.random.default_rng(5)
+        (x,), np.mean, n_resamples=20_000, method="BCa", confidence_level=0.95, rng=np.random.default_rng(5)
     ).confidence_interval
     width = ref.high - ref.low
     assert abs(ours.low - ref.low) < 0.05 * width
     assert abs(ours.high - ref.high) < 0.05 * width
     perc = bootstrap_ci(x, n_resamples=20_000, seed=3, method="percentile")
     assert (ours.low, ours.high) != (perc.low, perc.high)
+
+
+@pytest.mark.parametrize("method, scipy_method", [("percentile", "percentile"), ("bca", "BCa")])
+def test_seed_means_default_rng_of_seed(method, scipy_method):
+    # `seed` is documented as scipy drawing from default_rng(seed); n = 12 and
+    # 20000 resamples fit in one batch, so the call below sees the same stream.
+    x = np.random.default_rng(8).exponential(1.0, size=12)
+    ours = bootstrap_ci(x, n_resamples=20_000, seed=3, method=method)
+    ref = scipy.stats.bootstrap(
+        (x,), np.mean, n_resamples=20_000, method=scipy_method, rng=np.random.default_rng(3)
+    ).confidence_interval
+    assert ours.low == pytest.approx(ref.low, rel=1e-12)
+    assert ours.high == pytest.approx(ref.high, rel=1e-12)
 
 
 def test_bootstrap_basic_properties():
@@ -90,10 +106,18 @@ def test_bootstrap_basic_properties():
 
 @pytest.mark.parametrize("method", ["percentile", "bca"])
 def test_bootstrap_degenerate(method):
-    one = bootstrap_ci([3.5], method=method)
-    assert one.low == one.high == one.mean == 3.5 and one.n == 1
-    const = bootstrap_ci([2.0] * 6, method=method)
-    assert const.low == const.high == const.mean == 2.0
+    # scipy rejects n = 1 and returns NaN (with a warning) for BCa on constant data
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        one = bootstrap_ci([3.5], method=method)
+        assert one.low == one.high == one.mean == 3.5 and one.n == 1
+        const = bootstrap_ci([2.0] * 6, method=method)
+        assert const.low == const.high == const.mean == 2.0
+        # a single resample: BCa's bias correction is infinite, so the
+        # percentile interval of that resample is returned, finite and silent
+        tiny = bootstrap_ci([1.0, 2.0], n_resamples=1, method=method)
+        assert np.isfinite(tiny.low) and np.isfinite(tiny.high)
+        assert tiny.low <= tiny.mean <= tiny.high
 
 
 def test_interval_format():
@@ -121,6 +145,8 @@ def _scipy_sign_flip(a, b):
     ).pvalue
 
 
+# n = 16 is above the always-exact range, but the default n_permutations
+# (100000) covers all 2**16 flips, so scipy runs the exact test there as well.
 @pytest.mark.parametrize("n, seed", [(3, 0), (5, 1), (7, 2), (10, 3), (12, 4), (16, 5)])
 def test_sign_flip_matches_scipy_permutation_test(n, seed):
     rng = np.random.default_rng(seed)
@@ -143,8 +169,34 @@ def test_sign_flip_matches_scipy_with_ties():
         assert res.wilcoxon_p == scipy.stats.wilcoxon(a, b).pvalue
 
 
+def _exact_sign_flip_loop(d):
+    """P(|mean(s * d)| >= |mean(d)|) over all 2**n sign vectors s, one at a time."""
+    n = len(d)
+    observed = abs(sum(d) / n)
+    hits = 0
+    for signs in itertools.product((1.0, -1.0), repeat=n):
+        stat = abs(sum(s * x for s, x in zip(signs, d)) / n)
+        hits += stat >= observed - 1e-9 * observed  # theoretically equal values tie
+    return hits / 2**n
+
+
+@pytest.mark.parametrize(
+    "n, shift, integer",
+    [(2, 0.5, False), (4, 0.0, False), (7, 0.6, False), (9, 0.0, True), (10, 1.2, False), (12, 0.3, False),
+     (12, 0.0, True)],  # integer differences: zeros and tied |d|
+)
+def test_sign_flip_exact_for_n_up_to_12_equals_plain_enumeration(n, shift, integer):
+    rng = np.random.default_rng(100 + n)
+    d = rng.integers(-3, 4, n).astype(float) if integer else rng.normal(shift, 1.0, n)
+    expected = _exact_sign_flip_loop(d.tolist())
+    # exact: the same for any seed or n_permutations (no randomness involved)
+    for seed, n_perm in ((0, 100_000), (7, 10)):
+        res = paired_comparison(d, np.zeros(n), n_resamples=200, seed=seed, n_permutations=n_perm)
+        assert res.p_value == pytest.approx(expected, abs=1e-15), (seed, n_perm)
+
+
 def test_sign_flip_monte_carlo_for_large_n():
-    n = 18  # > 16: Monte-Carlo path; compare with exact enumeration done here
+    n = 18  # > 12 and 2**18 > n_permutations: Monte-Carlo path; exact enumeration done here
     rng = np.random.default_rng(21)
     d = rng.normal(0.35, 1.0, n)
     codes = np.arange(2**n)[:, None]
@@ -152,11 +204,15 @@ def test_sign_flip_monte_carlo_for_large_n():
     null = np.abs(signs @ d) / n
     exact = np.mean(null >= abs(d.mean()) * (1 - 1e-12))
     res = paired_comparison(d, np.zeros(n), n_resamples=500, n_permutations=20_000, seed=4)
-    se = math.sqrt(exact * (1 - exact) / 20_000)
-    assert abs(res.p_value - exact) < 4 * se + 1e-4
+    # The estimate is scipy's 2 * (k + 1) / (N + 1), with k ~ Binomial(N, exact / 2):
+    # standard error sqrt(exact * (2 - exact) / N), bias 2 / (N + 1) ~ 1e-4.
+    se = math.sqrt(exact * (2 - exact) / 20_000)
+    assert abs(res.p_value - exact) < 4 * se + 2e-4
     assert res.p_value > 0
     again = paired_comparison(d, np.zeros(n), n_resamples=500, n_permutations=20_000, seed=4)
     assert again.p_value == res.p_value
+    other = paired_comparison(d, np.zeros(n), n_resamples=500, n_permutations=20_000, seed=5)
+    assert other.p_value != res.p_value
 
 
 def test_paired_clear_shift_is_significant():

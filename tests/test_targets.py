@@ -6,12 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _reference import compute_target, episode_targets_direct
 
 from jaxrl_delay.learn.targets import (
-    compute_target,
     delay_shifted,
     episode_targets,
-    episode_targets_direct,
     filtered,
     make_spec,
     n_step,

@@ -77,7 +77,6 @@ __all__ = [
     "predict_state",
     "make_rollout",
     "lqr_policy_rollout",
-    "peak_reductions",
 ]
 
 # Dimensionless force weight r (see the module docstring).
@@ -242,20 +241,3 @@ def lqr_policy_rollout(env: Env, params: EnvParams, controller: LQRController, p
     fn = jax.jit(jax.vmap(fn) if batched else fn)
     info = fn(params)
     return {k: np.asarray(v) for k, v in info.items()}
-
-
-def peak_reductions(histories: dict, params: EnvParams) -> dict:
-    """1 - peak / uncontrolled peak for the monitored floor's u, v and the env's acceleration.
-
-    The uncontrolled peaks are ``params.response_max`` (the reward normalisers), computed at the
-    same control steps and with the same acceleration kind. Unbatched params and histories only.
-    """
-    rows = {2: "relative_acceleration", 3: "absolute_acceleration"}
-    m = params.monitored
-    ref = np.asarray(params.response_max, dtype=np.float64)
-    keys = ("displacement", "velocity", rows[params.acceleration_row])
-    out = {}
-    for name, key, r in zip(("displacement", "velocity", "acceleration"), keys, ref):
-        out[name] = 1.0 - float(np.abs(np.asarray(histories[key])[:, m]).max()) / float(r)
-    out["force"] = float(np.abs(np.asarray(histories["force_applied"])).max())
-    return out

@@ -296,20 +296,6 @@ def episode_targets(rewards, spec: TargetSpec, terminated, length=None):
     return partial, index, weight
 
 
-def episode_targets_direct(rewards, spec: TargetSpec, terminated):
-    """Same as :func:`episode_targets` with a dense (T, L_MAX) gather and sum; for small L_MAX."""
-    rewards = jnp.asarray(rewards, dtype=jnp.float32)
-    T = rewards.shape[0]
-    w = spec.reward_weights.astype(jnp.float32)
-    l_max = w.shape[-1]
-    mean = jnp.mean(rewards)
-    padded = jnp.concatenate([rewards - mean, jnp.zeros((l_max,), jnp.float32)])
-    windows = padded[jnp.arange(T)[:, None] + jnp.arange(l_max)[None, :]]  # (T, L_MAX)
-    index, weight, m = _bootstrap(spec, T, terminated, None)
-    partial = jnp.dot(windows, w, precision=jax.lax.Precision.HIGHEST) + mean * _window_sums(spec, m)
-    return partial, index, weight
-
-
 def segment_targets(rewards, spec: TargetSpec, terminated, ended):
     """Partial returns, bootstrap rows and bootstrap weights for one *segment* of T env steps, in
     which episodes end and restart (see :mod:`jaxrl_delay.learn.replay`).
@@ -340,8 +326,3 @@ def segment_targets(rewards, spec: TargetSpec, terminated, ended):
     windows = jnp.where(j[None, :] < m[:, None], padded[t[:, None] + j[None, :]], 0.0)
     partial = jnp.dot(windows, w, precision=jax.lax.Precision.HIGHEST)
     return partial, T + t + jnp.minimum(k, m) - 1, weight.astype(jnp.float32)
-
-
-def compute_target(partial_return, bootstrap_weight, next_q_max):
-    """``partial_return + bootstrap_weight * next_q_max`` (broadcasting)."""
-    return partial_return + bootstrap_weight * next_q_max

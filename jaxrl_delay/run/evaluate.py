@@ -2,8 +2,8 @@
 
 Evaluation never explores: the action is argmax Q. Metrics are those of structural
 control: the peak and RMS of the monitored floor's displacement [m], velocity [m/s] and
-acceleration [m/s^2] (absolute and relative), and the peak actuator force [N]; each also as
-the reduction against the uncontrolled response, in percent (positive = better).
+acceleration [m/s^2] (absolute and relative), and the peak actuator force [N]. The
+uncontrolled metrics are the reference that callers express reductions against.
 """
 
 from __future__ import annotations
@@ -32,15 +32,6 @@ def history_metrics(info, monitored: int) -> dict:
     out["peak_force"] = jnp.max(jnp.abs(force))
     out["mean_abs_force"] = jnp.mean(jnp.abs(force))
     return out
-
-
-def reductions(metrics: dict, uncontrolled: dict) -> dict:
-    """100 * (1 - controlled / uncontrolled) for every response metric (force excluded)."""
-    return {
-        k: 100.0 * (1.0 - np.asarray(v) / np.asarray(uncontrolled[k]))
-        for k, v in metrics.items()
-        if not k.endswith("force")
-    }
 
 
 def _rollout(env: Env, policy, params: EnvParams):
