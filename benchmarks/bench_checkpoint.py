@@ -28,6 +28,9 @@ import threading
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _provenance import provenance  # noqa: E402
+
 PARTS = {
     "methods": ["experiment=paper_matched", "grid.seeds=[0,1,2,3,4,5,6,7,8,9]",
                 "agent.methods=[one_step,n_step,delay_shifted,filtered]"],
@@ -105,7 +108,7 @@ def main() -> None:
                   flush=True)
     out_path = Path(__file__).resolve().parent / "results" / "bench_checkpoint.json"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(json.dumps(rows, indent=2) + "\n")
+    out_path.write_text(json.dumps({"provenance": provenance(), "cases": rows}, indent=2) + "\n")
     print(f"wrote {out_path}")
 
 

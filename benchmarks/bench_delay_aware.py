@@ -32,6 +32,10 @@ import time
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
+if str(_HERE) not in sys.path:
+    sys.path.insert(0, str(_HERE))
+
+from _provenance import provenance  # noqa: E402  (imports nothing heavy: XLA flags can still be set)
 
 
 def parse_args(argv=None):
@@ -120,7 +124,7 @@ def main(args) -> dict:
     for _ in range(args.rounds):
         for c in cases:
             c.walls.append(c.step())
-    out = {"machine": {"cpu_count": os.cpu_count(), "jax": jax.__version__, "devices": [str(d) for d in jax.devices()],
+    out = {"provenance": provenance(), "machine": {"cpu_count": os.cpu_count(), "jax": jax.__version__, "devices": [str(d) for d in jax.devices()],
                        "loadavg_end": list(os.getloadavg())},
            "settings": {"runs": args.runs, "rounds": args.rounds, "quick": args.quick},
            "cases": {c.name: c.summary() for c in cases}}

@@ -1,17 +1,19 @@
-"""Environment throughput: env-steps/s of the JAX env against a plain NumPy step.
+"""Environment throughput: env-steps/s of the JAX env against a vectorised NumPy step, side by side.
 
 What one timed call does (JAX): build the action block, reset every environment, then one jitted
 ``lax.scan`` over K steps of ``vmap(env.step)``, summing each environment's reward and
 observation as it goes (so the observation and reward are computed, not dead-code eliminated;
 the ``info`` dict is not consumed and XLA drops it). The call is compiled ahead of time and
-warmed up once; compile time is reported separately. env-steps/s = n_envs * K / seconds.
+warmed up once; compile time is reported separately. env-steps/s = n_envs * K / seconds. Where
+n_envs divides by the device count, the env axis is also sharded over the host devices (``jit``
+with ``NamedSharding``, GSPMD), timed beside the unsharded program.
 
 Actions are pre-generated on the device inside the same jitted call: one (K, n_envs) int32
 block from a counter-based integer hash of (seed, step, env) (``--actions hash``, the default;
 a few percent of the call). ``jax.random.randint`` for the same block (``--actions randint``)
-costs about as much as the whole 1000-env rollout on this CPU (threefry, ~0.2-0.3 s for 6M
-ints), so it would dominate the number. The generation cost of both is timed on its own and
-written to the JSON (``action_generation_s``) so it can be subtracted.
+costs about as much as the whole 1000-env rollout on a small CPU (threefry), so it would
+dominate the number. The generation cost of both is timed on its own and written to the JSON
+(``action_generation_s``) so it can be subtracted.
 
 The NumPy step (``NumpyEnvs.rollout``) is a plain vectorised implementation of the same step:
 the same phi/gamma matrices taken from the EnvParams, a (n_envs, d_max+1) ring buffer with
@@ -20,21 +22,18 @@ the same hashed actions, and the script first asserts that it reproduces the JAX
 trajectory step by step for a few hundred steps (float32 tolerance) with several delays.
 
 Everything is timed interleaved (round-robin over the cases, best and median of the rounds),
-because this machine's speed drifts 2-3x over an hour: only ratios from one run mean anything.
-
-Variants (full mode, ``--no-variants`` to skip) are alternative step implementations written
-in this file, each checked against the env's sums, to show which change to env.py/delay.py
-would buy how much. See benchmarks/README.md.
+because a shared machine's speed drifts: only ratios from one run mean anything. The JSON
+records its own provenance (git commit, CPU, package versions, UTC date). See
+benchmarks/README.md.
 
 Usage:
-    python benchmarks/bench_env.py            # full: 6000-step episode, ~4 min
+    python benchmarks/bench_env.py            # full: 6000-step episode, 7 rounds (~30 s)
     python benchmarks/bench_env.py --quick    # CI smoke, < 60 s
 """
 
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
 import platform
@@ -43,6 +42,12 @@ import statistics
 import sys
 import time
 from pathlib import Path
+
+_HERE = Path(__file__).resolve().parent
+if str(_HERE) not in sys.path:
+    sys.path.insert(0, str(_HERE))
+
+from _provenance import provenance  # noqa: E402  (imports nothing heavy: XLA flags can still be set)
 
 ENV_COUNTS = (1, 30, 1000)
 DELAY_S = 5.0  # 500 control steps of 0.01 s
@@ -56,14 +61,13 @@ CHECK_STEPS = 600
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="CI smoke: 1000 steps, 3 rounds, no variants (< 60 s)")
+    ap.add_argument("--quick", action="store_true", help="CI smoke: 1000 steps, 3 rounds (< 60 s)")
     ap.add_argument("--out", default=None,
                     help="JSON path (default benchmarks/results/bench_env.json; with --quick, bench_env_quick.json)")
     ap.add_argument("--devices", type=int, default=2, help="host devices (XLA_FLAGS device count), default 2")
     ap.add_argument("--steps", type=int, default=None, help="steps per timed call K (default 6000, quick 1000)")
     ap.add_argument("--repeats", type=int, default=None, help="timed rounds (default 7, quick 3)")
     ap.add_argument("--actions", choices=("hash", "randint"), default="hash", help="how the action block is made")
-    ap.add_argument("--no-variants", action="store_true", help="skip the alternative-implementation variants")
     args = ap.parse_args(argv)
     if args.devices < 1:
         ap.error("--devices must be at least 1")
@@ -71,7 +75,6 @@ def parse_args(argv=None):
     args.repeats = args.repeats or (3 if args.quick else 7)
     if not 1 <= args.steps <= EPISODE_STEPS:
         ap.error(f"--steps must be in [1, {EPISODE_STEPS}]")
-    args.variants = not (args.quick or args.no_variants)
     return args
 
 
@@ -94,24 +97,11 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax import lax  # noqa: E402
 from jax.sharding import Mesh, NamedSharding  # noqa: E402
-from jax.sharding import PartitionSpec as P
+from jax.sharding import PartitionSpec as P  # noqa: E402
 
-from jaxrl_delay.envs import delay as delay_line  # noqa: E402
-from jaxrl_delay.envs.structural import (  # noqa: E402
-    EnvConfig,
-    EnvParams,
-    EnvState,
-    make_env,
-    make_params,
-    stack_params,
-)
+from jaxrl_delay.envs.structural import EnvConfig, EnvParams, make_env, make_params, stack_params  # noqa: E402
 from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
 from jaxrl_delay.physics.structure import preset  # noqa: E402
-
-try:  # jax >= 0.6
-    from jax import shard_map as _shard_map
-except ImportError:  # pragma: no cover
-    from jax.experimental.shard_map import shard_map as _shard_map
 
 
 # --------------------------------------------------------------------------------------------
@@ -169,261 +159,56 @@ def make_actions(mode: str, seed, steps: int, n_envs: int):
 
 
 # --------------------------------------------------------------------------------------------
-# JAX rollouts. Each core(actions (K, n), params) -> (reward_sum (n,), obs_sum (n, 6)).
+# The JAX rollout: core(actions (K, n), params) -> (reward_sum (n,), obs_sum (n, 6)).
 # --------------------------------------------------------------------------------------------
 
-def core_env(unroll: int = 1, lockstep: bool | str = False, windows_time_major: bool = False):
-    """vmap(env.step) exactly as the package ships it (the headline).
+def core_env(actions, params):
+    """vmap(env.step) exactly as the package ships it, from reset, K steps, summed per env."""
+    n = actions.shape[1]
+    key = jax.random.key(0)  # unused by the env (deterministic)
+    reset = jax.vmap(ENV.reset, in_axes=(None, 0))
+    step = jax.vmap(ENV.step, in_axes=(None, 0, 0, 0))
+    _, state = reset(key, params)
 
-    ``lockstep``: the caller vmaps with the delay line's head and the step counter unbatched
-    (in_axes None), as all environments step together; env.py is unchanged. ``"t"``: only the
-    step counter unbatched (the head stays batched).
-    ``windows_time_major``: params.ground_windows is stored (T, n_envs, S+1) and vmapped on axis
-    1 (see ``time_major_windows``); env.py is unchanged.
-    """
-    if lockstep:
-        head = 0 if lockstep == "t" else None
-        axes = EnvState(x=0, u_prev=0, force_applied=0, line=delay_line.DelayLine(buffer=0, head=head), t=None)
-    else:
-        axes = 0
+    def body(carry, a):
+        state, rsum, osum = carry
+        obs, state, reward, _, _, _ = step(key, state, a, params)
+        return (state, rsum + reward, osum + obs), None
 
-    def core(actions, params):
-        n = actions.shape[1]
-        key = jax.random.key(0)  # unused by the env (deterministic)
-        p_axes = 0
-        if windows_time_major:
-            p_axes = jax.tree_util.tree_map(lambda _: 0, params).replace(ground_windows=1)
-        reset = jax.vmap(ENV.reset, in_axes=(None, p_axes), out_axes=(0, axes))
-        step = jax.vmap(ENV.step, in_axes=(None, axes, 0, p_axes), out_axes=(0, axes, 0, 0, 0, 0))
-        _, state = reset(key, params)
-
-        def body(carry, a):
-            state, rsum, osum = carry
-            obs, state, reward, _, _, _ = step(key, state, a, params)
-            return (state, rsum + reward, osum + obs), None
-
-        init = (state, jnp.zeros((n,), jnp.float32), jnp.zeros((n, 6), jnp.float32))
-        (_, rsum, osum), _ = lax.scan(body, init, actions, unroll=unroll)
-        return rsum, osum
-
-    return core
-
-
-def time_major_windows(p: EnvParams) -> EnvParams:
-    return p.replace(ground_windows=jnp.moveaxis(p.ground_windows, 0, 1))
-
-
-def time_major_windows_spec(p: EnvParams):
-    specs = jax.tree_util.tree_map(env_first_spec, p)
-    return specs.replace(ground_windows=P(None, "e"))
-
-
-def flat_params(p: EnvParams) -> dict:
-    """Env-major arrays for the rewritten steps, incl. the ground drive gamma_g @ window per step.
-
-    The drive is what make_params could store instead of (or beside) ground_windows; it is
-    prepared here once, outside the timed call, as make_params would.
-    """
-    m, acc = p.monitored, p.acceleration_row
-    return dict(
-        phi=p.phi, gamma_f=p.gamma_f, gamma_g=p.gamma_g, windows=p.ground_windows,
-        drive=jnp.einsum("ntk,nik->nti", p.ground_windows, p.gamma_g),  # (n, T, 2n)
-        ground_end=p.ground_windows[..., -1],  # (n, T)
-        levels=p.force_levels, delay=p.delay,
-        acc_x=p.out_x[:, acc, m, :], acc_f=p.out_f[:, acc, m], acc_g=p.out_g[:, acc, m],
-        response_max=p.response_max, obs_scale=p.obs_scale, reward_weights=p.reward_weights,
-        penalty=p.force_penalty_per_newton, penalise_commanded=p.penalise_commanded,
-    )
-
-
-def unrolled_sum(a, b, axis: int):
-    """sum_k a[..k..] * b[k..] over a small static axis, written as explicit adds.
-
-    ``a`` is indexed along ``axis``; ``b`` along its first axis. XLA:CPU turns these into one
-    fused elementwise loop, where a ``reduce`` over a size-2 or size-3 axis is emitted slowly.
-    """
-    k = b.shape[0]
-    terms = [lax.index_in_dim(a, i, axis % a.ndim, keepdims=False) * b[i] for i in range(k)]
-    out = terms[0]
-    for t in terms[1:]:
-        out = out + t
-    return out
-
-
-def core_rewrite(matmul: str = "dot", ground: str = "window", lockstep: bool = False, unroll: int = 1):
-    """A per-environment step written here (same maths as env.step), vmapped over envs.
-
-    Unlike env.step it builds the observation from the response already computed for the reward
-    (the ground sample at the start of step t+1 is the end of window t), instead of calling
-    ``observation(new_state)``, which gathers the ground row again and redoes the responses; and
-    it computes only the acceleration row it needs (env.py computes all four, then drops three).
-
-    matmul: ``dot`` (``phi @ x``, as env.py), ``elementwise`` (``jnp.sum(phi * x, -1)``) or
-    ``adds`` (the contraction written out, ``phi[:, 0] * x[0] + phi[:, 1] * x[1] + ...``: the
-    contraction sizes, 2n and S+1, are static and tiny). It applies to phi @ x, gamma_g @ w,
-    the acceleration row and the reward weights. ground: ``window`` (gamma_g @
-    window every step, as env.py) or ``drive`` (the product precomputed per step). lockstep:
-    the ring-buffer head and step counter are unbatched.
-    """
-    n_dof, m = ENV.n_dof, STRUCTURE.monitored
-
-    def mv(a, b):
-        if matmul == "dot":
-            return a @ b
-        if matmul == "elementwise":
-            return jnp.sum(a * b, axis=-1)
-        return unrolled_sum(a, b, axis=-1)
-
-    def step(x, u_prev, buf, head, t, action, q):
-        size = buf.shape[0]
-        commanded = q["levels"][action]
-        head = (head + 1) % size
-        buf = buf.at[head].set(commanded)
-        applied = buf[(head - q["delay"]) % size]
-        tt = jnp.minimum(t, EPISODE_STEPS - 1)
-        if ground == "window":
-            w = q["windows"][tt]
-            drive, g_end = mv(q["gamma_g"], w), w[-1]
-        else:
-            drive, g_end = q["drive"][tt], q["ground_end"][tt]
-        x_new = mv(q["phi"], x) + q["gamma_f"] * applied + drive
-        u, v = x_new[m], x_new[n_dof + m]
-        a = mv(q["acc_x"], x_new) + q["acc_f"] * applied + q["acc_g"] * g_end
-        u_prev_new = jnp.stack([x[m], u_prev[0]])
-        obs = jnp.stack([u, u_prev_new[0], u_prev_new[1], v, a, g_end]) / q["obs_scale"]
-        closeness = 1.0 - jnp.abs(jnp.stack([u, v, a])) / q["response_max"]
-        penalised = jnp.where(q["penalise_commanded"] > 0, jnp.abs(commanded), jnp.abs(applied))
-        reward = mv(q["reward_weights"], closeness) - q["penalty"] * penalised
-        return x_new, u_prev_new, buf, head, t + 1, reward, obs
-
-    h = None if lockstep else 0
-    vstep = jax.vmap(step, in_axes=(0, 0, 0, h, h, 0, 0), out_axes=(0, 0, 0, h, h, 0, 0))
-
-    def core(actions, q):
-        n = actions.shape[1]
-        zi = jnp.zeros((), jnp.int32) if lockstep else jnp.zeros((n,), jnp.int32)
-        init = (jnp.zeros((n, 2 * n_dof)), jnp.zeros((n, 2)), jnp.zeros((n, D_MAX_STEPS + 1)), zi, zi,
-                jnp.zeros((n,)), jnp.zeros((n, 6)))
-
-        def body(c, a):
-            x, up, buf, head, t, rsum, osum = c
-            x, up, buf, head, t, r, o = vstep(x, up, buf, head, t, a, q)
-            return (x, up, buf, head, t, rsum + r, osum + o), None
-
-        c, _ = lax.scan(body, init, actions, unroll=unroll)
-        return c[5], c[6]
-
-    return core
-
-
-def soa_params(q: dict) -> dict:
-    """Env axis last (structure of arrays, time-major ring buffer and ground drive)."""
-    return dict(
-        phi=jnp.moveaxis(q["phi"], 0, -1), gamma_f=q["gamma_f"].T,
-        gamma_g=jnp.moveaxis(q["gamma_g"], 0, -1),  # (2n, S+1, n)
-        windows=jnp.moveaxis(q["windows"], 0, -1),  # (T, S+1, n)
-        drive=jnp.moveaxis(q["drive"], 0, -1),  # (T, 2n, n)
-        ground_end=q["ground_end"].T,  # (T, n)
-        levels=q["levels"].T, delay=q["delay"], acc_x=q["acc_x"].T, acc_f=q["acc_f"], acc_g=q["acc_g"],
-        response_max=q["response_max"].T, obs_scale=q["obs_scale"].T, reward_weights=q["reward_weights"].T,
-        penalty=q["penalty"], penalise_commanded=q["penalise_commanded"],
-    )
-
-
-def core_soa(read: str = "gather", ground: str = "drive", reduce: str = "adds"):
-    """Hand-batched step, env axis last: the buffer is (d_max+1, n) with one shared head, so the
-    push is one contiguous row write; the read is a per-env gather (``gather``) or a one-hot
-    sum over the whole buffer (``onehot``). ground: ``drive`` (precomputed gamma_g @ window,
-    (T, 2n, n)) or ``window`` (gamma_g @ window each step from (T, S+1, n) windows). reduce: the
-    small contractions as ``jnp.sum`` over the axis (``sum``) or as explicit adds (``adds``)."""
-    n_dof, m, size = ENV.n_dof, STRUCTURE.monitored, D_MAX_STEPS + 1
-
-    def contract(a, b):  # a (r, k, n) or (k, n), b (k, n) -> sum over k
-        if reduce == "sum":
-            return jnp.sum(a * b[None] if a.ndim == 3 else a * b, axis=a.ndim - 2)
-        return unrolled_sum(a, b, axis=a.ndim - 2)
-
-    def core(actions, q):
-        n = actions.shape[1]
-        cols = jnp.arange(n)
-
-        def body(c, a):
-            x, up, buf, head, t, rsum, osum = c
-            commanded = jnp.take_along_axis(q["levels"], a[None], axis=0)[0]
-            head = (head + 1) % size
-            buf = lax.dynamic_update_slice(buf, commanded[None], (head, jnp.int32(0)))
-            idx = (head - q["delay"]) % size
-            if read == "gather":
-                applied = buf[idx, cols]
-            else:
-                applied = jnp.sum(jnp.where(jnp.arange(size)[:, None] == idx[None], buf, 0.0), axis=0)
-            tt = jnp.minimum(t, EPISODE_STEPS - 1)
-            if ground == "drive":
-                drive = lax.dynamic_index_in_dim(q["drive"], tt, 0, keepdims=False)
-                g_end = lax.dynamic_index_in_dim(q["ground_end"], tt, 0, keepdims=False)
-            else:
-                w = lax.dynamic_index_in_dim(q["windows"], tt, 0, keepdims=False)  # (S+1, n)
-                drive = contract(q["gamma_g"], w)
-                g_end = w[-1]
-            x_new = contract(q["phi"], x) + q["gamma_f"] * applied + drive
-            u, v = x_new[m], x_new[n_dof + m]
-            acc = contract(q["acc_x"], x_new) + q["acc_f"] * applied + q["acc_g"] * g_end
-            up_new = jnp.stack([x[m], up[0]])
-            obs = jnp.stack([u, up_new[0], up_new[1], v, acc, g_end]) / q["obs_scale"]
-            closeness = 1.0 - jnp.abs(jnp.stack([u, v, acc])) / q["response_max"]
-            penalised = jnp.where(q["penalise_commanded"] > 0, jnp.abs(commanded), jnp.abs(applied))
-            reward = contract(q["reward_weights"], closeness) - q["penalty"] * penalised
-            return (x_new, up_new, buf, head, t + 1, rsum + reward, osum + obs), None
-
-        z = jnp.zeros((), jnp.int32)
-        init = (jnp.zeros((2 * n_dof, n)), jnp.zeros((2, n)), jnp.zeros((size, n)), z, z,
-                jnp.zeros((n,)), jnp.zeros((6, n)))
-        c, _ = lax.scan(body, init, actions)
-        return c[5], c[6].T
-
-    return core
-
-
-def env_last_spec(x) -> P:
-    return P(*([None] * (x.ndim - 1) + ["e"])) if x.ndim else P()
+    init = (state, jnp.zeros((n,), jnp.float32), jnp.zeros((n, 6), jnp.float32))
+    (_, rsum, osum), _ = lax.scan(body, init, actions)
+    return rsum, osum
 
 
 def env_first_spec(x) -> P:
     return P("e") if x.ndim else P()
 
 
-def build(core, params, n: int, steps: int, sharding: str, actions: str, env_last: bool = False, specs=None):
-    """Compile ``seed -> core(actions, params)`` ahead of time; returns (call, info).
+def build(params, n: int, steps: int, sharding: str, actions: str):
+    """Compile ``seed -> core_env(actions, params)`` ahead of time; returns (call, info).
 
     info: compile_s (lower + compile), collectives found in the compiled HLO (none expected),
     first_call_s (the warm-up call) and result (the outputs of the warm-up call, on the host).
 
-    sharding: ``none``; ``gspmd`` (jit with NamedSharding over a 1-D mesh of all devices on the
-    env axis; XLA partitions the program); ``shard_map`` (each device runs core on its slice).
+    sharding: ``none``, or ``gspmd`` (jit with NamedSharding over a 1-D mesh of all devices on
+    the env axis; XLA partitions the program).
     """
-    spec_of = env_last_spec if env_last else env_first_spec
 
-    def whole(seed, p, inner):
-        return inner(make_actions(actions, seed, steps, n), p)
+    def whole(seed, p):
+        return core_env(make_actions(actions, seed, steps, n), p)
 
     info = {}
     if sharding == "none":
-        fn = jax.jit(lambda seed, p: whole(seed, p, core))
+        fn = jax.jit(whole)
         args_params = params
-    else:
+    elif sharding == "gspmd":
         mesh = Mesh(np.array(jax.devices()), ("e",))
-        if specs is None:
-            specs = jax.tree_util.tree_map(spec_of, params)
-        shard = jax.tree_util.tree_map(lambda s: NamedSharding(mesh, s), specs)
+        shard = jax.tree_util.tree_map(lambda x: NamedSharding(mesh, env_first_spec(x)), params)
         args_params = jax.device_put(params, shard)
         out_sh = (NamedSharding(mesh, P("e")), NamedSharding(mesh, P("e")))
-        if sharding == "gspmd":
-            inner = core
-        else:
-            inner = _shard_map(core, mesh=mesh, in_specs=(P(None, "e"), specs), out_specs=(P("e"), P("e")),
-                               check_vma=False)
-        fn = jax.jit(lambda seed, p: whole(seed, p, inner),
-                     in_shardings=(NamedSharding(mesh, P()), shard), out_shardings=out_sh)
+        fn = jax.jit(whole, in_shardings=(NamedSharding(mesh, P()), shard), out_shardings=out_sh)
+    else:
+        raise ValueError(f"sharding must be 'none' or 'gspmd', got {sharding!r}")
     seed = jnp.uint32(12345)
     t0 = time.perf_counter()
     compiled = fn.lower(seed, args_params).compile()
@@ -602,15 +387,7 @@ def fmt_rate(r: float) -> str:
 
 
 def machine_info() -> dict:
-    model = ""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+    """What the run saw of the machine besides the provenance: cores, backend, devices, flags, load."""
     try:
         import jaxlib
 
@@ -620,9 +397,7 @@ def machine_info() -> dict:
     return {
         "cpu_count": os.cpu_count(),
         "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "cpu_model": model,
         "platform": platform.platform(),
-        "python": platform.python_version(),
         "jax": jax.__version__,
         "jaxlib": jaxlib_version,
         "numpy": np.__version__,
@@ -637,41 +412,6 @@ def machine_info() -> dict:
 # Main
 # --------------------------------------------------------------------------------------------
 
-VARIANTS = [
-    # name, description, core factory, params layout ("env" | "env_tw" | "flat" | "soa"), largest n_envs
-    ("env", "vmap(env.step) as shipped", lambda: core_env(), "env", None),
-    ("env_unroll2", "as shipped, lax.scan unroll=2", lambda: core_env(unroll=2), "env", None),
-    ("env_unroll4", "as shipped, lax.scan unroll=4", lambda: core_env(unroll=4), "env", 30),
-    ("env_lockstep", "env.step unchanged; caller vmaps line.head and t unbatched (in_axes None)",
-     lambda: core_env(lockstep=True), "env", None),
-    ("env_lockstep_t", "env.step unchanged; caller vmaps t unbatched, line.head batched",
-     lambda: core_env(lockstep="t"), "env", None),
-    ("env_lockstep_tw", "env_lockstep + ground_windows stored (T, n, S+1), vmapped on axis 1",
-     lambda: core_env(lockstep=True, windows_time_major=True), "env_tw", None),
-    ("rw_dot", "rewrite of env.step in this file: same ops as env.py (@, batched head/t), except that the "
-     "observation reuses the step's own response and ground sample",
-     lambda: core_rewrite("dot", "window"), "flat", None),
-    ("rw_elementwise", "rewrite, every small a @ b as jnp.sum(a * b, -1)",
-     lambda: core_rewrite("elementwise", "window"), "flat", None),
-    ("rw_adds", "rewrite, every small a @ b written out as explicit adds",
-     lambda: core_rewrite("adds", "window"), "flat", None),
-    ("rw_adds_drive", "rw_adds + gamma_g @ window precomputed per step (params.drive)",
-     lambda: core_rewrite("adds", "drive"), "flat", None),
-    ("rw_adds_lockstep", "rw_adds + unbatched head/t", lambda: core_rewrite("adds", "window", lockstep=True),
-     "flat", None),
-    ("rw_adds_drive_lockstep", "rw_adds + drive + unbatched head/t",
-     lambda: core_rewrite("adds", "drive", lockstep=True), "flat", None),
-    ("soa_sum_window", "hand-batched, env axis last, (d_max+1, n) buffer, shared head, gather read, "
-     "jnp.sum contractions, window per step", lambda: core_soa("gather", "window", "sum"), "soa", None),
-    ("soa_adds_window", "soa_sum_window with explicit adds", lambda: core_soa("gather", "window", "adds"), "soa",
-     None),
-    ("soa_adds_drive", "soa_adds_window with the ground drive precomputed",
-     lambda: core_soa("gather", "drive", "adds"), "soa", None),
-    ("soa_adds_onehot", "soa_adds_drive with a one-hot read over the whole buffer",
-     lambda: core_soa("onehot", "drive", "adds"), "soa", None),
-]
-
-
 def main(args) -> dict:
     t_start = time.perf_counter()
     default_name = "bench_env_quick.json" if args.quick else "bench_env.json"
@@ -682,8 +422,8 @@ def main(args) -> dict:
     print(f"bench_env: K={K} steps/call, {rounds} rounds, devices={n_dev}, actions={args.actions}, "
           f"mode={'quick' if args.quick else 'full'}")
 
-    result = {"benchmark": "bench_env", "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-              "mode": "quick" if args.quick else "full", "machine": machine_info()}
+    result = {"benchmark": "bench_env", "provenance": provenance(), "mode": "quick" if args.quick else "full",
+              "machine": machine_info()}
     result["settings"] = {
         "structure": STRUCTURE.name, "motion": "default_motion() (synthetic)",
         "delay_steps": CONFIG.delay_steps(DELAY_S),
@@ -718,7 +458,7 @@ def main(args) -> dict:
             shardings = ["gspmd", "none"]
         ref = None
         for sh in shardings:
-            call, info = build(core_env(), params, n, K, sh, args.actions)
+            call, info = build(params, n, K, sh, args.actions)
             info["sharding"], info["devices_used"] = sh, (n_dev if sh != "none" else 1)
             if ref is None:
                 ref = info["result"]
@@ -793,56 +533,12 @@ def main(args) -> dict:
     print(f"action block alone at 1000 envs: hash {ag['hash'] * 1e3:.1f} ms, randint {ag['randint'] * 1e3:.1f} ms "
           f"(timed call: {big['jax'][big['headline_sharding']]['call_s_best'] * 1e3:.1f} ms)")
 
-    # 4. Variants, side by side (each against the shipped env in the same rounds).
-    if args.variants:
-        result["variants"] = run_variants(args, K, rounds, min_sample, n_dev)
-
     result["machine"]["loadavg_end"] = list(os.getloadavg())
     result["wall_s"] = time.perf_counter() - t_start
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(result, indent=2, default=float) + "\n")
     print(f"\nwrote {out_path} [{result['wall_s']:.1f} s]")
     return result
-
-
-def run_variants(args, K, rounds, min_sample, n_dev) -> list[dict]:
-    rows = []
-    for n in (30, 1000):
-        params = batched_params(n)
-        flat = flat_params(params)
-        soa = soa_params(flat)
-        layouts = {"env": (params, False), "env_tw": (time_major_windows(params), False),
-                   "flat": (flat, False), "soa": (soa, True)}
-        shardings = ["none"] + (["shard_map"] if n_dev > 1 and n % n_dev == 0 else [])
-        cases, ref = [], {}
-        for sh in shardings:
-            for name, desc, factory, layout, max_n in VARIANTS:
-                if max_n is not None and n > max_n:
-                    continue
-                p, env_last = layouts[layout]
-                specs = time_major_windows_spec(p) if layout == "env_tw" else None
-                call, info = build(factory(), p, n, K, sh, args.actions, env_last=env_last, specs=specs)
-                info["sharding"] = sh
-                if name == "env":
-                    ref[sh] = info["result"]
-                err = max(rel_err(a, b) for a, b in zip(info["result"], ref[sh]))
-                assert err < 1e-3, f"variant {name} disagrees with the env (rel err {err:.2e})"
-                info["rel_err_vs_env"] = err
-                cases.append((name, desc, sh, Case(f"{name}[{sh}] n={n}", call, n * K, info)))
-        print(f"variants n={n}: {len(cases)} compiled")
-        run_interleaved([c for *_, c in cases], max(3, rounds - 2), min_sample)
-        base = {sh: c.summary() for name, _, sh, c in cases if name == "env"}
-        print(f"\nvariants at {n} envs (speed-up vs the shipped env, same sharding, same rounds)")
-        print(f"{'variant':>24} {'sharding':>9} {'best':>10} {'median':>10} {'x env':>6} {'compile':>8}")
-        for name, desc, sh, c in cases:
-            s = c.summary()
-            s.update(name=name, description=desc, n_envs=n, rel_err_vs_env=c.info["rel_err_vs_env"],
-                     speedup_vs_env_best=s["steps_per_s_best"] / base[sh]["steps_per_s_best"],
-                     speedup_vs_env_median=s["steps_per_s_median"] / base[sh]["steps_per_s_median"])
-            rows.append(s)
-            print(f"{name:>24} {sh:>9} {fmt_rate(s['steps_per_s_best']):>10} {fmt_rate(s['steps_per_s_median']):>10} "
-                  f"{s['speedup_vs_env_median']:>6.2f} {s['compile_s']:>8.2f}")
-    return rows
 
 
 if __name__ == "__main__":

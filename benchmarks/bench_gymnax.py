@@ -37,10 +37,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _provenance import provenance  # noqa: E402
 
 
 def parse_args():
@@ -202,7 +204,7 @@ def _best_of_rounds(calls: dict, repeats: int) -> dict:
 def main():
     args = parse_args()
     load = os.getloadavg()
-    results = {"settings": vars(args), "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+    results = {"provenance": provenance(), "settings": vars(args), "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                                                   "jax": jax.__version__, "load_start": load}}
     results["env_only"] = {**gymnax_env_only(args), **gymnasium_env_only(args)}
     results["sb3"] = bench_sb3(args)

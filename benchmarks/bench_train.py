@@ -61,6 +61,7 @@ if str(_HERE) not in sys.path:
     sys.path.insert(0, str(_HERE))
 
 import sb3_peer  # imports neither jax nor torch: XLA flags can still be set below)
+from _provenance import cpu_model, provenance
 
 RUN_COUNTS = (1, 6, 30, 120)
 EPISODE_STEPS = 6000
@@ -323,19 +324,13 @@ def bench_sb3_setups(setup: Setup, args) -> dict:
 
 
 def machine_info() -> dict:
-    model = ""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            model = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), "")
-    except OSError:
-        pass
     import jaxlib
 
     import jaxrl_delay
 
     return {
         "cpu_count": os.cpu_count(),
-        "cpu_model": model,
+        "cpu_model": cpu_model(),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "jax": jax.__version__,
@@ -357,7 +352,7 @@ def main(args) -> dict:
     t_start = time.perf_counter()
     name = "bench_train_quick.json" if args.quick else "bench_train.json"
     out_path = Path(args.out) if args.out else _HERE / "results" / name
-    result = {"machine": machine_info(), "settings": {
+    result = {"provenance": provenance(), "machine": machine_info(), "settings": {
         "quick": args.quick, "episode_steps": args.episode_steps, "d_max_steps": args.d_max_steps,
         "delays_s": list(args.delays_s), "run_counts": list(args.run_counts), "rounds": args.rounds,
         "sb3_steps": args.sb3_steps, "sb3_rounds": args.sb3_rounds, "sb3_warmup_steps": SB3_WARMUP_STEPS,

@@ -35,6 +35,10 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+from _provenance import git_commit, git_dirty, provenance  # noqa: E402
 CASE = "jax_30"
 
 
@@ -136,6 +140,7 @@ def main(args) -> dict:
     for label, ss in samples.items():
         rates = [x for s in ss for x in s["env_steps_per_s"]]
         summary[label] = {"checkout": str(checkouts[label]), "package": packages[label],
+                          "git_commit": git_commit(checkouts[label]), "git_dirty": git_dirty(checkouts[label]),
                           "env_steps_per_s_best": max(rates), "env_steps_per_s_median": statistics.median(rates),
                           "episodes": len(rates)}
     b, c = summary["baseline"], summary["candidate"]
@@ -155,7 +160,7 @@ def main(args) -> dict:
     print(f"candidate / baseline: best {ratios['best']:.3f}x, median {ratios['median']:.3f}x, "
           f"per round {', '.join(f'{x:.3f}' for x in per_round)} (median {ratios['median_of_per_round_best']:.3f}x)")
 
-    result = {"settings": vars(args) | {"case": CASE, "flags": flags}, "summary": summary, "ratio": ratios,
+    result = {"provenance": provenance(), "settings": vars(args) | {"case": CASE, "flags": flags}, "summary": summary, "ratio": ratios,
               "samples": samples, "total_s": time.perf_counter() - t_start}
     out = Path(args.out) if args.out else HERE / "results" / "compare_trainers.json"
     out.parent.mkdir(parents=True, exist_ok=True)

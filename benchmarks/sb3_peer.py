@@ -193,6 +193,7 @@ class NumpyStructuralEnv(_Base):
             raise ValueError(f"delay {p.delay} steps outside [0, min(d_max_steps={p.d_max_steps}, episode - 1)]")
         self.params = p
         self.impl = impl
+        self._scalar = impl == "scalar"
         self.episode_steps = p.episode_steps
         self.delay = p.delay
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32)
@@ -220,14 +221,12 @@ class NumpyStructuralEnv(_Base):
             self._gx0 = ground_x[:, 0].tolist()
             self._gx1 = ground_x[:, 1].tolist()
             self._ox = [tuple(r) for r in self._out_x.tolist()]
-            self.step = self._step_scalar  # an instance attribute: no dispatch on the hot path
         else:
             self._phi = p.phi.copy()
             self._gamma_f = p.gamma_f.copy()
             self._ground_x = ground_x
             self._x = np.zeros(2 * p.n_dof)
             self._tmp = np.zeros(2 * p.n_dof)
-            self.step = self._step_numpy
         self._needs_reset = True
 
     # -- reset ---------------------------------------------------------------------------------
@@ -238,7 +237,7 @@ class NumpyStructuralEnv(_Base):
         self._up0 = 0.0  # monitored displacement one and two steps ago
         self._up1 = 0.0
         self._line = collections.deque((0.0,) * self.delay, maxlen=self.delay) if self.delay else None
-        if self.impl == "scalar":
+        if self._scalar:
             self._x0 = 0.0
             self._x1 = 0.0
         else:
@@ -255,9 +254,9 @@ class NumpyStructuralEnv(_Base):
     def _not_reset(self, action):
         raise RuntimeError("call reset() before step()")
 
-    # -- step (scalar: SDOF, Python floats) ----------------------------------------------------
+    # -- step ----------------------------------------------------------------------------------
 
-    def _step_scalar(self, action):
+    def step(self, action):
         if self._needs_reset:
             self._not_reset(action)
         commanded = self._levels[action]
@@ -269,55 +268,31 @@ class NumpyStructuralEnv(_Base):
             line.append(commanded)
         t = self._t
         tt = t if t < self.episode_steps else self.episode_steps - 1
-        x0, x1 = self._x0, self._x1
-        n0 = self._p00 * x0 + self._p01 * x1 + self._gf0 * applied + self._gx0[tt]
-        n1 = self._p10 * x0 + self._p11 * x1 + self._gf1 * applied + self._gx1[tt]
-        self._x0, self._x1 = n0, n1
-        ag = self._ag_end[tt]
-        (ou0, ou1), (ov0, ov1), (oa0, oa1) = self._ox
-        of, og = self._out_f, self._out_g
-        u = ou0 * n0 + ou1 * n1 + of[0] * applied + og[0] * ag
-        v = ov0 * n0 + ov1 * n1 + of[1] * applied + og[1] * ag
-        a = oa0 * n0 + oa1 * n1 + of[2] * applied + og[2] * ag
-        up0, up1 = x0, self._up0  # x[monitored] before the step, and the one before it
-        self._up0, self._up1 = up0, up1
-        t += 1
-        self._t = t
-        w, rmax = self._w, self._rmax
-        reward = (w[0] * (1.0 - abs(u) / rmax[0]) + w[1] * (1.0 - abs(v) / rmax[1])
-                  + w[2] * (1.0 - abs(a) / rmax[2])
-                  - self._pen * abs(commanded if self._pen_cmd else applied))
-        s = self._scale
-        obs = np.array((u / s[0], up0 / s[1], up1 / s[2], v / s[3], a / s[4], ag / s[5]), dtype=np.float32)
-        return obs, reward, False, t >= self.episode_steps, {"force_applied": applied, "force_commanded": commanded}
-
-    # -- step (numpy: any n_dof) ---------------------------------------------------------------
-
-    def _step_numpy(self, action):
-        if self._needs_reset:
-            self._not_reset(action)
-        commanded = self._levels[action]
-        line = self._line
-        if line is None:
-            applied = commanded
-        else:
-            applied = line[0]
-            line.append(commanded)
-        t = self._t
-        tt = t if t < self.episode_steps else self.episode_steps - 1
-        x, tmp = self._x, self._tmp
-        up0 = float(x[self._m])
-        np.matmul(self._phi, x, out=tmp)
-        tmp += self._gamma_f * applied
-        tmp += self._ground_x[tt]
-        x[:] = tmp
         ag = self._ag_end[tt]
         of, og = self._out_f, self._out_g
-        u, v, a = (self._out_x @ x).tolist()
-        u += of[0] * applied + og[0] * ag
-        v += of[1] * applied + og[1] * ag
-        a += of[2] * applied + og[2] * ag
-        up1 = self._up0
+        # The state update and the monitored floor's responses: the only part the two impls do differently.
+        if self._scalar:  # SDOF, Python floats
+            x0, x1 = self._x0, self._x1
+            n0 = self._p00 * x0 + self._p01 * x1 + self._gf0 * applied + self._gx0[tt]
+            n1 = self._p10 * x0 + self._p11 * x1 + self._gf1 * applied + self._gx1[tt]
+            self._x0, self._x1 = n0, n1
+            (ou0, ou1), (ov0, ov1), (oa0, oa1) = self._ox
+            u = ou0 * n0 + ou1 * n1 + of[0] * applied + og[0] * ag
+            v = ov0 * n0 + ov1 * n1 + of[1] * applied + og[1] * ag
+            a = oa0 * n0 + oa1 * n1 + of[2] * applied + og[2] * ag
+            up0 = x0  # x[monitored] before the step
+        else:  # any n_dof, NumPy mat-vecs on preallocated arrays
+            x, tmp = self._x, self._tmp
+            up0 = float(x[self._m])
+            np.matmul(self._phi, x, out=tmp)
+            tmp += self._gamma_f * applied
+            tmp += self._ground_x[tt]
+            x[:] = tmp
+            u, v, a = (self._out_x @ x).tolist()
+            u += of[0] * applied + og[0] * ag
+            v += of[1] * applied + og[1] * ag
+            a += of[2] * applied + og[2] * ag
+        up1 = self._up0  # and the one before it
         self._up0, self._up1 = up0, up1
         t += 1
         self._t = t
@@ -491,7 +466,13 @@ def main(argv=None) -> dict:
     import argparse
     import json
     import os
+    import sys
     from pathlib import Path
+
+    here = str(Path(__file__).resolve().parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    from _provenance import provenance
 
     ap = argparse.ArgumentParser(description="SB3 DQN on the NumPy env copy vs on the JAX adapter, side by side")
     ap.add_argument("--delay", type=float, default=5.0, help="delay [s] (default 5)")
@@ -512,7 +493,8 @@ def main(argv=None) -> dict:
 
     config = EnvConfig(episode_steps=args.episode_steps, d_max_steps=args.d_max_steps)
     hp = host_params(make_params(preset("paper_matched"), default_motion(), config, delay_s=args.delay))
-    result = {"settings": vars(args), "versions": _versions(), "loadavg_start": list(os.getloadavg())}
+    result = {"provenance": provenance(), "settings": vars(args), "versions": _versions(),
+              "loadavg_start": list(os.getloadavg())}
 
     cases = [("numpy", "scalar", False), ("numpy", "numpy", False), ("jax_adapter", "auto", False),
              ("numpy", "scalar", True), ("jax_adapter", "auto", True)]
@@ -520,10 +502,15 @@ def main(argv=None) -> dict:
     for _ in range(args.rounds):
         for c in cases:
             kind, impl, vec = c
-            rates[c].append(bench_env_only(hp, args.env_steps, kind, impl=impl, through_vecenv=vec)["env_steps_per_s"])
+            r = bench_env_only(hp, args.env_steps, kind, impl=impl, through_vecenv=vec)
+            if "env_steps_per_s" in r:  # the DummyVecEnv cases need stable-baselines3
+                rates[c].append(r["env_steps_per_s"])
     result["env_only"] = []
     print(f"env only ({args.env_steps} random-action steps, best / median of {args.rounds} rounds):")
     for (kind, impl, vec), r in rates.items():
+        if not r:
+            print(f"  {kind} via DummyVecEnv+Monitor: skipped (stable-baselines3 not installed)")
+            continue
         row = {"env_kind": kind, "impl": impl if kind == "numpy" else None, "through_vecenv": vec,
                "env_steps_per_s_best": max(r), "env_steps_per_s_median": float(np.median(r)),
                "us_per_step_best": 1e6 / max(r)}
