@@ -137,11 +137,46 @@ def test_action_pytrees_and_bad_delays():
         DelayedAction(env, -1, noop_action=0)
     assert wrapper.action_space(wrapper.params(1)).n == 2
     # A pytree action: the line holds every leaf, and they come out delayed together.
-    from jaxrl_delay.envs import gymnax_delay
+    from jaxrl_delay.envs import delay as delay_line
 
-    line = gymnax_delay._ring({"a": jnp.int32(0), "b": jnp.zeros(2)}, 2)
-    line, head = gymnax_delay._push(line, jnp.int32(0), {"a": jnp.int32(5), "b": jnp.ones(2)}, 2)
-    got = gymnax_delay._read(line, head, 1, 2)
+    line = delay_line.full(2, {"a": jnp.int32(0), "b": jnp.zeros(2)})
+    line = delay_line.push(line, {"a": jnp.int32(5), "b": jnp.ones(2)})
+    got = delay_line.read(line, 1)
     assert int(got["a"]) == 0 and np.all(np.asarray(got["b"]) == 0)
-    got = gymnax_delay._read(line, head, 0, 2)
+    got = delay_line.read(line, 0)
     assert int(got["a"]) == 5 and np.all(np.asarray(got["b"]) == 1)
+
+
+def test_pending_pytrees_keep_their_dtypes_and_pad_with_the_fill():
+    """The one ring buffer's pending read, as the augmented state uses it: soonest first, padded
+    with the fill (here a noop pytree) beyond the delay, integer leaves still integers."""
+    from jaxrl_delay.envs import delay as delay_line
+
+    line = delay_line.full(4, {"a": jnp.int32(-1), "b": jnp.zeros(2)})
+    for t in (1, 2, 3):
+        line = delay_line.push(line, {"a": jnp.int32(t), "b": jnp.full(2, 10.0 * t)})
+    assert delay_line.size(line) == 5
+    got = delay_line.pending(line, 2, fill={"a": jnp.int32(7), "b": jnp.full(2, -3.0)})
+    assert got["a"].dtype == jnp.int32 and got["b"].shape == (4, 2)
+    np.testing.assert_array_equal(np.asarray(got["a"]), [2, 3, 7, 7])
+    np.testing.assert_array_equal(np.asarray(got["b"]), [[20, 20], [30, 30], [-3, -3], [-3, -3]])
+    # One scalar fill pads every leaf; a delay past what was pushed reads the line's initial value.
+    got = delay_line.pending(line, 4)
+    np.testing.assert_array_equal(np.asarray(got["a"]), [-1, 1, 2, 3])
+    np.testing.assert_array_equal(np.asarray(delay_line.in_flight(line, 2)), [True, True, False, False])
+    # The delay is traced: one program reads every delay.
+    by_delay = jax.jit(jax.vmap(lambda d: delay_line.pending(line, d, fill=0)["a"]))(jnp.arange(5))
+    np.testing.assert_array_equal(np.asarray(by_delay), [[0, 0, 0, 0], [3, 0, 0, 0], [2, 3, 0, 0],
+                                                         [1, 2, 3, 0], [-1, 1, 2, 3]])
+
+
+def test_pending_actions_beyond_the_delay_are_the_noop():
+    env, env_params = gymnax.make("CartPole-v1")
+    wrapper = DelayedAction(env, 4, noop_action=jnp.int32(1))
+    params = wrapper.params(2, env_params)
+    _, state = wrapper.reset(jax.random.PRNGKey(0), params)
+    for a, k in zip([0, 0, 0], jax.random.split(jax.random.PRNGKey(1), 3)):
+        _, state, *_ = wrapper.step(k, state, jnp.int32(a), params)
+    values, in_flight = wrapper.pending(state, params)
+    np.testing.assert_array_equal(np.asarray(values), [0, 0, 1, 1])
+    np.testing.assert_array_equal(np.asarray(in_flight), [True, True, False, False])

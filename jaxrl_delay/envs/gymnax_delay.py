@@ -21,6 +21,9 @@ Neither wrapper draws random numbers: the inner env gets exactly the keys it wou
 (gymnax's ``step`` splits its key into the step's and the auto-reset's, and both wrappers pass
 them through), and an auto-reset starts an empty delay line.
 
+Both keep their line in :mod:`jaxrl_delay.envs.delay`, the ring buffer the structural env uses
+too, so one implementation decides what "delayed by d steps" means everywhere.
+
 Hand-written rather than taken from ``delayed_env_wrapper``: that wrapper sizes its buffer by the
 delay itself (a static shape, so delays cannot vmap), hard-codes CartPole's observation bounds,
 and returns all-ones observations while its buffer fills.
@@ -35,6 +38,8 @@ import jax.numpy as jnp
 from flax import struct
 from gymnax.environments import environment, spaces
 
+from . import delay as delay_line
+
 
 @struct.dataclass
 class DelayedParams:
@@ -45,23 +50,8 @@ class DelayedParams:
 @struct.dataclass
 class DelayedState:
     inner: Any  # the wrapped env's state
-    line: Any  # (d_max + 1, ...) ring of actions or observations (a pytree)
-    head: jnp.ndarray  # int32 index of the newest entry
+    line: delay_line.DelayLine  # the last d_max + 1 actions or observations (any pytree)
     time: jnp.ndarray  # int32 steps in this episode
-
-
-def _ring(value, d_max: int):
-    return jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (d_max + 1,) + jnp.shape(x)), value)
-
-
-def _push(line, head, value, d_max: int):
-    head = (head + 1) % (d_max + 1)
-    return jax.tree.map(lambda buf, x: buf.at[head].set(x), line, value), head
-
-
-def _read(line, head, lag, d_max: int):
-    """The entry pushed ``lag`` pushes ago (0 = the newest)."""
-    return jax.tree.map(lambda buf: buf[(head - lag) % (d_max + 1)], line)
 
 
 class _Delayed(environment.Environment):
@@ -122,32 +112,36 @@ class DelayedAction(_Delayed):
 
     def reset_env(self, key, params: DelayedParams):
         obs, inner = self.env.reset_env(key, params.inner)
-        state = DelayedState(inner=inner, line=_ring(self.noop_at(0), self.d_max), head=jnp.zeros((), jnp.int32),
+        state = DelayedState(inner=inner, line=delay_line.full(self.d_max, self.noop_at(0)),
                              time=jnp.zeros((), jnp.int32))
         return self._observe(obs, state, params), state
 
     def step_env(self, key, state: DelayedState, action, params: DelayedParams):
-        line, head = _push(state.line, state.head, action, self.d_max)
+        line = delay_line.push(state.line, action)
         # Before `delay` actions were chosen this episode, the line still holds the noop there.
-        applied = _read(line, head, params.delay, self.d_max)
+        applied = delay_line.read(line, params.delay)
         if self.noop_cycle:
             filling = state.time < params.delay
             applied = jax.tree.map(lambda a, n: jnp.where(filling, n, a), applied, self.noop_at(state.time))
         obs, inner, reward, terminated, info = self.env.step_env(key, state.inner, applied, params.inner)
-        state = DelayedState(inner=inner, line=line, head=head, time=state.time + 1)
+        state = DelayedState(inner=inner, line=line, time=state.time + 1)
         return self._observe(obs, state, params), state, reward, terminated, {**info, "applied_action": applied}
 
     def pending(self, state: DelayedState, params: DelayedParams):
-        """The actions in flight, soonest first: entry j acts j + 1 steps from now (j < delay);
-        entries j >= delay repeat the noop (nothing is in flight that far)."""
+        """``(actions, in_flight)``: the actions in flight, soonest first, entry j acting j + 1
+        steps from now where ``in_flight[j]`` (j < delay); entries j >= delay are padding, the
+        noop (with ``noop_cycle``, the noop whose turn that step would be)."""
+        if not self.noop_cycle:
+            return delay_line.pending(state.line, params.delay, fill=self.noop_action), \
+                delay_line.in_flight(state.line, params.delay)
         j = jnp.arange(self.d_max)
-        lag = params.delay - 1 - j
-        values = jax.tree.map(lambda buf: buf[(state.head - lag) % (self.d_max + 1)], state.line)
-        if self.noop_cycle:  # the fill's later noops are in flight too, in their turn
-            filling = state.time + j < params.delay
-            values = jax.tree.map(lambda v, n: jnp.where(filling.reshape((-1,) + (1,) * (v.ndim - 1)), n, v),
-                                  values, jax.vmap(self.noop_at)(state.time + j))
-        return values, j < params.delay
+        noops = jax.vmap(self.noop_at)(state.time + j)
+        values = delay_line.pending(state.line, params.delay, fill=noops)
+        # The line holds noop_at(0) where nothing was chosen yet; the fill's later noops act in turn.
+        filling = state.time + j < params.delay
+        values = jax.tree.map(lambda v, n: jnp.where(filling.reshape((-1,) + (1,) * (v.ndim - 1)), n, v),
+                              values, noops)
+        return values, delay_line.in_flight(state.line, params.delay)
 
     def _observe(self, obs, state: DelayedState, params: DelayedParams):
         if not self.augment:
@@ -171,15 +165,14 @@ class DelayedObservation(_Delayed):
 
     def reset_env(self, key, params: DelayedParams):
         obs, inner = self.env.reset_env(key, params.inner)
-        state = DelayedState(inner=inner, line=_ring(obs, self.d_max), head=jnp.zeros((), jnp.int32),
-                             time=jnp.zeros((), jnp.int32))
+        state = DelayedState(inner=inner, line=delay_line.full(self.d_max, obs), time=jnp.zeros((), jnp.int32))
         return obs, state
 
     def step_env(self, key, state: DelayedState, action, params: DelayedParams):
         obs, inner, reward, terminated, info = self.env.step_env(key, state.inner, action, params.inner)
-        line, head = _push(state.line, state.head, obs, self.d_max)
-        state = DelayedState(inner=inner, line=line, head=head, time=state.time + 1)
-        return _read(line, head, params.delay, self.d_max), state, reward, terminated, {**info, "current_observation": obs}
+        line = delay_line.push(state.line, obs)
+        state = DelayedState(inner=inner, line=line, time=state.time + 1)
+        return delay_line.read(line, params.delay), state, reward, terminated, {**info, "current_observation": obs}
 
     def observation_space(self, params: DelayedParams | None = None):
         return self.env.observation_space(self.env.default_params if params is None else params.inner)
