@@ -59,3 +59,20 @@ def test_curve_report_reads_every_number_from_the_runs(tmp_path):
     assert [float(r["mean"]) for r in clair] == pytest.approx([100 * (1 - (0.1 + d / 20)) for d in DELAYS], rel=1e-3)
     finals = [r for r in table if r["column"] == "final" and r["protocol"] == "in_sample"]
     assert [float(r["mean"]) for r in finals] == pytest.approx([91, 61, 11, -39], rel=1e-3)
+
+
+def test_the_report_is_rendered_from_run_folders_only(tmp_path):
+    """The command line and the study configs' Hydra callback render the folders they are given;
+    the report's command runs the configs (sweeps/delay_curve_*.yaml) and then renders."""
+    from omegaconf import OmegaConf
+
+    (tmp_path / "in_sample").mkdir()
+    results = fake_results("in_sample", {"one_step": [90, 60, 10, -40]})
+    (tmp_path / "in_sample" / "results.json").write_text(json.dumps(results))
+    delay_curve.main([str(tmp_path)])
+    md = (tmp_path / "delay_curve.md").read_text()
+    assert f"--config-name $(basename $c .yaml) hydra.sweep.dir={tmp_path}; done; " in md
+    assert f"python -m jaxrl_delay.analysis.delay_curve {tmp_path}` (finished jobs are read, not rerun)" in md
+    (tmp_path / "delay_curve.md").unlink()
+    delay_curve.Report().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": str(tmp_path)}}}))
+    assert (tmp_path / "delay_curve.md").read_text() == md

@@ -4,7 +4,8 @@
     physics               < envs < learn, baselines (siblings) < run < analysis
     __init__, __main__    the facade and the command line, above everything
 
-``analysis`` reads results files only, so it never imports jax (or flax, optax).
+``analysis`` reads results files only, so it never imports jax (or flax, optax), nor subprocess (it
+starts no job).
 """
 
 from __future__ import annotations
@@ -77,6 +78,15 @@ def upward_imports(module: str, names) -> list[str]:
 def test_analysis_and_the_foundation_never_import_jax(path):
     roots = {name.split(".")[0] for name in imports(path)}
     assert not roots & JAX, f"{path.name} imports {sorted(roots & JAX)}"
+
+
+@pytest.mark.parametrize("path", [p for p in SOURCES if layer_of("jaxrl_delay." + ".".join(
+    p.relative_to(PACKAGE).with_suffix("").parts)) == "analysis"], ids=lambda p: p.name)
+def test_analysis_never_starts_a_job(path):
+    """The analysis layer reads finished run folders and renders reports; the jobs are Hydra configs
+    (sweeps/), run by ``python -m jaxrl_delay -m``, never by a subprocess of the analysis."""
+    roots = {name.split(".")[0] for name in imports(path)}
+    assert "subprocess" not in roots, f"{path.name} imports subprocess"
 
 
 def test_the_checker_sees_a_violation():

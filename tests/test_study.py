@@ -1,28 +1,26 @@
-"""The study orchestrator: its parts are valid configs, and its report pairs runs by seed across jobs."""
+"""The study: its parts are valid configs (sweeps/study_*.yaml and the delay curve's and the safe
+learner's configs), and its report, read from finished run folders only, pairs runs by seed across jobs."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.stats
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
+from test_study_configs import compose_job
 
 from jaxrl_delay.analysis import report, study
-from jaxrl_delay.run.config import check_known_keys, register, validate
+from jaxrl_delay.run.config import check_known_keys
 
-ROOT = Path(__file__).resolve().parents[1]
 METRICS = ("peak_displacement", "peak_velocity", "peak_relative_acceleration")
 
 
 @pytest.fixture(scope="module")
-def composed_parts():
-    register()
-    spec = study.parts(seeds=10, episodes=400)
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfgs = {name: compose(config_name="config", overrides=part["overrides"]) for name, part in spec.items()}
-    return spec, cfgs
+def composed_parts(tmp_path_factory):
+    """Each part's description (no run folder: its overrides are its config's) and the job config
+    its config runs."""
+    spec = study.resolved_parts(tmp_path_factory.mktemp("no_runs") / "study", study.PARTS)
+    return spec, {name: compose_job(part["config"]) for name, part in spec.items()}
 
 
 def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
@@ -30,7 +28,6 @@ def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
     for name, cfg in cfgs.items():
         check_known_keys(cfg)
         obj = OmegaConf.to_object(cfg)
-        validate(obj)
         # The delay curve's parts keep its own protocol (5 seeds); every other part has the study's 10.
         assert list(obj.grid.seeds) == list(range(5 if "curve" in spec[name] else 10)), name
         assert obj.train.episodes == 400, name
@@ -109,7 +106,6 @@ def test_paired_across_compares_with_a_named_reference_method():
 
 
 def test_study_report_collects_finished_parts_and_names_missing_ones(tmp_path):
-    spec = study.parts(seeds=4, episodes=7)
     seeds = [0, 1, 2, 3]
     default = {("one_step", 0.0): {s: 0.010 + 0.001 * s for s in seeds},
                ("filtered", 0.0): {s: 0.020 + 0.001 * s for s in seeds}}
@@ -117,7 +113,7 @@ def test_study_report_collects_finished_parts_and_names_missing_ones(tmp_path):
     for name, per_seed in (("methods", default), ("ablation_p05", ablated)):
         (tmp_path / name).mkdir()
         (tmp_path / name / "results.json").write_text(json.dumps(fake_results(per_seed, seeds)))
-    text = study.write_study(tmp_path, spec).read_text()
+    text = study.write_study(tmp_path).read_text()
     assert "Measured wall time of all parts: 2.0 min" in text
     # The ablation row: filtered with p = 5 % against the default filtered run, +12.5 pp on every seed.
     (line,) = [ln for ln in text.splitlines() if ln.startswith("| p05 | filter threshold p = 5 %")]
@@ -127,3 +123,38 @@ def test_study_report_collects_finished_parts_and_names_missing_ones(tmp_path):
     assert "| -12.5 [-12.5, -12.5] | 0.125 |" in line
     assert "not run yet (no results.json)" in text.split("### delay_aware")[1].split("###")[0]
     assert "filtered DQN (paper: enhanced)" in text
+
+
+def test_the_report_reads_the_parts_where_the_study_configs_write_them(tmp_path):
+    """multirun/study/<part> for the study's own parts, multirun/delay_curve/<job> and
+    multirun/safe_learner/<job> for the others; the overrides shown are those the job was launched
+    with (Hydra's .hydra/overrides.yaml), the held-out record list as the records the run used."""
+    seeds = [0, 1, 2]
+    runs = {("one_step", 5.0): {s: 0.01 for s in seeds}}
+    out = tmp_path / "multirun" / "study"
+    for folder in (out / "methods", tmp_path / "multirun" / "delay_curve" / "in_sample"):
+        (folder / ".hydra").mkdir(parents=True)
+        (folder / "results.json").write_text(json.dumps(fake_results(runs, seeds)))
+    (out / "methods" / ".hydra" / "overrides.yaml").write_text(OmegaConf.to_yaml(
+        ["experiment=paper_matched", "train.episodes=50", "+held_out=trained_on_lucerne260", "name=methods"]))
+    (out / "methods" / "config_resolved.yaml").write_text("eval:\n  records: [/r/A.AT2, /r/B.AT2]\n")
+    (out / "methods" / "fig_responses.png").write_bytes(b"png")
+    study.main([str(out)])
+    text = (out / "study.md").read_text()
+    methods = text.split("### methods")[1].split("###")[0]
+    assert "Overrides: `experiment=paper_matched train.episodes=50 eval.records=[/r/A.AT2,/r/B.AT2]`." in methods
+    assert "](methods/results.md)" in methods and "](methods/fig_responses.png)" in methods
+    curve = text.split("### delay_curve_in_sample\n")[1].split("###")[0]
+    assert "](../delay_curve/in_sample/results.md)" in curve
+    # A part with no run folder is described from its config (sweeps/study_ablation_p05.yaml).
+    assert "_filter threshold p = 5 % (400 target syncs over 400 episodes)_" in text
+    assert "not run yet (no results.json)" in text.split("### delay_aware")[1].split("###")[0]
+    # Nothing is run: the report's command runs the study configs, then renders this report.
+    assert "--config-name $(basename $c .yaml) hydra.sweep.dir=" in text
+    assert "python -m jaxrl_delay.analysis.study " in text
+
+
+def test_the_command_line_renders_only_folders_that_exist(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        study.main([str(tmp_path / "missing")])
+    assert "not a folder" in capsys.readouterr().err

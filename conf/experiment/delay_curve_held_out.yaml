@@ -2,6 +2,7 @@
 # The delay curve, held out: trained on a fresh synthetic motion every episode, scored on three real
 # records never used in training or selection. Same delays, methods and seeds as experiment=delay_curve.
 defaults:
+  - /held_out: trained_on_synthetic  # eval.records: conf/held_out/trained_on_synthetic.yaml
   - override /agent: delay_curve  # agent=X on the command line still wins
   - override /structure: paper_matched
   - override /ground_motion: synthetic
@@ -13,7 +14,3 @@ grid:
 train: {episodes: 400}
 eval:
   lqr: false
-  records:
-    - ${records:}/RSN879_LANDERS_LCN260.AT2
-    - ${records:}/RSN879_LANDERS_LCN345.AT2
-    - ${records:}/RSN6_IMPVALL.I_I-ELC180.AT2

@@ -1,44 +1,99 @@
 """The delay curve: how much each learner controls at each delay from 0 to 10 s, between the bounds.
 
-``python -m jaxrl_delay.analysis.delay_curve [--seeds N] [--episodes N] [--out DIR]`` runs four
-``python -m jaxrl_delay`` jobs in ``DIR/<job>/`` (each checkpoints, resumes and is never recomputed
-once finished):
+Its four jobs are Hydra configs, ``sweeps/delay_curve_<job>.yaml`` (one job each, run with
+``python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve_<job>``; see
+``sweeps/README.md``), which write ``multirun/delay_curve/<job>/``:
 
 * ``in_sample``: ``experiment=delay_curve`` (paper_matched, trained and scored on Lucerne 260),
   one-step, delay-shifted n-step and filtered DQN, all delays in one program;
 * ``in_sample_predicted``: the same with ``agent=delay_predicted`` (the predicted-state learner
   observes two more inputs, so it is its own program);
 * ``held_out`` and ``held_out_predicted``: ``experiment=delay_curve_held_out`` (trained on a fresh
-  synthetic motion every episode, scored on three real records never used in training);
+  synthetic motion every episode, scored on three real records never used in training).
 
-then writes ``DIR/delay_curve.md``, ``DIR/delay_curve.csv`` and ``DIR/delay_curve.png`` from the
-jobs' ``results.json`` files only: every number is read from the runs.
+``python -m jaxrl_delay.analysis.delay_curve [FOLDER ...]`` (default: ``multirun/delay_curve`` and the
+archived ``docs/delay_curve``, where they exist) runs nothing: it writes ``FOLDER/delay_curve.md``,
+``FOLDER/delay_curve.csv`` and ``FOLDER/delay_curve.png`` from the jobs' ``results.json`` files only,
+so every number is read from the runs. The configs' Hydra callback (:class:`Report`) does the same
+when a multirun of them ends.
 
 Held-out numbers are means over the held-out records of each seed's improvement, then over seeds.
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import json
+import os
 from pathlib import Path
 
 import numpy as np
+from hydra.experimental.callback import Callback
 
 from .. import stats
 from ..files import write_text_atomic
 from . import report
-from .jobs import job_parser, run_jobs
 
-JOBS = {
-    "in_sample": ["experiment=delay_curve"],
-    "in_sample_predicted": ["experiment=delay_curve", "agent=delay_predicted"],
-    "held_out": ["experiment=delay_curve_held_out"],
-    "held_out_predicted": ["experiment=delay_curve_held_out", "agent=delay_predicted"],
-}
+ROOT = Path(__file__).resolve().parents[2]  # the repository (analysis/ -> jaxrl_delay/ -> root)
+# The jobs' folders; job X is run by sweeps/delay_curve_X.yaml.
+JOBS = ("in_sample", "in_sample_predicted", "held_out", "held_out_predicted")
 LABELS = {"one_step": "one-step DQN", "delay_shifted": "delay-shifted n-step DQN", "filtered": "filtered DQN",
           "predicted": "predicted-state DQN (one-step)"}
+
+
+def shown(path: Path) -> str:
+    """``path`` as a command run from the repository root spells it."""
+    path = Path(os.path.abspath(path))
+    return os.path.relpath(path, ROOT) if path.is_relative_to(ROOT) else str(path)
+
+
+def default_folders(study: str) -> list[Path]:
+    """The folder a study's configs write (``multirun/<study>``) and its archived run (``docs/<study>``),
+    those that exist."""
+    return [p for p in (ROOT / "multirun" / study, ROOT / "docs" / study) if p.is_dir()]
+
+
+def regenerate_command(module: str, jobs: dict[str, Path], report_args: str) -> str:
+    """The shell line that runs every job of the studies in ``jobs`` (``{config prefix: the folder its
+    jobs write}``; finished jobs are read, not rerun) and then renders ``module``'s report."""
+    loops = [f"for c in sweeps/{prefix}_*.yaml; do python -m jaxrl_delay -m --config-dir sweeps --config-name "
+             f"$(basename $c .yaml) hydra.sweep.dir={shown(folder)}; done" for prefix, folder in jobs.items()]
+    return "; ".join([*loops, f"python -m jaxrl_delay.analysis.{module} {report_args}"])
+
+
+def folders_parser(description: str, study: str) -> argparse.ArgumentParser:
+    """The command line shared by the report renderers: the run folders to render."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("folders", nargs="*", type=Path,
+                    help=f"run folders (default: multirun/{study} and docs/{study}, where they exist)")
+    return ap
+
+
+def parse_folders(ap: argparse.ArgumentParser, argv, study: str):
+    args = ap.parse_args(argv)
+    args.folders = args.folders or default_folders(study)
+    if not args.folders:
+        ap.error(f"no run folder: neither multirun/{study} nor docs/{study} exists (sweeps/README.md runs the jobs)")
+    for folder in args.folders:
+        if not folder.is_dir():
+            ap.error(f"{folder}: not a folder")
+    return args
+
+
+class ReportCallback(Callback):
+    """A Hydra callback that renders a report into the sweep folder when a multirun ends (it reads
+    the finished jobs only). Subclasses set :meth:`render`."""
+
+    def render(self, folder: Path) -> Path:
+        raise NotImplementedError
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        try:
+            print(f"report: {self.render(Path(config.hydra.sweep.dir))}")
+        except (OSError, KeyError, ValueError) as err:
+            print(f"report not written: {err!r}")
 
 
 def _improvement(block: dict, column: str, index) -> np.ndarray:
@@ -241,11 +296,22 @@ def write_curve(out: Path, command: str | None = None) -> Path:
     return path
 
 
+def command(folder: Path) -> str:
+    """The line that regenerates ``folder``'s jobs and report."""
+    return regenerate_command("delay_curve", {"delay_curve": folder}, shown(folder))
+
+
+class Report(ReportCallback):
+    """Renders ``delay_curve.md`` when a multirun of ``sweeps/delay_curve_*.yaml`` ends."""
+
+    def render(self, folder: Path) -> Path:
+        return write_curve(folder, command(folder))
+
+
 def main(argv=None):
-    ap = job_parser(__doc__.splitlines()[0], "delay_curve", JOBS, seeds=5)
-    args = ap.parse_args(argv)
-    out, command = run_jobs(ap, args, JOBS, "jaxrl_delay.analysis.delay_curve")
-    print(f"report: {write_curve(out, command)}")
+    args = parse_folders(folders_parser(__doc__.splitlines()[0], "delay_curve"), argv, "delay_curve")
+    for folder in args.folders:
+        print(f"report: {write_curve(folder, command(folder))}")
 
 
 if __name__ == "__main__":

@@ -1,17 +1,20 @@
 """The safe learner (``agent=safe``) along the delay curve, against the issue's goals and levers.
 
-``python -m jaxrl_delay.analysis.safe_learner [--seeds N] [--episodes N] [--out DIR] [--curve DIR]``
-runs two ``python -m jaxrl_delay`` jobs in ``DIR/<job>/`` (each checkpoints, resumes and is never
-recomputed once finished):
+Its two jobs are Hydra configs, ``sweeps/safe_learner_<job>.yaml`` (one job each, run with
+``python -m jaxrl_delay -m --config-dir sweeps --config-name safe_learner_<job>``; see
+``sweeps/README.md``), which write ``multirun/safe_learner/<job>/``:
 
 * ``held_out``: ``experiment=delay_curve_held_out agent=safe``, with the delay-shifted target beside
   the one-step one (a lever): trained on a fresh synthetic motion every episode, scored on three
   real records, at the curve's eleven delays;
-* ``in_sample_0s``: ``experiment=delay_curve agent=safe`` at 0 s: trained and scored on Lucerne 260;
+* ``in_sample_0s``: ``experiment=delay_curve agent=safe`` at 0 s: trained and scored on Lucerne 260.
 
-then writes ``DIR/safe_learner.md`` and ``DIR/safe_learner.png`` from their ``results.json`` (and,
-for the state lever, from the delay curve's ``held_out`` job in ``--curve``). Every number is read
-from the runs.
+``python -m jaxrl_delay.analysis.safe_learner [FOLDER ...] [--curve DIR]`` (default: ``multirun/safe_learner``
+and the archived ``docs/safe_learner``, where they exist) runs nothing: it writes ``FOLDER/safe_learner.md``
+and ``FOLDER/safe_learner.png`` from the jobs' ``results.json`` (and, for the state lever, from the delay
+curve's ``held_out`` job in ``--curve``, by default the ``delay_curve`` folder beside ``FOLDER``). Every
+number is read from the runs. The configs' Hydra callback (:class:`Report`) does the same when a
+multirun of them ends.
 
 The goals (final policies, held-out records, mean over seeds): no harm (mean at least -2 %, the
 lower end of the 95 % interval at least -5 %), within 5 points of the causal bound at every delay
@@ -28,12 +31,9 @@ import numpy as np
 from .. import stats
 from ..files import write_text_atomic
 from . import delay_curve, report
-from .jobs import ROOT, job_parser, run_jobs
+from .delay_curve import ReportCallback, folders_parser, parse_folders, regenerate_command, shown
 
-JOBS = {
-    "held_out": ["experiment=delay_curve_held_out", "agent=safe", "agent.methods=[one_step,delay_shifted]"],
-    "in_sample_0s": ["experiment=delay_curve", "agent=safe", "grid.delays=[0.0]"],
-}
+JOBS = ("held_out", "in_sample_0s")  # the jobs' folders; job X is run by sweeps/safe_learner_X.yaml
 LABELS = {"one_step": "safe, one-step target", "delay_shifted": "safe, delay-shifted target",
           "filtered": "safe, filtered target", "n_step": "safe, n-step target"}
 NO_HARM_MEAN, NO_HARM_LOW, NEAR_BOUND, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
@@ -230,13 +230,33 @@ def write_report(out: Path, curve_dir: Path | None, command: str | None = None) 
     return path
 
 
+def curve_folder(folder: Path) -> Path:
+    """The delay curve's folder beside ``folder`` (its ``held_out`` job is the state lever's base)."""
+    return folder.parent / "delay_curve"
+
+
+def command(folder: Path, curve_dir: Path) -> str:
+    """The line that regenerates ``folder``'s jobs and report."""
+    args = shown(folder) + ("" if curve_dir == curve_folder(folder) else f" --curve {shown(curve_dir)}")
+    return regenerate_command("safe_learner", {"safe_learner": folder}, args)
+
+
+class Report(ReportCallback):
+    """Renders ``safe_learner.md`` when a multirun of ``sweeps/safe_learner_*.yaml`` ends."""
+
+    def render(self, folder: Path) -> Path:
+        return write_report(folder, curve_folder(folder), command(folder, curve_folder(folder)))
+
+
 def main(argv=None):
-    ap = job_parser(__doc__.splitlines()[0], "safe_learner", JOBS, seeds=10)
-    ap.add_argument("--curve", default=str(ROOT / "docs" / "delay_curve"),
-                    help="the delay curve's folder (its held_out job is the base of the state lever)")
-    args = ap.parse_args(argv)
-    out, command = run_jobs(ap, args, JOBS, "jaxrl_delay.analysis.safe_learner")
-    print(f"report: {write_report(out, Path(args.curve), command)}")
+    ap = folders_parser(__doc__.splitlines()[0], "safe_learner")
+    ap.add_argument("--curve", type=Path, default=None,
+                    help="the delay curve's folder (its held_out job is the base of the state lever; "
+                         "default: the delay_curve folder beside each FOLDER)")
+    args = parse_folders(ap, argv, "safe_learner")
+    for folder in args.folders:
+        curve = args.curve or curve_folder(folder)
+        print(f"report: {write_report(folder, curve, command(folder, curve))}")
 
 
 if __name__ == "__main__":

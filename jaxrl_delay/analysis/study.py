@@ -1,18 +1,25 @@
 """A study: several experiments (programs of different shapes) and one report over all of them.
 
-``python -m jaxrl_delay.analysis.study [--episodes N] [--seeds N] [--out DIR] [--only PART ...]`` runs each
-part as its own ``python -m jaxrl_delay`` job in ``DIR/<part>/`` (so every part checkpoints,
-resumes and is never recomputed once finished), then writes ``DIR/study.md``:
+Each part is a Hydra config, ``sweeps/study_<part>.yaml`` (one job each, run with
+``python -m jaxrl_delay -m --config-dir sweeps --config-name study_<part>``; see ``sweeps/README.md``),
+which writes ``multirun/study/<part>/``; the delay curve's parts are the jobs of
+``sweeps/delay_curve_*.yaml`` and the safe learner's those of ``sweeps/safe_learner_*.yaml``.
+
+``python -m jaxrl_delay.analysis.study [FOLDER ...]`` (default: ``multirun/study`` and the archived
+``docs/study``, where they exist) runs nothing: it writes ``FOLDER/study.md`` from the parts' finished
+runs, each read from ``FOLDER/<part>/`` (the delay curve's and the safe learner's parts, where that
+folder does not exist, from ``delay_curve/<job>/`` and ``safe_learner/<job>/`` beside ``FOLDER``). The
+study configs' Hydra callback (:class:`Report`) does the same when a multirun of them ends. The report:
 
 * every controller on the paper's record in one table (uncontrolled peak, LQR with and without a
   predictor, one-step, n-step, delay-shifted, filtered and delay-aware DQN), with final, best of
   training and chance level;
-* the held-out records (trained on Lucerne 260 or on synthetic motions);
+* the held-out records (trained on Lucerne 260 or on synthetic motions: ``conf/held_out/``);
 * paired comparisons against one-step DQN, and best of training against the chance level;
 * each ablation against the default run of the same seeds;
-* each part's own table and figures, with its measured wall time;
-* the classic-control part (``classic_control/``): delayed CartPole-v1 and Acrobot-v1, gymnax grids
-  run by :mod:`jaxrl_delay.analysis.classic_control`.
+* each part's own table and figures, with its measured wall time and its overrides;
+* the classic-control part (``FOLDER/classic_control/``): delayed CartPole-v1 and Acrobot-v1, gymnax
+  grids read by :mod:`jaxrl_delay.analysis.classic_control`.
 
 Paired tests use the exact sign-flip permutation test (and Wilcoxon beside it), with Holm's
 correction within each family (one record's comparisons; one ablation's rows).
@@ -23,93 +30,117 @@ separate (ablations) or their shapes differ (the delay-aware learner observes 10
 
 from __future__ import annotations
 
-import argparse
 import json
+import os
 from pathlib import Path
 
+from omegaconf import OmegaConf
+
 from . import classic_control, delay_curve, report, safe_learner
-from .jobs import ROOT, _records_dir, add_bounds_to_part, run_part
+from .delay_curve import ROOT, ReportCallback, folders_parser, parse_folders, regenerate_command, shown
 
-CLASSIC_CONTROL = "classic_control"  # the part run by analysis/classic_control.py (gymnax grids)
+CLASSIC_CONTROL = "classic_control"  # the part read by analysis/classic_control.py (gymnax grids)
+
+# Each part: what it is (``about``), the config that runs it (``sweeps/<config>.yaml``: its overrides),
+# and how the report uses it. Ablations that change both learners run both; those that only touch the
+# filtered target run the filtered learner alone: its one-step partner would repeat the `methods`
+# part's run (random streams depend on the seed alone, train.run_key), so the report pairs it with
+# that run instead.
+PARTS: dict[str, dict] = {
+    "methods": {
+        "about": "paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
+                 "every learner that shares one program"},
+    "paper_structure": {
+        "about": "the structure exactly as the paper states it (T = 0.1 s, damping ratio 0.994), delay 0"},
+    "synthetic_training": {
+        "about": "held-out protocol: trained on a fresh synthetic motion every episode, scored on real records"},
+    "delay_aware": {
+        "about": "one-step DQN that observes the forces in flight (a separate program: 500 more inputs at 5 s). "
+                 "At delay 0 nothing is in flight; at 10 s it would observe 1000 more inputs and train about 16x "
+                 "slower than the plain learner on this CPU, so the study runs it at 5 s (delay_predicted covers "
+                 "10 s with 2 inputs)",
+        "method_label": "delay-aware DQN (one-step, observes the forces in flight)",
+        "against": {"part": "methods", "method": "one_step"}},
+    "delay_predicted": {
+        "about": "one-step DQN that observes the Smith predictor's state instead: the displacement and velocity "
+                 "the forces in flight will have produced when its own command first acts (2 more inputs)",
+        "method_label": "delay-aware DQN, predicted state (one-step, observes u, v predicted through the delay)",
+        "against": {"part": "methods", "method": "one_step"}},
+    "ablation_sync20": {"about": "the paper's slow target sync: 20 syncs over the run, as the paper's every 50 of "
+                                 "1000 episodes (its number of syncs, not its period), instead of every episode"},
+    "ablation_penalty_per_N": {"about": "the paper's literal force penalty, 0.005 per N"},
+    "ablation_no_penalty": {"about": "no force penalty"},
+    "ablation_unscaled": {"about": "target weights not divided by their sum (the paper's literal target)"},
+    "ablation_p05": {"about": "filter threshold p = 5 %"},
+    "ablation_p30": {"about": "filter threshold p = 30 %"},
+    "ablation_geometric_bootstrap": {"about": "gamma_(n+1) = 0.99^(n+1) instead of the filter value after the cut"},
+}
+for _name, _part in PARTS.items():
+    _part["config"] = f"study_{_name}"
+    if _name.startswith("ablation"):
+        _part["against"] = {"part": "methods"}
+# The delay curve (analysis/delay_curve.py): its four jobs, 11 delays from 0 to 10 s.
+PARTS.update({f"delay_curve_{job}": {"about": f"the delay curve, {job.replace('_', ' ')}: 11 delays from 0 to 10 s",
+                                     "curve": job, "config": f"delay_curve_{job}"} for job in delay_curve.JOBS})
+# The safe learner (analysis/safe_learner.py): agent=safe held out along the curve, and in-sample at 0 s.
+PARTS.update({f"safe_{job}": {"about": f"the safe learner (agent=safe), {job.replace('_', ' ')}", "safe": job,
+                              "config": f"safe_learner_{job}"} for job in safe_learner.JOBS})
+del _name, _part
 
 
-def parts(seeds: int, episodes: int, curve_seeds: int = 5) -> dict[str, dict]:
-    """Each part: overrides for ``python -m jaxrl_delay`` and a description. The delay curve's parts
-    run ``curve_seeds`` seeds (its own protocol: 11 delays x 4 learners, at least 5 seeds)."""
-    rec = _records_dir()
-    held_out = [str(rec / n) for n in ("RSN879_LANDERS_LCN345.AT2", "RSN6_IMPVALL.I_I-ELC180.AT2", "elCentro.AT2")]
-    seed_list = "[" + ",".join(str(s) for s in range(seeds)) + "]"
-    common = [f"grid.seeds={seed_list}", f"train.episodes={episodes}"]
-    held = "eval.records=[" + ",".join(held_out) + "]"
-    two_delays = "grid.delays=[0.0,5.0]"
-    # Ablations that change both learners run both; those that only touch the filtered target run the
-    # filtered learner alone: its one-step partner would repeat the `methods` part's run (random streams
-    # depend on the seed alone, train.run_key), so the report pairs it with that run instead.
-    both = ["experiment=paper_matched", *common, two_delays, "agent.methods=[one_step,filtered]", "eval.lqr=false"]
-    filtered_only = ["experiment=paper_matched", *common, two_delays, "agent.methods=[filtered]", "eval.lqr=false"]
-    spec = {
-        "methods": {
-            "about": "paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
-                  "every learner that shares one program",
-            "overrides": ["experiment=paper_matched", *common, "agent.methods=[one_step,n_step,delay_shifted,filtered]",
-                       held]},
-        "paper_structure": {
-            "about": "the structure exactly as the paper states it (T = 0.1 s, damping ratio 0.994), delay 0",
-            "overrides": ["experiment=paper", *common, "grid.delays=[0.0]", "agent.methods=[one_step,filtered]"]},
-        "synthetic_training": {
-            "about": "held-out protocol: trained on a fresh synthetic motion every episode, scored on real records",
-            "overrides": ["experiment=generalisation", *common, two_delays, "agent.methods=[one_step,filtered]"]},
-        "delay_aware": {
-            "about": "one-step DQN that observes the forces in flight (a separate program: 500 more inputs at 5 s). "
-                     "At delay 0 nothing is in flight; at 10 s it would observe 1000 more inputs and train about 16x "
-                     "slower than the plain learner on this CPU, so the study runs it at 5 s (delay_predicted covers "
-                     "10 s with 2 inputs)",
-            "overrides": ["experiment=paper_matched", *common, "agent=delay_aware",
-                          "grid.delays=[5.0]", held,
-                       "eval.lqr=false"],
-            "method_label": "delay-aware DQN (one-step, observes the forces in flight)",
-            "against": {"part": "methods", "method": "one_step"}},
-        "delay_predicted": {
-            "about": "one-step DQN that observes the Smith predictor's state instead: the displacement and velocity "
-                     "the forces in flight will have produced when its own command first acts (2 more inputs)",
-            "overrides": ["experiment=paper_matched", *common, "agent=delay_predicted",
-                          "grid.delays=[5.0,10.0]", held, "eval.lqr=false"],
-            "method_label": "delay-aware DQN, predicted state (one-step, observes u, v predicted through the delay)",
-            "against": {"part": "methods", "method": "one_step"}},
-        "ablation_sync20": {"about": "the paper's slow target sync: 20 syncs over the run, as the paper's every 50 of "
-                                     "1000 episodes (its number of syncs, not its period), instead of every episode",
-                            "overrides": [*both, f"agent.target_period_episodes={max(1, episodes // 20)}"],
-                            "against": {"part": "methods"}},
-        "ablation_penalty_per_N": {"about": "the paper's literal force penalty, 0.005 per N",
-                                       "overrides": [*both, "env.force_unit=N"], "against": {"part": "methods"}},
-        "ablation_no_penalty": {"about": "no force penalty", "overrides": [*both, "env.force_penalty=0.0"],
-                                    "against": {"part": "methods"}},
-        "ablation_unscaled": {"about": "target weights not divided by their sum (the paper's literal target)",
-                                  "overrides": [*filtered_only, "target.scaling=none"], "against": {"part": "methods"}},
-        "ablation_p05": {"about": "filter threshold p = 5 %", "overrides": [*filtered_only, "target.filter_threshold=0.05"],
-                             "against": {"part": "methods"}},
-        "ablation_p30": {"about": "filter threshold p = 30 %", "overrides": [*filtered_only, "target.filter_threshold=0.30"],
-                             "against": {"part": "methods"}},
-        "ablation_geometric_bootstrap": {"about": "gamma_(n+1) = 0.99^(n+1) instead of the filter value after the cut",
-                                             "overrides": [*filtered_only, "target.filter_bootstrap=geometric"],
-                                             "against": {"part": "methods"}},
-    }
-    for name, part in spec.items():
-        if name.startswith("ablation"):
-            period = next((int(o.split("=")[1]) for o in part["overrides"]
-                           if o.startswith("agent.target_period_episodes=")), 1)
-            part["about"] += f" ({episodes // period} target syncs over {episodes} episodes)"
-    # The delay curve (analysis/delay_curve.py): its four jobs, with the study's seeds and episodes.
-    curve_common = ["grid.seeds=[" + ",".join(str(s) for s in range(curve_seeds)) + "]", f"train.episodes={episodes}"]
-    for job, overrides in delay_curve.JOBS.items():
-        spec[f"delay_curve_{job}"] = {"about": f"the delay curve, {job.replace('_', ' ')}: 11 delays from 0 to 10 s, "
-                                               f"{curve_seeds} seeds",
-                                      "overrides": [*overrides, *curve_common], "curve": job}
-    # The safe learner (analysis/safe_learner.py): agent=safe held out along the curve, and in-sample at 0 s.
-    for job, overrides in safe_learner.JOBS.items():
-        spec[f"safe_{job}"] = {"about": f"the safe learner (agent=safe), {job.replace('_', ' ')}",
-                               "overrides": [*overrides, *common], "safe": job}
-    return spec
+def part_folder(out: Path, name: str, part: dict) -> Path:
+    """Where a part's run is: ``out/<part>``, or for the delay curve's and the safe learner's parts
+    (where that does not exist) their own study's folder beside ``out``."""
+    own = out / name
+    if own.exists():
+        return own
+    if "curve" in part:
+        return out.parent / "delay_curve" / part["curve"]
+    if "safe" in part:
+        return out.parent / "safe_learner" / part["safe"]
+    return own
+
+
+def _shown_override(item: str, folder: Path) -> str:
+    """An override as the report shows it: a held-out record list (``+held_out=X``) as the records
+    the run was scored on (its ``config_resolved.yaml``), as ``eval.records=[...]``."""
+    resolved = folder / "config_resolved.yaml"
+    if item.lstrip("+").startswith("held_out=") and resolved.exists():
+        return "eval.records=[" + ",".join(OmegaConf.load(resolved).eval.records) + "]"
+    return item
+
+
+def part_overrides(part: dict, folder: Path) -> list[str] | None:
+    """The part's overrides: those its run was launched with (``.hydra/overrides.yaml``, written by
+    Hydra), else its config's (``sweeps/<config>.yaml``); None where neither exists. The job's
+    ``name`` (its folder) is left out."""
+    launched = folder / ".hydra" / "overrides.yaml"
+    config = ROOT / "sweeps" / f"{part.get('config')}.yaml"
+    if launched.exists():
+        items = [str(o) for o in OmegaConf.load(launched)]
+    elif config.exists():
+        items = [f"{k}={v}" for k, v in OmegaConf.load(config).hydra.sweeper.params.items()]
+    else:
+        return None
+    return [_shown_override(o, folder) for o in items if not o.startswith("name=")]
+
+
+def _override(overrides: list[str] | None, key: str):
+    return next((o.split("=", 1)[1] for o in overrides or () if o.startswith(f"{key}=")), None)
+
+
+def _about(name: str, part: dict, overrides: list[str] | None) -> str:
+    """The part's description, with what its overrides fix: an ablation's number of target syncs, the
+    delay curve's number of seeds."""
+    about = part["about"]
+    episodes = _override(overrides, "train.episodes")
+    if name.startswith("ablation") and episodes:
+        period = int(_override(overrides, "agent.target_period_episodes") or 1)
+        about += f" ({int(episodes) // period} target syncs over {episodes} episodes)"
+    seeds = _override(overrides, "grid.seeds")
+    if "curve" in part and seeds:
+        about += f", {len(seeds.strip('[]').split(','))} seeds"
+    return about
 
 
 DELAY_AWARE = ("delay_aware", "delay_predicted")
@@ -250,8 +281,11 @@ def _winner_table(loaded: dict, spec: dict) -> list[str]:
 
 def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     wall = results["timings"]["total_s"]
+    folder = part["folder"]
+    link = Path(os.path.relpath(folder, out)).as_posix()  # `name` where the part's run is in `out`
+    overrides = f"Overrides: `{' '.join(part['overrides'])}`. " if part["overrides"] is not None else ""
     md = [f"### {name}", "", f"_{part['about']}_", "",
-          (f"Overrides: `{' '.join(part['overrides'])}`. Wall time {wall / 60:.1f} min "
+          (f"{overrides}Wall time {wall / 60:.1f} min "
            f"({results['n_seeds']} seeds, {results['episodes']} episodes)."), ""]
     rows = [[r["record"], r["protocol"], f"{r['delay_s']:g}", _method_label(part, r["method"]), *_row_cells(r)]
             for r in _displacement_rows(results)]
@@ -261,8 +295,8 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     if paired:
         md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", ""]
         md += _paired_table(paired)
-    md += [f"Full table (velocity and acceleration too): [`{name}/results.md`]({name}/results.md)", ""]
-    md += [f"![{name}: {fig}]({name}/{fig})" for fig in FIGURES if (out / name / fig).exists()] + [""]
+    md += [f"Full table (velocity and acceleration too): [`{link}/results.md`]({link}/results.md)", ""]
+    md += [f"![{name}: {fig}]({link}/{fig})" for fig in FIGURES if (folder / fig).exists()] + [""]
     return md
 
 
@@ -297,20 +331,39 @@ def _safe_section(loaded: dict, spec: dict) -> list[str]:
 
 
 def _classic_control_section(out: Path) -> list[str]:
-    """The classic-control part (``out/classic_control``: gymnax grids, not ``python -m jaxrl_delay``
-    jobs), with its headings one level down; nothing where it has not run."""
+    """The classic-control part (``out/classic_control``, else ``classic_control`` beside ``out``:
+    the runs :mod:`jaxrl_delay.analysis.classic_control` reads), with its headings one level down;
+    nothing where it holds no run that module reads."""
     folder = out / CLASSIC_CONTROL
-    if not any(folder.glob("*/results.json")):
+    if not folder.exists():
+        folder = out.parent / CLASSIC_CONTROL
+    try:
+        studies = classic_control.load(folder)
+    except FileNotFoundError:
         return []
-    text = classic_control.markdown(classic_control.load(folder))
+    if not studies:
+        return []
+    text = classic_control.markdown(studies)
     body = text.split("\n", 1)[1].replace("\n## ", "\n### ")
     return ["## Classic control under action delays (part `classic_control`)", body, ""]
 
 
-def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
-    """``out/study.md`` from every part that has finished (a part not yet run is listed as such)."""
-    loaded = {name: json.loads((out / name / "results.json").read_text())
-              for name in spec if (out / name / "results.json").exists()}
+def resolved_parts(out: Path, spec: dict) -> dict[str, dict]:
+    """Each part of ``spec`` with its run's ``folder``, its ``overrides`` and its full ``about``."""
+    parts = {}
+    for name, part in spec.items():
+        folder = part_folder(out, name, part)
+        overrides = part_overrides(part, folder)
+        parts[name] = {**part, "folder": folder, "overrides": overrides, "about": _about(name, part, overrides)}
+    return parts
+
+
+def write_study(out: Path, spec: dict | None = None, command: str | None = None) -> Path:
+    """``out/study.md`` from every part of ``spec`` (default: :data:`PARTS`) that has finished (a part
+    not yet run is listed as such)."""
+    spec = resolved_parts(Path(out), PARTS if spec is None else spec)
+    loaded = {name: json.loads((part["folder"] / "results.json").read_text())
+              for name, part in spec.items() if (part["folder"] / "results.json").exists()}
     total = sum(r["timings"]["total_s"] for r in loaded.values())
     some = next(iter(loaded.values()), None)
     md = ["# jaxrl_delay study", "",
@@ -360,40 +413,24 @@ def write_study(out: Path, spec: dict, command: str | None = None) -> Path:
     return path
 
 
+def command(out: Path) -> str:
+    """The line that regenerates every part of the study in ``out`` (the delay curve's and the safe
+    learner's beside it) and its report."""
+    return regenerate_command("study", {"study": out, "delay_curve": out.parent / "delay_curve",
+                                        "safe_learner": out.parent / "safe_learner"}, shown(out))
+
+
+class Report(ReportCallback):
+    """Renders ``study.md`` when a multirun of ``sweeps/study_*.yaml`` ends."""
+
+    def render(self, folder: Path) -> Path:
+        return write_study(folder, PARTS, command(folder))
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "outputs" / "paper_study"))
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--episodes", type=int, default=1000)
-    ap.add_argument("--only", nargs="*", help="run only these parts (the report covers all that exist)")
-    ap.add_argument("--curve-seeds", type=int, default=5, help="seeds of the delay curve's parts")
-    ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("--add-bounds", action="store_true",
-                    help="first add the two bounds to finished parts that predate them (python -m "
-                         "jaxrl_delay.run.add_bounds, from each part's overrides; no learner number changes)")
-    args = ap.parse_args(argv)
-    if args.seeds < 1 or args.episodes < 1 or args.curve_seeds < 1:
-        ap.error("--seeds, --episodes and --curve-seeds must be at least 1")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    spec = parts(args.seeds, args.episodes, args.curve_seeds)
-    unknown = set(args.only or []) - set(spec) - {CLASSIC_CONTROL}
-    if unknown:
-        ap.error(f"--only: unknown parts {sorted(unknown)}; choose from {sorted([*spec, CLASSIC_CONTROL])}")
-    if args.add_bounds:
-        for name, part in spec.items():
-            if (out / name / "results.json").exists():
-                add_bounds_to_part(name, part["overrides"], out)
-    if not args.report_only:
-        for name, part in spec.items():
-            if args.only and name not in args.only:
-                continue
-            run_part(name, part["overrides"], out)
-        if not args.only or CLASSIC_CONTROL in args.only:
-            classic_control.run_jobs(out / CLASSIC_CONTROL, args.seeds)
-    command = (f"python -m jaxrl_delay.analysis.study --seeds {args.seeds} --episodes {args.episodes} "
-               f"--curve-seeds {args.curve_seeds} --out {args.out}")
-    print(f"report: {write_study(out, spec, command)}")
+    args = parse_folders(folders_parser(__doc__.splitlines()[0], "study"), argv, "study")
+    for out in args.folders:
+        print(f"report: {write_study(out, PARTS, command(out))}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,27 @@
+# Every job of the safe learner (sweeps/safe_learner_*.yaml) shares these settings; its state
+# lever reads the delay curve's held_out job from multirun/delay_curve/ (sweeps/_delay_curve.yaml).
+# Not a sweep of its own. Each config that includes it is one job (Hydra's basic sweeper runs the
+# product of its axes, and these jobs differ in several keys at once): it writes multirun/safe_learner/<name>/,
+# the folder `python -m jaxrl_delay.analysis.safe_learner` reads, and when its multirun ends the
+# callback below renders multirun/safe_learner/safe_learner.md from every finished job (nothing is run for it).
+# A job whose folder already holds results.json is not recomputed.
+#
+# Every job on this machine (the joblib launcher; one job per config, so one at a time, as one job
+# already uses both cores):
+#   for c in sweeps/safe_learner_*.yaml; do python -m jaxrl_delay -m --config-dir sweeps --config-name $(basename $c .yaml); done
+# The same on a SLURM cluster (pip install -e .[launchers]; every job submitted at once):
+#   for c in sweeps/safe_learner_*.yaml; do python -m jaxrl_delay -m --config-dir sweeps --config-name $(basename $c .yaml) \
+#     hydra/launcher=submitit_slurm hydra.launcher.partition=<partition> hydra.launcher.timeout_min=720 & done; wait
+# hydra.launcher.n_jobs is not set here: with one job per multirun it changes nothing, and a value in
+# this file would make hydra/launcher=submitit_slurm refuse the config (Key 'n_jobs' not in 'SlurmQueueConf').
+defaults:
+  - config
+  - override hydra/launcher: joblib
+  - _self_
+hydra:
+  sweep:
+    dir: multirun/safe_learner
+    subdir: ${name}  # each config's name: its job's folder
+  callbacks:
+    report:
+      _target_: jaxrl_delay.analysis.safe_learner.Report

@@ -1,0 +1,16 @@
+# Delay-curve job `held_out_predicted`: held out, the predicted-state learner.
+# One job, into multirun/delay_curve/held_out_predicted/:
+#   python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve_held_out_predicted
+# Every job of the study, here or on a SLURM cluster: sweeps/_delay_curve.yaml.
+defaults:
+  - _delay_curve
+  - _self_
+name: held_out_predicted  # the job's folder (hydra.sweep.subdir) and its results' name
+hydra:
+  sweeper:
+    # The job's overrides (written to its .hydra/overrides.yaml; the report shows them).
+    params:
+      experiment: delay_curve_held_out
+      agent: delay_predicted
+      grid.seeds: "[0,1,2,3,4]"
+      train.episodes: "400"
