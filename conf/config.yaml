@@ -1,6 +1,7 @@
 # jaxrl_delay: the main job. Every key is checked against jaxrl_delay/run/config.py (the schema).
 defaults:
   - schema
+  - env: structural
   - structure: paper_matched
   - ground_motion: default
   - agent: paper
@@ -8,9 +9,44 @@ defaults:
   - _self_
   - optional experiment: null
 
-name: paper_matched
+name: ${run_name:${env.id}}  # paper_matched for env=structural, else the env's id
 
 hydra:
+  help:
+    app_name: jaxrl_delay
+    template: |-
+      jaxrl_delay: reinforcement learning under action-effect delays, as one JAX program.
+
+      Trains every (target method x delay x seed) of a grid in one vmapped program, evaluates the
+      greedy policies, and writes results.csv (one long-form row per run x evaluation set x policy x
+      metric), results.md, figures and the resolved config into the run folder.
+
+      python -m jaxrl_delay [group=option] [key=value ...]      one run (outputs/<name>/<overrides>/)
+      python -m jaxrl_delay -m [key=a,b ...]                    a sweep (multirun/<name>/...)
+      python -m jaxrl_delay experiment=smoke                     the whole pipeline in about a minute
+
+      Config groups (group=option):
+        env            the environment: structural (a structure under an earthquake, delays in s; the
+                       default) or gymnax (any discrete gymnax env: env.id=CartPole-v1, Acrobot-v1,
+                       MountainCar-v0, ...; delays in env steps; env.noop_action acts while the line fills)
+        agent          the learner (DQN) and its target methods: paper (one-step and filtered side by
+                       side), dqn, nstep, delay_shifted, filtered, delay_aware (observes the commands in
+                       flight), delay_predicted (the Smith predictor's state), safe (abstains where it
+                       cannot help), delay_curve
+        structure      env=structural: paper, paper_matched, three_story, custom_sdof
+        ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
+        grid           the vmapped axes: grid.seeds, grid.delays
+        experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
+                       delay_curve_held_out, classic_control
+      Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
+      held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
+      scaling), tracking (TensorBoard, W&B).
+
+      == Options of each group ==
+      $APP_CONFIG_GROUPS
+      == The config (override any key: key=value) ==
+      $CONFIG
+      Hydra's own options: python -m jaxrl_delay --hydra-help
   run:
     # Deterministic per command: rerunning the same command finds its checkpoint and resumes.
     dir: outputs/${name}/${hydra.job.override_dirname}

@@ -17,7 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Fields that differ on purpose, and why.
 # The agent group's label, its targets, what it observes, and its abstention (applied after training).
-SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions"}
+# The env group's id (env=structural runs StructuralControl-v0).
+SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "id"}
 LIBRARY_ONLY = {"observe_pending", "observe_predicted"}  # set through agent.observe
 DIFFERENT_DEFAULT = {"d_max_steps"}  # null in the schema: sized to the grid's longest delay
 
@@ -78,6 +79,8 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
     "delay_predicted": (["one_step"], "predicted"),
     "delay_curve": (["one_step", "delay_shifted", "filtered"], "paper"),
     "safe": (["one_step"], "predicted"),
+    "shifted": (["one_step", "delay_shifted"], "paper"),
+    "delay_aware_wide": (["one_step"], "pending"),
 }
 
 
@@ -94,6 +97,12 @@ def test_agent_x_runs_learner_x_under_every_experiment(hydra_compose, agent, exp
     cfg = OmegaConf.to_object(hydra_compose(overrides))
     methods, observe = AGENTS[agent]
     assert cfg.agent.name == agent and list(cfg.agent.methods) == methods and cfg.agent.observe == observe
+    if not config.is_structural(cfg):  # env=gymnax (classic_control): a gymnax env has no predicted state
+        if observe != "predicted":
+            from jaxrl_delay.run import gymnax_experiment
+
+            gymnax_experiment.validate(cfg)
+        return
     env_config, _, _ = config.validate(cfg)
     assert env_config.observe_pending == (observe == "pending")
     assert env_config.observe_predicted == (observe == "predicted")
@@ -107,6 +116,6 @@ def test_the_main_job_compares_the_papers_two_learners(hydra_compose):
 def test_each_group_writes_only_its_own_node():
     """A group file that writes another group's keys is overridden silently by whichever comes
     later in the defaults list; only experiments (which compose groups) are global."""
-    for group in ("agent", "grid", "structure", "ground_motion"):
+    for group in ("agent", "grid", "structure", "ground_motion", "env"):
         for path in (ROOT / "conf" / group).glob("*.yaml"):
             assert "@package _global_" not in path.read_text(), path

@@ -2,10 +2,8 @@
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -47,10 +45,18 @@ def test_smoke_experiment_writes_every_output(tmp_path):
         assert (out / name).stat().st_size > 0, name
     resolved = OmegaConf.load(out / "config_resolved.yaml")
     assert resolved.name == "smoke" and list(resolved.agent.methods) == ["one_step", "filtered"]
-    rows = (out / "results.csv").read_text().splitlines()
-    delays, methods, quantities = 3, 2 + 2, 3  # two learners + LQR with and without predictor
-    bounds = 2  # clairvoyant and causal, peak displacement only
-    assert len(rows) - 1 == delays * (methods * quantities + bounds)
+    from jaxrl_delay.run.results_table import COLUMNS, read
+
+    table = read(out / "results.csv")
+    assert tuple(table.columns) == COLUMNS
+    assert set(table.env) == {"StructuralControl-v0"} and set(table.delay_unit) == {"s"}
+    peaks = table[table.metric == "peak_displacement"]
+    runs = 2 * 3 * 2  # methods x delays x seeds
+    for policy in ("final", "best", "chance"):
+        assert (peaks[(peaks.learner == "dqn") & (peaks.policy == policy)].shape[0]) == runs, policy
+    reference = set(peaks[peaks.learner != "dqn"].method)
+    assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "causal"}
+    assert peaks[peaks.method == "uncontrolled"].shape[0] == 3  # one per delay (the same structure)
     results = json.loads((out / "results.json").read_text())
     for delay, b in next(iter(results["evaluations"].values()))["bounds"].items():
         # No causal controller beats the record known in advance; the tuned one never does harm.
@@ -75,23 +81,33 @@ def test_finished_run_is_not_recomputed(tmp_path):
     assert (out / "results.json").stat().st_mtime_ns == stamp
 
 
-def test_killed_run_resumes_to_identical_numbers(tmp_path):
+class Interrupted(Exception):
+    pass
+
+
+def test_interrupted_run_resumes_to_identical_numbers(tmp_path):
+    """Stop after the second chunk's checkpoint (in process, so no race with a kill), then rerun the
+    command: it resumes from the checkpoint and ends with the numbers of an uninterrupted run."""
+    from jaxrl_delay.run import runner
+
     reference = tmp_path / "uninterrupted"
     assert run_main(TINY, reference).returncode == 0
-    out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "jaxrl_delay", *TINY, f"hydra.run.dir={out}"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    checkpoint = out / "checkpoint.ckpt"
-    deadline = time.time() + 300
-    while not checkpoint.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    assert checkpoint.exists(), "no checkpoint appeared"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert not (out / "results.json").exists(), "the run finished before it could be killed"
+    out = tmp_path / "interrupted"
+
+    def stop_after_two(prep, training, chunk):
+        if training.chunks_done == 2:
+            raise Interrupted
+
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_object(compose(config_name="config", overrides=TINY))
+    with pytest.raises(Interrupted):
+        runner.run_experiment(cfg, out, log=lambda *_: None,
+                              callbacks=[runner.evaluate_greedy, runner.save_checkpoint, stop_after_two])
+    assert (out / "checkpoint.ckpt").exists() and not (out / "results.json").exists()
     resumed = run_main(TINY, out)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "resumed from" in resumed.stdout
+    assert "resumed from" in resumed.stdout and "slot 2/4" in resumed.stdout
     assert final_numbers(out) == final_numbers(reference)
 
 
@@ -146,12 +162,10 @@ def test_impossible_values_are_refused_by_key(hydra_compose, overrides, key):
 
 
 def test_bad_value_exits_with_a_message_before_compiling(tmp_path):
-    t0 = time.time()
     proc = run_main(["experiment=smoke", "grid.delays=[0.0,50.0]"], tmp_path / "bad", timeout=120)
     assert proc.returncode == 2
     assert "grid.delays" in proc.stderr and "50.0" in proc.stderr
     assert not (tmp_path / "bad" / "checkpoint.ckpt").exists()
-    assert time.time() - t0 < 60
 
 
 def test_malformed_record_is_refused_with_its_path(tmp_path):

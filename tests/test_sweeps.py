@@ -9,12 +9,17 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from test_study import fake_results
+from test_study_configs import study_configs
 
 from jaxrl_delay.analysis.sweep_table import SweepTable, collect
-from jaxrl_delay.run.config import check_known_keys, register, validate
+from jaxrl_delay.run import gymnax_experiment
+from jaxrl_delay.run.config import check_known_keys, is_structural, register, validate
 
 ROOT = Path(__file__).resolve().parents[1]
-SWEEPS = sorted(p.stem for p in (ROOT / "sweeps").glob("*.yaml"))
+# The sweeps; sweeps/_<study>.yaml and the study configs built on them (one job each) are tested in
+# test_study_configs.py.
+SWEEPS = sorted(p.stem for p in (ROOT / "sweeps").glob("*.yaml")
+                if not p.stem.startswith("_") and p.stem not in study_configs())
 
 
 def compose_sweep(name: str, overrides=(), hydra_node=True):
@@ -44,13 +49,18 @@ def test_every_swept_value_composes_and_validates(name):
     cfg = compose_sweep(name)
     params = cfg.hydra.sweeper.params
     assert params, f"sweeps/{name}.yaml sweeps nothing"
-    assert isinstance(instantiate(cfg.hydra.callbacks.sweep_table), SweepTable)
-    reference = cfg.hydra.callbacks.sweep_table.reference
+    # A sweep that collects its jobs into one table (not every sweep does: the classic-control ones
+    # render their own report) pairs them against a reference that is one of its values.
+    table = cfg.hydra.callbacks.get("sweep_table")
+    reference = table.reference if table is not None else None
+    if table is not None:
+        assert isinstance(instantiate(table), SweepTable)
     for key, values in params.items():
         for value in _split_values(values):
             job = compose_sweep(name, [f"{key}={value}"], hydra_node=False)
             check_known_keys(job)
-            validate(OmegaConf.to_object(job))
+            typed = OmegaConf.to_object(job)
+            validate(typed) if is_structural(typed) else gymnax_experiment.validate(typed)
     if reference:
         for item in reference.split(";"):
             key, value = item.split("=", 1)

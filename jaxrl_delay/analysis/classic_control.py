@@ -1,26 +1,24 @@
-"""The classic-control study: tables, paired tests and learning curves from gymnax grid runs.
+"""The classic-control study's report: tables, paired tests and learning curves from finished runs.
 
-    python -m jaxrl_delay.analysis.classic_control docs/classic_control --run   # the study's jobs, then the report
-    python -m jaxrl_delay.analysis.classic_control my_study                     # the report of any grid runs
+    python -m jaxrl_delay -m --config-dir sweeps --config-name classic_control_cartpole   # the runs
+    python -m jaxrl_delay -m --config-dir sweeps --config-name classic_control_acrobot
+    python -m jaxrl_delay.analysis.classic_control multirun/classic_control              # this report
 
-reads ``<dir>/<env_id>/results.json`` (written by :mod:`jaxrl_delay.run.gymnax_grid`) for every
-env folder in ``<dir>`` and writes ``classic_control.md``, ``classic_control.csv`` and
-``learning_curves.png`` there. ``--run`` first runs the study's grids (:data:`JOBS`: CartPole-v1
-and Acrobot-v1 at delays 0, 5, 10 and 20 steps, 10 seeds, 500k env steps per run), each as its
-own ``python -m jaxrl_delay.run.gymnax_grid`` job, skipping those that have finished. The grids
-of one env (``env_id``) are read together. For each
-env, delay and method:
+reads every finished run folder below the folder given (``results.csv``, ``results.json`` and
+``figure_data.npz`` of ``python -m jaxrl_delay env=gymnax ...`` runs), groups them by env, and
+writes ``classic_control.md``, ``classic_control.csv`` and ``learning_curves.png`` there. A
+*learner* is a run's target method on the plain delayed observation, or its agent (``agent.name``)
+where it observes more (``delay_aware``: the augmented state). For each env, delay and learner:
 
-* **final**: the mean greedy return of the final policy over ``final_eval_episodes`` episodes per
+* **final**: the mean greedy return of the final policy over the final evaluation episodes per
   seed, then the mean over seeds with a 95 % bootstrap interval;
 * **best of training**: each seed's best greedy evaluation during training, selected and reported
   on the same evaluation episodes (in-sample), beside its **chance level**: the same selection over
-  the untrained networks' evaluations on the same episodes;
-* **paired tests** by seed (sign-flip, Holm within each env): filtered against one-step, against
-  the augmented-state baseline and against the delay-shifted target (the filter's shift without its
-  shape), and every method against one-step, on the final return.
+  as many different untrained networks, scored on the same episodes;
+* **paired tests** by seed (sign-flip, Holm within each env) on the final return, for the pairs of
+  :data:`PAIRS` that the runs have.
 
-This module reads JSON and writes text and a figure; it does not import jax.
+This module reads results files and writes text and a figure; it does not import jax.
 """
 
 from __future__ import annotations
@@ -29,98 +27,116 @@ import argparse
 import csv
 import io
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
-from .jobs import ROOT
+from ..run.results_table import RESULTS_CSV, read
 from .report import holm_by
 
-# The study's grids (gymnax_grid's defaults otherwise: delays 0, 5, 10, 20; 500k env steps; AD-DQN's
-# settings). Acrobot has no measurable reward response filter (its sparse reward: see the README), so
-# it trains the delay-shifted target in the filtered target's place.
-JOBS = {
-    "CartPole-v1": ["env_id=CartPole-v1", "noop_action=[0,1]", "methods=[one_step,filtered,augmented]"],
-    # Added after the first CartPole grid, as its own (Acrobot showed the shift alone does well).
-    "CartPole-v1_delay_shifted": ["env_id=CartPole-v1", "noop_action=[0,1]", "methods=[delay_shifted]"],
-    "Acrobot-v1": ["env_id=Acrobot-v1", "noop_action=1", "methods=[one_step,delay_shifted,augmented]"],
-}
-
 NAMES = {"one_step": "one-step", "n_step": "n-step", "delay_shifted": "delay-shifted", "filtered": "filtered",
-         "augmented": "augmented state"}
+         "delay_aware": "augmented state (40-40)", "delay_aware_wide": "augmented state (120-84)"}
 COLORS = {"one_step": "tab:blue", "n_step": "tab:purple", "delay_shifted": "tab:red", "filtered": "tab:orange",
-          "augmented": "tab:green"}  # one colour per method in every panel
-PAIRS = [("filtered", "one_step"), ("filtered", "augmented"), ("filtered", "delay_shifted"), ("augmented", "one_step"),
-         ("n_step", "one_step"), ("delay_shifted", "one_step")]
+          "delay_aware": "tab:green", "delay_aware_wide": "tab:olive"}  # one colour per learner in every panel
+# The study's conclusions are drawn against the stronger augmented state (the network sized for its inputs).
+PAIRS = [("filtered", "one_step"), ("filtered", "delay_aware_wide"), ("filtered", "delay_shifted"),
+         ("delay_shifted", "one_step"), ("delay_shifted", "delay_aware_wide"), ("delay_aware_wide", "one_step"),
+         ("delay_aware", "one_step"), ("delay_aware_wide", "delay_aware"), ("n_step", "one_step")]
+
+
+def learner_of(agent: str, observe: str, method: str) -> str:
+    """A run's learner: its method on the plain observation, its agent where it observes more."""
+    return method if observe == "paper" else agent
 
 
 def load(folder: Path) -> dict[str, dict]:
-    """``{env_id: results}`` from every ``<folder>/*/results.json``: the grids of one env (its
-    ``env_id``) are read together, so a method added later runs as a grid of its own folder. They
-    must share the budget and the evaluation points, and no (method, delay, seed) may repeat."""
-    paths = sorted(Path(folder).glob("*/results.json"))
+    """``{env: {"frame": the learned rows of every run, with a learner column, "curves": {(learner,
+    delay, seed): (env_steps, greedy returns)}, "env_steps": budget, "speeds": [...]}}`` from every
+    finished run folder below ``folder``. Runs of one env must share the budget and the evaluation
+    points, and no (learner, delay, seed) may repeat."""
+    import pandas as pd
+
+    paths = sorted(Path(folder).rglob(RESULTS_CSV))
     if not paths:
-        raise FileNotFoundError(f"{folder}: no <env_id>/results.json here (run jaxrl_delay.run.gymnax_grid first)")
+        raise FileNotFoundError(f"{folder}: no finished run folder (results.csv) below it; run the study's sweeps "
+                                "first (sweeps/classic_control_*.yaml)")
     found: dict[str, dict] = {}
     for path in paths:
-        results = json.loads(path.read_text())
-        merged = found.setdefault(results["env_id"], {**results, "runs": [], "groups": []})
-        for key in ("env_steps", "eval_steps"):
-            if results[key] != merged[key]:
-                raise ValueError(f"{path}: {key} {results[key]} differs from the other {results['env_id']} grids' "
-                                 f"{merged[key]}")
-        have = {(r["method"], r["delay"], r["seed"]) for r in merged["runs"]}
-        again = sorted(have & {(r["method"], r["delay"], r["seed"]) for r in results["runs"]})
+        results = json.loads((path.parent / "results.json").read_text())
+        if results.get("kind") != "gymnax":
+            continue
+        frame = read(path)
+        frame = frame[frame.learner == "dqn"].copy()
+        frame["learner_label"] = [learner_of(a, o, m) for a, o, m in zip(frame.agent, frame.observe, frame.method)]
+        env = results["env"]
+        study = found.setdefault(env, {"frames": [], "curves": {}, "env_steps": results["env_steps"],
+                                       "eval_slots": results["eval_slots"], "speeds": []})
+        for key in ("env_steps", "eval_slots"):
+            if results[key] != study[key]:
+                raise ValueError(f"{path}: {key} {results[key]} differs from the other {env} runs' {study[key]}")
+        keys = set(zip(frame.learner_label, frame.delay, frame.seed))
+        again = sorted(keys & set(study["curves"]))
         if again:
-            raise ValueError(f"{path}: runs {again[:3]} are already in another {results['env_id']} grid")
-        merged["runs"] += results["runs"]
-        merged["groups"] += results["groups"]
-    return found
+            raise ValueError(f"{path}: runs {again[:3]} are already in another {env} run folder")
+        with np.load(path.parent / "figure_data.npz") as data:
+            steps, returns = data["eval_env_steps"], data["eval_return"]
+        for i, run in enumerate(results["runs"]):
+            label = learner_of(results["agent"], results["observe"], run["method"])
+            study["curves"][(label, run["delay"], run["seed"])] = (steps, returns[i])
+        study["frames"].append(frame)
+        study["speeds"].append((results["agent"], len(results["runs"]), results["timings"]["env_steps_per_s"]))
+    if not found:
+        raise FileNotFoundError(f"{folder}: no finished gymnax run below it")
+    return {env: {**s, "frame": pd.concat(s.pop("frames"), ignore_index=True)} for env, s in found.items()}
 
 
-def by_seed(results: dict, method: str, delay: int, key: str) -> dict[int, object]:
-    return {r["seed"]: r[key] for r in results["runs"] if r["method"] == method and r["delay"] == delay}
+def _values(frame, learner: str, delay, policy: str) -> dict[int, float]:
+    sel = frame[(frame.learner_label == learner) & (frame.delay == delay) & (frame.policy == policy)
+                & (frame.metric == "return")]
+    return dict(zip(sel.seed.astype(int), sel.value))
 
 
-def _axes(results: dict):
-    runs = results["runs"]
-    return list(dict.fromkeys(r["method"] for r in runs)), sorted({r["delay"] for r in runs})
+def _axes(frame):
+    return list(dict.fromkeys(frame.learner_label)), sorted(set(frame.delay))
 
 
-def summary_rows(env_id: str, results: dict) -> list[dict]:
-    """One row per (delay, method): final, best of training and chance level, with intervals."""
-    methods, delays = _axes(results)
+def summary_rows(env: str, study: dict) -> list[dict]:
+    """One row per (delay, learner): final, best of training and chance level, with intervals."""
+    frame = study["frame"]
+    learners, delays = _axes(frame)
     rows = []
     for delay in delays:
-        for method in methods:
-            final = by_seed(results, method, delay, "final_return")
+        for learner in learners:
+            final = _values(frame, learner, delay, "final")
+            if not final:
+                continue
             seeds = sorted(final)
-            evals = np.array([by_seed(results, method, delay, "eval_returns")[s] for s in seeds])
-            untrained = np.array([by_seed(results, method, delay, "untrained_returns")[s] for s in seeds])
-            best, _ = stats.best_of(evals, axis=1)
-            rows.append({"env": env_id, "delay": delay, "method": method, "n": len(seeds),
-                         "final": stats.bootstrap_ci([final[s] for s in seeds]),
-                         "best": stats.bootstrap_ci(best),
-                         "chance": stats.chance_level(untrained)})
+            row = {"env": env, "delay": delay, "learner": learner, "n": len(seeds),
+                   "final": stats.bootstrap_ci([final[s] for s in seeds])}
+            for policy in ("best", "chance"):
+                values = _values(frame, learner, delay, policy)
+                row[policy] = stats.bootstrap_ci([values[s] for s in seeds])
+            rows.append(row)
     return rows
 
 
-def paired_rows(env_id: str, results: dict) -> list[dict]:
-    """The pairs of :data:`PAIRS` present in the grid, at every delay, on the final return."""
-    methods, delays = _axes(results)
+def paired_rows(env: str, study: dict) -> list[dict]:
+    """The pairs of :data:`PAIRS` present in the runs, at every delay, on the final return."""
+    frame = study["frame"]
+    learners, delays = _axes(frame)
     out = []
     for a, b in PAIRS:
-        if a not in methods or b not in methods:
+        if a not in learners or b not in learners:
             continue
         for delay in delays:
-            fa, fb = by_seed(results, a, delay, "final_return"), by_seed(results, b, delay, "final_return")
+            fa, fb = _values(frame, a, delay, "final"), _values(frame, b, delay, "final")
             seeds = sorted(set(fa) & set(fb))
+            if not seeds:
+                continue
             comp = stats.paired_comparison([fa[s] for s in seeds], [fb[s] for s in seeds])
-            out.append({"env": env_id, "delay": delay, "a": a, "b": b, "n": comp.n,
+            out.append({"env": env, "delay": delay, "a": a, "b": b, "n": comp.n,
                         "difference": comp.mean_difference, "low": comp.interval.low, "high": comp.interval.high,
                         "p_sign_flip": comp.p_value, "direction": comp.direction})
     for row, reject in zip(out, holm_by(out, lambda r: r["env"])):
@@ -128,101 +144,106 @@ def paired_rows(env_id: str, results: dict) -> list[dict]:
     return out
 
 
+def name(learner: str) -> str:
+    return NAMES.get(learner, learner)
+
+
 def verdict(pairs: list[dict], a: str, b: str) -> str:
     """One sentence: where ``a`` is significantly above or below ``b`` (Holm), and where neither."""
     rows = [p for p in pairs if p["a"] == a and p["b"] == b]
-    if not rows:
-        return f"{NAMES[a]} against {NAMES[b]}: not in this grid."
     groups = {"better": [], "worse": [], "not different": []}
     for p in rows:
         kind = ("better" if p["difference"] > 0 else "worse") if p["significant_holm"] else "not different"
-        groups[kind].append(f"{p['delay']} ({p['difference']:+.1f})")
+        groups[kind].append(f"{p['delay']:g} ({p['difference']:+.1f})")
     parts = [f"{kind} at delays {', '.join(v)}" for kind, v in groups.items() if v]
-    return f"{NAMES[a]} against {NAMES[b]} (final return, difference in brackets): " + "; ".join(parts) + "."
+    return f"{name(a)} against {name(b)} (final return, difference in brackets): " + "; ".join(parts) + "."
 
 
 def delay_free_lines(rows: list[dict]) -> list[str]:
     """Against the delay-free learner: at each delay, the best final return beside one-step at delay 0."""
-    free = next((r for r in rows if r["delay"] == 0 and r["method"] == "one_step"), None)
+    free = next((r for r in rows if r["delay"] == 0 and r["learner"] == "one_step"), None)
     if free is None:
         return []
     out = [f"Against the delay-free learner (one-step at delay 0: {free['final'].format(1)}), the best final "
            "return at each delay:", ""]
     for delay in sorted({r["delay"] for r in rows} - {0}):
         best = max((r for r in rows if r["delay"] == delay), key=lambda r: r["final"].mean)
-        out.append(f"- delay {delay}: {NAMES[best['method']]} {best['final'].format(1)}, "
+        out.append(f"- delay {delay:g}: {name(best['learner'])} {best['final'].format(1)}, "
                    f"{best['final'].mean - free['final'].mean:+.1f} against the delay-free learner")
     return [*out, ""]
 
 
 def markdown(studies: dict[str, dict]) -> str:
     lines = ["# Classic control under action delays", "",
-             "Written by `python -m jaxrl_delay.analysis.classic_control docs/classic_control` from the grid runs in",
-             "this folder (`<env>/results.json`, their resolved configs beside them). Returns are greedy-policy",
-             "episode returns; brackets are 95 % bootstrap intervals over seeds. Paired tests are sign-flip tests",
-             "by seed on the final return, Holm-corrected within each env.", ""]
-    for env_id, results in studies.items():
-        rows, pairs = summary_rows(env_id, results), paired_rows(env_id, results)
-        seeds = rows[0]["n"]
-        lines += [f"## {env_id}", "",
-                  f"{seeds} seeds, {results['env_steps']:,} env steps per run; training at "
-                  + ", ".join(f"{g['env_steps_per_s']:,.0f} env-steps/s ({'+'.join(g['methods'])}, {g['runs']} runs)"
-                              for g in results["groups"]) + ".", "",
-                  "| delay (steps) | method | final | best of training | chance level |", "|---|---|---|---|---|"]
+             "Written by `python -m jaxrl_delay.analysis.classic_control <folder>` from the finished runs below",
+             "the folder (each with its `results.csv`, `results.json` and resolved config). Returns are greedy-policy",
+             "episode returns; brackets are 95 % bootstrap intervals over seeds. 'chance level' is the best-of",
+             "selection applied to as many different untrained networks as there were evaluations. Paired tests are",
+             "sign-flip tests by seed on the final return, Holm-corrected within each env.", ""]
+    for env, study in studies.items():
+        rows, pairs = summary_rows(env, study), paired_rows(env, study)
+        lines += [f"## {env}", "",
+                  f"{rows[0]['n']} seeds, {study['env_steps']:,} env steps per run; training at "
+                  + ", ".join(f"{speed:,.0f} env-steps/s (agent {agent}, {runs} runs)"
+                              for agent, runs, speed in study["speeds"]) + ".", "",
+                  "| delay (steps) | learner | final | best of training | chance level |", "|---|---|---|---|---|"]
         for r in rows:
-            lines.append(f"| {r['delay']} | {NAMES[r['method']]} | {r['final'].format(1)} | {r['best'].format(1)} "
+            lines.append(f"| {r['delay']:g} | {name(r['learner'])} | {r['final'].format(1)} | {r['best'].format(1)} "
                          f"| {r['chance'].format(1)} |")
         lines += ["", "| delay | comparison | difference | p (sign-flip) | Holm |", "|---|---|---|---|---|"]
         for p in pairs:
-            lines.append(f"| {p['delay']} | {NAMES[p['a']]} − {NAMES[p['b']]} | {p['difference']:+.1f} "
+            lines.append(f"| {p['delay']:g} | {name(p['a'])} − {name(p['b'])} | {p['difference']:+.1f} "
                          f"[{p['low']:.1f}, {p['high']:.1f}] | {p['p_sign_flip']:.3f} "
                          f"| {'significant' if p['significant_holm'] else 'not significant'} |")
-        lines += ["", *[f"- {verdict(pairs, a, b)}" for a, b in PAIRS if any(p["a"] == a and p["b"] == b for p in pairs)],
-                  "", *delay_free_lines(rows)]
+        present = [(a, b) for a, b in PAIRS if any(p["a"] == a and p["b"] == b for p in pairs)]
+        lines += ["", *[f"- {verdict(pairs, a, b)}" for a, b in present], "", *delay_free_lines(rows)]
     return "\n".join(lines)
 
 
 def csv_text(studies: dict[str, dict]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["env", "delay", "method", "n", "final", "final_low", "final_high", "best", "best_low", "best_high",
+    w.writerow(["env", "delay", "learner", "n", "final", "final_low", "final_high", "best", "best_low", "best_high",
                 "chance", "chance_low", "chance_high"])
-    for env_id, results in studies.items():
-        for r in summary_rows(env_id, results):
-            w.writerow([env_id, r["delay"], r["method"], r["n"]]
+    for env, study in studies.items():
+        for r in summary_rows(env, study):
+            w.writerow([env, f"{r['delay']:g}", r["learner"], r["n"]]
                        + [f"{getattr(r[c], k):.3f}" for c in ("final", "best", "chance") for k in ("mean", "low", "high")])
     return buf.getvalue()
 
 
 def figure(studies: dict[str, dict], path: Path) -> None:
-    """Greedy return against env steps, mean over seeds, one panel per (env, delay)."""
+    """Greedy return against env steps, mean over seeds (band: one standard error), one panel per
+    (env, delay)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     envs = list(studies)
-    delays = sorted({r["delay"] for res in studies.values() for r in res["runs"]})
+    delays = sorted({d for s in studies.values() for _, d, _ in s["curves"]})
     fig, axes = plt.subplots(len(envs), len(delays), figsize=(3.2 * len(delays), 2.6 * len(envs)), squeeze=False,
                              sharex=True)
-    for i, env_id in enumerate(envs):
-        results = studies[env_id]
-        steps = np.asarray(results["eval_steps"]) / 1000
+    for i, env in enumerate(envs):
+        curves = studies[env]["curves"]
         for j, delay in enumerate(delays):
             ax = axes[i][j]
-            for method in _axes(results)[0]:
-                curves = np.array(list(by_seed(results, method, delay, "eval_returns").values()))
-                if curves.size == 0:
+            for learner in dict.fromkeys(k[0] for k in curves):
+                runs = [v for (lab, d, _), v in curves.items() if lab == learner and d == delay]
+                if not runs:
                     continue
-                mean, err = curves.mean(0), curves.std(0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else 0
-                color = COLORS[method]
-                ax.plot(steps, mean, label=NAMES[method], color=color)
+                steps = np.asarray(runs[0][0]) / 1000
+                values = np.array([r[1] for r in runs])
+                mean = values.mean(0)
+                err = values.std(0, ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0
+                color = COLORS.get(learner)
+                ax.plot(steps, mean, label=name(learner), color=color)
                 ax.fill_between(steps, mean - err, mean + err, alpha=0.2, color=color)
-            ax.set_title(f"{env_id}, delay {delay}", fontsize=9)
+            ax.set_title(f"{env}, delay {delay:g}", fontsize=9)
             ax.grid(alpha=0.3)
             if j == 0:
                 ax.set_ylabel("greedy return")
-                ax.legend(fontsize=7)  # each env's own methods
+                ax.legend(fontsize=6)  # each env's own learners
             if i == len(envs) - 1:
                 ax.set_xlabel("env steps (thousands)")
     fig.tight_layout()
@@ -242,26 +263,11 @@ def write(folder: Path, figures: bool = True) -> dict[str, dict]:
     return studies
 
 
-def run_jobs(folder: Path, seeds: int = 10) -> None:
-    """Run the study's grids into ``folder/<env_id>`` (a finished one is read, not rerun)."""
-    for job, overrides in JOBS.items():
-        if (Path(folder) / job / "results.json").exists():
-            continue
-        cmd = [sys.executable, "-m", "jaxrl_delay.run.gymnax_grid", *overrides, f"seeds={seeds}",
-               f"hydra.run.dir={Path(folder).resolve() / job}"]
-        print("$", " ".join(cmd), flush=True)
-        subprocess.run(cmd, cwd=ROOT, check=True)
-
-
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description="Tables and figures of the classic-control study.")
-    p.add_argument("folder", type=Path)
-    p.add_argument("--run", action="store_true", help="first run the study's grids (JOBS) that have not finished")
-    p.add_argument("--seeds", type=int, default=10, help="seeds of the study's grids (with --run)")
+    p = argparse.ArgumentParser(description="Tables and figures of the classic-control study (reads finished runs).")
+    p.add_argument("folder", type=Path, help="a folder with finished gymnax run folders below it")
     p.add_argument("--no-figures", action="store_true")
     args = p.parse_args(argv)
-    if args.run:
-        run_jobs(args.folder, args.seeds)
     try:
         write(args.folder, figures=not args.no_figures)
     except (FileNotFoundError, KeyError, ValueError) as err:

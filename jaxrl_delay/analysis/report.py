@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import stats
+from ..files import write_text_atomic
 
 # The paper's Tables 2-4 ("Original" = one-step DQN, "Enhanced" = filtered), in its units:
 # displacement cm, velocity m/s, acceleration m/s^2; improvement in percent.
@@ -314,10 +315,11 @@ def markdown_table(rows: list[dict]) -> str:
 
 def write_csv(path: Path, rows: list[dict]) -> None:
     keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys)
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
 
 
 # ----------------------------------------------------------------------------- figures
@@ -404,11 +406,13 @@ def figure_filters(path: Path, filters: dict, control_dt: float) -> None:
 
 
 def write_report(out_dir: Path, results: dict) -> dict:
-    """Write results.md and results.csv (and paired comparisons); returns the rows."""
+    """Write a finished run folder's ``results.md`` (and ``paired.csv``); returns the rows. A gymnax
+    env's run is rendered from its ``results.csv`` (:func:`write_returns_report`)."""
     out_dir = Path(out_dir)
+    if results.get("kind", "structural") != "structural":
+        return write_returns_report(out_dir, results)
     rows = results_rows(results)
     paired = paired_rows(results)
-    write_csv(out_dir / "results.csv", rows)
     if paired:
         write_csv(out_dir / "paired.csv", paired)
     md = io.StringIO()
@@ -433,7 +437,7 @@ def write_report(out_dir: Path, results: dict) -> dict:
             md.write(f"- {p['record']}, delay {p['delay_s']:g} s: {p['summary']}\n")
     md.write(f"\nWall time {results['timings']['total_s']:.0f} s "
              f"(training {results['timings']['train_s']:.0f} s at {results['timings']['env_steps_per_s']:.0f} env-steps/s).\n")
-    (out_dir / "results.md").write_text(md.getvalue())
+    write_text_atomic(out_dir / "results.md", md.getvalue())
     return {"rows": rows, "paired": paired}
 
 
@@ -445,6 +449,13 @@ def write_figures(out_dir: Path, results: dict) -> None:
     its ``results.json`` and ``figure_data.npz`` (no JAX needed)."""
     out_dir = Path(out_dir)
     runs = results["runs"]
+    if results.get("kind", "structural") != "structural":
+        with np.load(out_dir / FIGURE_DATA) as data:
+            figure_learning_curves(out_dir / "fig_learning_curves.png", runs, data["eval_env_steps"],
+                                   data["eval_return"], results["delay_unit"])
+        if results["filters"]:
+            figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()}, 1.0)
+        return
     with np.load(out_dir / FIGURE_DATA) as data:
         figure_training_reward(out_dir / "fig_training_reward.png", runs, {"mean_reward": data["mean_reward"]})
         disp = data["displacement"]
@@ -459,3 +470,103 @@ def write_figures(out_dir: Path, results: dict) -> None:
     if results["filters"]:
         figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()},
                        results["control_dt"])
+
+
+# ----------------------------------------------------------------------------- a gymnax env's run
+
+
+def returns_summary(frame) -> list[dict]:
+    """Per (delay, method): the final, best-of-training and chance-level greedy returns, each a mean
+    over seeds with its 95 % bootstrap interval (``frame``: a run's results.csv, for one observation)."""
+    learned = frame[(frame.metric == "return") & (frame.learner == "dqn")]
+    rows = []
+    for delay in dict.fromkeys(learned.delay):
+        for method in dict.fromkeys(learned.method):
+            sel = learned[(learned.delay == delay) & (learned.method == method)]
+            row = {"delay": delay, "method": method, "n": int((sel.policy == "final").sum())}
+            for policy in ("final", "best", "chance"):
+                values = sel[sel.policy == policy].value.to_numpy()
+                if len(values):
+                    row[policy] = _interval(values)
+            rows.append(row)
+    return rows
+
+
+def returns_paired(frame, baseline: str = "one_step") -> list[dict]:
+    """Each method's final return against ``baseline``'s at the same delay, paired by seed."""
+    final = frame[(frame.metric == "return") & (frame.policy == "final") & (frame.learner == "dqn")]
+    out = []
+    for delay in dict.fromkeys(final.delay):
+        at = final[final.delay == delay]
+        base = dict(zip(at[at.method == baseline].seed, at[at.method == baseline].value))
+        for method in dict.fromkeys(at.method):
+            if method == baseline or not base:
+                continue
+            mine = dict(zip(at[at.method == method].seed, at[at.method == method].value))
+            seeds = sorted(set(mine) & set(base))
+            if len(seeds) < 2:
+                continue
+            comp = stats.paired_comparison([mine[s] for s in seeds], [base[s] for s in seeds])
+            out.append({"delay": delay, "method": method, "baseline": baseline, "n": len(seeds),
+                        "mean_difference": comp.mean_difference, "low": comp.interval.low, "high": comp.interval.high,
+                        "p_sign_flip": comp.p_value, "summary": comp.summary(method, baseline, unit="")})
+    return out
+
+
+def _cell(interval, digits=1) -> str:
+    return "" if interval is None else _fmt(interval.mean, interval.low, interval.high, digits)
+
+
+def write_returns_report(out_dir: Path, results: dict) -> dict:
+    """A gymnax env's ``results.md`` (and ``paired.csv``), rendered from its ``results.csv``."""
+    from ..run.results_table import RESULTS_CSV, read
+
+    out_dir = Path(out_dir)
+    frame = read(out_dir / RESULTS_CSV)
+    rows, paired = returns_summary(frame), returns_paired(frame)
+    if paired:
+        write_csv(out_dir / "paired.csv", paired)
+    unit = results["delay_unit"]
+    lines = [f"# Results: {results['name']}", "",
+             f"Env `{results['env']}` under action delays (in env {unit}), agent `{results['agent']}` observing "
+             f"`{results['observe']}`, {results['n_seeds']} seeds, {results['env_steps']:,} env steps per run. "
+             "Greedy returns: means over seeds with 95 % bootstrap intervals in brackets. 'final' is the policy at "
+             "the end of training on the final evaluation episodes; 'best of training' is each seed's best greedy "
+             "evaluation during training, selected and reported on the same episodes (in-sample); 'chance level' is "
+             "the same selection over as many different untrained networks. Every run plays the same evaluation "
+             "episodes (common random numbers).", ""]
+    lines += table_lines([f"delay [{unit}]", "method", "final return", "best of training", "chance level"],
+                         [[f"{r['delay']:g}", METHOD_NAMES.get(r["method"], r["method"]), _cell(r.get("final")),
+                           _cell(r.get("best")), _cell(r.get("chance"))] for r in rows])
+    if paired:
+        lines += ["## Paired comparisons (final return, paired by seed)", ""]
+        lines += [f"- delay {p['delay']:g}: {p['summary']}" for p in paired] + [""]
+    timings = results["timings"]
+    lines.append(f"Wall time {timings['total_s']:.0f} s (training {timings['train_s']:.0f} s at "
+                 f"{timings['env_steps_per_s']:.0f} env-steps/s).")
+    write_text_atomic(out_dir / "results.md", "\n".join(lines) + "\n")
+    return {"rows": rows, "paired": paired}
+
+
+def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return, unit: str) -> None:
+    """Greedy return at each evaluation point, mean and 95 % band over seeds, one panel per delay."""
+    plt = _plt()
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    delays = list(dict.fromkeys(r["delay"] for r in runs))
+    fig, axes = plt.subplots(1, len(delays), figsize=(4.2 * len(delays), 3.3), squeeze=False, sharey=True)
+    for ax, delay in zip(axes[0], delays):
+        for method in methods:
+            idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay"] == delay]
+            curve = np.asarray(eval_return)[idx]
+            mean = curve.mean(axis=0)
+            lo, hi = np.percentile(curve, [2.5, 97.5], axis=0) if len(idx) > 1 else (mean, mean)
+            ax.plot(env_steps, mean, label=METHOD_NAMES.get(method, method))
+            ax.fill_between(env_steps, lo, hi, alpha=0.2)
+        ax.set_title(f"delay {delay:g} {unit}")
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("greedy return")
+    axes[0][-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

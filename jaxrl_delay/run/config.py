@@ -12,30 +12,60 @@ library's dataclasses (:func:`schema_of`): same fields, same defaults, with Hydr
 ``name``, its target ``methods`` and what it ``observe``-s) and :func:`library_config` converts
 back. Each config group writes only its own node, so ``agent=X`` runs learner X.
 
+The ``env`` group picks the environment: ``env=structural`` (the default: the structure, the
+``structure`` and ``ground_motion`` groups, delays in seconds) or ``env=gymnax`` (any discrete
+gymnax env under :class:`jaxrl_delay.envs.gymnax_delay.DelayedAction`, delays in its own steps).
+Both run through the same stages (:mod:`jaxrl_delay.run.runner`).
+
 Choices that change array shapes (structure size, episode length, network widths, what the
 learner observes) are separate programs: sweep them with Hydra multirun. The ``grid`` axes
 (seeds, delays) and the agent's ``methods`` share shapes and run inside one vmapped program.
+
+Settled choices are Enums (:class:`Protocol`, :class:`Observe`, ...): Hydra itself refuses a value
+that is not one of their members, naming the key.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import os
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import List, Optional, Union
+from typing import Any, List, Optional, Union
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import OmegaConf
+from omegaconf import MISSING, OmegaConf
 
 from ..envs.structural import EnvConfig
 from ..learn.dqn import DQNConfig
 from .tracking import TrackingConfig
 
 METHODS = ("one_step", "n_step", "delay_shifted", "filtered")
+
+
+class Choice(str, enum.Enum):
+    """A settled choice: its members' names are the values a config writes (``str`` so that a
+    member compares equal to, and serialises as, its name)."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
+def _choice(name: str, members: str):
+    return Choice(name, [(m, m) for m in members.split()], module=__name__)
+
+
+Protocol = _choice("Protocol", "in_sample held_out")  # train and score on one record | score on others
+Observe = _choice("Observe", "paper pending predicted")  # what the learner observes beyond the env's state
+FilterBootstrap = _choice("FilterBootstrap", "after_cut geometric")
+FilterInterpolation = _choice("FilterInterpolation", "geometric linear")
+TargetScaling = _choice("TargetScaling", "none sum")
+FilterSource = _choice("FilterSource", "shifted measured")
+
 OBSERVATIONS = {"paper": {}, "pending": {"observe_pending": True}, "predicted": {"observe_predicted": True}}
 
 
@@ -93,14 +123,52 @@ def library_config(library_class, node, **values):
     return library_class(**kwargs)
 
 
+STRUCTURAL_ENV_ID = "StructuralControl-v0"
 EnvConf = schema_of(
     EnvConfig, name="EnvConf", exclude=("observe_pending", "observe_predicted"),  # agent.observe sets them
     replace={"d_max_steps": (Optional[int], None)},  # null: sized to the grid's longest delay
+    extra=(("id", str, STRUCTURAL_ENV_ID),),  # env=structural: the structure under an earthquake (delays in s)
 )
+
+
+@dataclass
+class GymnaxFilterConf:
+    """How the filtered method's reward response filter is measured from a gymnax env
+    (:func:`jaxrl_delay.envs.measured_filter.measured_filter`; ``target.filter_threshold`` is its p)."""
+
+    source: FilterSource = FilterSource.shifted  # shifted: measured without delay, moved by each delay | measured: at each
+    horizon: int = 200  # env steps the probe follows an action
+    n_states: int = 1024  # states along random rollouts at which one action is perturbed
+    spacing: int = 10  # env steps between those states
+    perturbed_action: int = 1
+    first_action: int = 0
+
+
+@dataclass
+class GymnaxEnvConf:
+    """env=gymnax: any discrete-action gymnax env under ``DelayedAction``; delays in its own steps.
+
+    Training plays segments of ``segment_steps`` env steps in which episodes end and restart, so
+    the budget (``train.env_steps``) is exact. Evaluation plays ``eval_episodes`` greedy episodes per
+    run at every evaluation point and ``final_eval_episodes`` at the end, on keys every run shares.
+    """
+
+    id: str = "CartPole-v1"
+    # Acts while the delay line fills: one action, or a list acting in turn (CartPole has no noop: ten
+    # pushes to one side topple the pole before a 10-step delay lets any chosen action act).
+    noop_action: Any = field(default_factory=lambda: [0, 1])
+    segment_steps: int = 500
+    eval_episodes: int = 10
+    final_eval_episodes: int = 100
+    filter: GymnaxFilterConf = field(default_factory=GymnaxFilterConf)
+
+
 AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     ("name", str, "dqn"),  # the agent group's label
     ("methods", List[str], ("one_step",)),  # target methods trained side by side (see METHODS)
-    ("observe", str, "paper"),  # paper | pending (the forces in flight) | predicted (the Smith predictor's u, v)
+    # paper: the env's observation | pending: plus the commands in flight | predicted: plus the Smith
+    # predictor's state (structural env only)
+    ("observe", Observe, Observe.paper),
     # Abstention (empty: off): after training, each run's final policy acts only where its advantage over
     # the zero force exceeds margin * |Q(zero force)|, with the margin chosen from this list, or "never act",
     # by the mean peak-displacement improvement on `validation_motions` synthetic draws (never a scored record).
@@ -144,9 +212,9 @@ class TargetConf:
 
     n_step: int = 10
     filter_threshold: float = 0.15  # the paper's p
-    filter_bootstrap: str = "after_cut"  # after_cut | geometric
-    filter_interpolation: str = "geometric"  # envelope between peaks: geometric | linear
-    scaling: str = "sum"  # none | sum (divide reward weights by their total)
+    filter_bootstrap: FilterBootstrap = FilterBootstrap.after_cut
+    filter_interpolation: FilterInterpolation = FilterInterpolation.geometric  # envelope between peaks
+    scaling: TargetScaling = TargetScaling.sum  # divide the reward weights by their total, or not
 
 
 @dataclass
@@ -155,20 +223,24 @@ class GridConf:
     (the methods are the agent's, ``agent.methods``)."""
 
     seeds: List[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
-    delays: List[float] = field(default_factory=lambda: [0.0, 5.0, 10.0])  # s
+    delays: List[float] = field(default_factory=lambda: [0.0, 5.0, 10.0])  # s (env=structural) or env steps (gymnax)
 
 
 @dataclass
 class TrainConf:
-    episodes: int = 1000
-    chunk_episodes: int = 10  # episodes per compiled call; progress, evaluation and checkpoints between
+    """The budget and the loop. Schedules count *slots*: an episode of the structural env, or a
+    segment of ``env.segment_steps`` env steps of a gymnax env."""
+
+    env_steps: Optional[int] = None  # the budget in env steps per run (a whole number of slots); null: episodes
+    episodes: int = 1000  # the budget in slots when env_steps is null
+    chunk_episodes: int = 10  # slots per compiled call; progress, evaluation and checkpoints between
     devices: Optional[int] = None  # null: all local devices
     checkpoint_every_chunks: int = 1
 
 
 @dataclass
 class EvalConf:
-    every_episodes: int = 10  # greedy evaluation on the training record every this many episodes (best-of)
+    every_episodes: int = 10  # greedy evaluation every this many slots (for best-of)
     records: List[str] = field(default_factory=list)  # held-out motions (.AT2 or text), never trained on
     chance_level: bool = True  # evaluate as many untrained networks as checkpoints, same best-of
     lqr: bool = True
@@ -179,10 +251,10 @@ class EvalConf:
 @dataclass
 class Config:
     name: str = "paper_matched"
-    protocol: str = "in_sample"  # in_sample (the paper's: train and test on one record) | held_out
-    structure: StructureConf = field(default_factory=StructureConf)
-    ground_motion: GroundMotionConf = field(default_factory=GroundMotionConf)
-    env: EnvConf = field(default_factory=EnvConf)
+    protocol: Protocol = Protocol.in_sample  # in_sample (the paper's: train and test on one record) | held_out
+    env: Any = MISSING  # the env group: EnvConf (env=structural) or GymnaxEnvConf (env=gymnax)
+    structure: StructureConf = field(default_factory=StructureConf)  # env=structural only
+    ground_motion: GroundMotionConf = field(default_factory=GroundMotionConf)  # env=structural only
     agent: AgentConf = field(default_factory=AgentConf)
     target: TargetConf = field(default_factory=TargetConf)
     grid: GridConf = field(default_factory=GridConf)
@@ -203,10 +275,19 @@ def records_dir() -> str:
     return os.environ.get("JAXRL_DELAY_RECORDS") or str(REPOSITORY.parent / "shared" / "data" / "records")
 
 
+def run_name(env_id: str) -> str:
+    """The default ``name`` (the output folder's): ``paper_matched`` for the structural env (the main
+    job's protocol), else the env's id."""
+    return "paper_matched" if env_id == STRUCTURAL_ENV_ID else env_id
+
+
 def register() -> None:
     cs = ConfigStore.instance()
     cs.store(name="schema", node=Config)
+    cs.store(group="env", name="structural_schema", node=EnvConf)
+    cs.store(group="env", name="gymnax_schema", node=GymnaxEnvConf)
     OmegaConf.register_new_resolver("records", records_dir, replace=True)
+    OmegaConf.register_new_resolver("run_name", run_name, replace=True)
 
 
 class ConfigError(ValueError):
@@ -218,16 +299,34 @@ def _check(condition: bool, key: str, value, why: str):
         raise ConfigError(f"{key}: {why}, got {value!r}")
 
 
-def validate_grid(grid: GridConf, env):
+def is_structural(cfg: "Config") -> bool:
+    """Whether ``cfg`` runs the structural env (``env=structural``) rather than a gymnax env."""
+    return not isinstance(cfg.env, GymnaxEnvConf)
+
+
+def validate_seeds(grid: GridConf):
     _check(len(grid.seeds) > 0, "grid.seeds", list(grid.seeds), "needs at least one seed")
     _check(len(set(grid.seeds)) == len(grid.seeds), "grid.seeds", list(grid.seeds), "has duplicates")
     for s in grid.seeds:
         _check(0 <= int(s) < 2**32, "grid.seeds", s, "each seed must be in [0, 2^32)")
     _check(len(grid.delays) > 0, "grid.delays", list(grid.delays), "needs at least one delay")
+
+
+def validate_grid(grid: GridConf, env):
+    validate_seeds(grid)
     horizon = env.episode_steps * env.control_dt
     for d in grid.delays:
         _check(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
         _check(d < horizon, "grid.delays", d, f"a delay must be shorter than the episode ({horizon:g} s)")
+
+
+def validate_gymnax_grid(grid: GridConf, episode_limit: int):
+    """A gymnax env's delays are whole numbers of its own steps, shorter than its episode limit."""
+    validate_seeds(grid)
+    for d in grid.delays:
+        _check(int(d) == d and d >= 0, "grid.delays", d, "a gymnax env's delays are whole numbers of env steps >= 0")
+        _check(d < episode_limit, "grid.delays", d,
+               f"a delay must be shorter than the episode limit ({episode_limit} steps)")
 
 
 def validate_agent(agent):
@@ -253,12 +352,15 @@ def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
             raise ConfigError(f"{path}: unknown key (the schema {schema.__name__} has {sorted(fields)})")
         sub = fields[key].type
         sub = globals().get(sub, sub) if isinstance(sub, str) else sub
+        if sub is Any and hasattr(cfg[key], "keys"):  # a config group's node carries its schema (env)
+            sub = OmegaConf.get_type(cfg[key])
         if dataclasses.is_dataclass(sub) and hasattr(cfg[key], "keys"):
             check_known_keys(cfg[key], sub, prefix=f"{path}.")
 
 
 def _validate_loop(cfg: Config):
-    _check(cfg.protocol in ("in_sample", "held_out"), "protocol", cfg.protocol, "must be in_sample or held_out")
+    if cfg.train.env_steps is not None:
+        _check(cfg.train.env_steps >= 1, "train.env_steps", cfg.train.env_steps, "must be at least 1")
     for key in ("episodes", "chunk_episodes", "checkpoint_every_chunks"):
         value = getattr(cfg.train, key)
         _check(value >= 1, f"train.{key}", value, "must be at least 1")
@@ -273,11 +375,21 @@ def _validate_loop(cfg: Config):
 def _validate_target(t: TargetConf):
     _check(t.n_step >= 1, "target.n_step", t.n_step, "must be at least 1")
     _check(0 < t.filter_threshold < 1, "target.filter_threshold", t.filter_threshold, "must be in (0, 1)")
-    _check(t.filter_bootstrap in ("after_cut", "geometric"), "target.filter_bootstrap", t.filter_bootstrap,
-           "must be after_cut or geometric")
-    _check(t.filter_interpolation in ("geometric", "linear"), "target.filter_interpolation",
-           t.filter_interpolation, "must be geometric or linear")
-    _check(t.scaling in ("none", "sum"), "target.scaling", t.scaling, "must be none or sum")
+
+
+def budget_slots(cfg: Config, slot_steps: int) -> int:
+    """The budget in slots of ``slot_steps`` env steps: ``train.env_steps`` (a whole number of
+    slots) if set, else ``train.episodes``."""
+    steps = cfg.train.env_steps
+    if steps is None:
+        return cfg.train.episodes
+    _check(steps % slot_steps == 0, "train.env_steps", steps,
+           f"must be a whole number of slots of {slot_steps} env steps")
+    return steps // slot_steps
+
+
+def agent_config(cfg: Config) -> DQNConfig:
+    return library_config(DQNConfig, cfg.agent, hidden=tuple(int(h) for h in cfg.agent.hidden))
 
 
 def _env_config(cfg: Config) -> EnvConfig:
@@ -295,17 +407,24 @@ def _env_config(cfg: Config) -> EnvConfig:
     return env_config
 
 
-def validate(cfg: Config):
-    """Refuse impossible values, naming the key. Returns the validated host objects
-    ``(EnvConfig, DQNConfig, TrackingConfig)``."""
-    validate_grid(cfg.grid, cfg.env)
+def validate_common(cfg: Config):
+    """The checks every env shares (the agent, the loop, the targets)."""
     validate_agent(cfg.agent)
     _validate_loop(cfg)
     _validate_target(cfg.target)
+    return agent_config(cfg), library_config(TrackingConfig, cfg.tracking)
+
+
+def validate(cfg: Config):
+    """Refuse impossible values of a structural config, naming the key. Returns the validated host
+    objects ``(EnvConfig, DQNConfig, TrackingConfig)``."""
+    _check(cfg.env.id == STRUCTURAL_ENV_ID, "env.id", cfg.env.id, f"env=structural runs {STRUCTURAL_ENV_ID}")
+    validate_grid(cfg.grid, cfg.env)
+    agent, tracking = validate_common(cfg)
     env_config = _env_config(cfg)
-    agent = library_config(DQNConfig, cfg.agent, hidden=tuple(int(h) for h in cfg.agent.hidden))
     if env_config.episode_steps % agent.train_every:
         raise ConfigError(
             f"agent.train_every: must divide env.episode_steps ({env_config.episode_steps}), got {agent.train_every}"
         )
-    return env_config, agent, library_config(TrackingConfig, cfg.tracking)
+    budget_slots(cfg, env_config.episode_steps)
+    return env_config, agent, tracking

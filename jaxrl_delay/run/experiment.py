@@ -35,7 +35,8 @@ from ..physics.structure import (
     shear_building,
 )
 from ..physics.synthetic import WindowSampler
-from .config import Config, ConfigError, validate
+from .config import Config, ConfigError, budget_slots, validate
+from .evaluate import make_evaluator
 from .tracking import TrackingConfig
 
 
@@ -130,14 +131,32 @@ def validation_windows(conf, env_config: EnvConfig, n: int) -> jnp.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class Run:
+    """One (method, delay, seed) of the grid; ``delay`` is in ``delay_unit`` ("s" for the
+    structural env, "steps" for a gymnax env)."""
+
     index: int
     method: str
-    delay_s: float
+    delay: float
     seed: int
+    delay_unit: str = "s"
+
+    @property
+    def delay_s(self) -> float:
+        if self.delay_unit != "s":
+            raise AttributeError(f"run {self.label}: its delay is in {self.delay_unit}, not seconds")
+        return self.delay
 
     @property
     def label(self) -> str:
-        return f"{self.method}|{self.delay_s:g}s|seed{self.seed}"
+        unit = "s" if self.delay_unit == "s" else "steps"
+        return f"{self.method}|{self.delay:g}{unit}|seed{self.seed}"
+
+    def to_json(self) -> dict:
+        """As results.json keeps it (``delay_s`` too for seconds, the key the reports read)."""
+        out = dataclasses.asdict(self)
+        if self.delay_unit == "s":
+            out["delay_s"] = self.delay
+        return out
 
 
 @dataclasses.dataclass
@@ -155,11 +174,38 @@ class Experiment:
     run_params: RunParams  # stacked over runs
     l_max: int
     eval_motions: dict[str, GroundMotion]  # held-out records, read (and checked) before any compile
+    n_slots: int  # episodes per run
+
+    kind = "structural"
+    delay_unit = "s"
+    eval_keys = ("peak_displacement", "peak_velocity", "peak_absolute_acceleration", "peak_relative_acceleration",
+                 "peak_force", "mean_reward")
+    selection = ("peak_displacement", False)  # best of training: the lowest peak displacement
+
+    @property
+    def env_id(self) -> str:
+        return self.cfg.env.id
+
+    @property
+    def slot_steps(self) -> int:
+        return self.env.episode_steps
 
     @property
     def train_spec(self) -> TrainSpec:
-        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.cfg.train.episodes,
+        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.n_slots,
                          episode_params=synthetic_episode_params(self.cfg.ground_motion, self.env_config))
+
+    def describe(self) -> str:
+        return (f"structure {self.structure.name} (T1 = {self.structure.periods[0]:.3f} s, zeta1 = "
+                f"{self.structure.damping_ratios[0]:.3f}); motion '{self.motion.name}'; {self.n_slots} episodes of "
+                f"{self.env.episode_steps} steps; filter length L_max = {self.l_max}")
+
+    def make_evaluators(self, network):
+        """``(during, final)``: ``fn(params, env_batch, index) -> metrics (runs,)`` of the greedy
+        policies on a record (deterministic: ``index``, the evaluation's number, is not needed)."""
+        metrics_fn, _ = make_evaluator(self.env, network)
+        fn = lambda params, env, index=None: metrics_fn(params, env)  # noqa: E731
+        return fn, fn
 
 
 def method_spec(method: str, delay_steps: int, conf, gamma: float, flt: FilterWeights | None, l_max: int):
@@ -211,14 +257,14 @@ def build(cfg: Config) -> Experiment:
     )
     runs, params = [], []
     for i, (method, d, seed) in enumerate(itertools.product(methods, delays, cfg.grid.seeds)):
-        runs.append(Run(i, method, d, int(seed)))
+        runs.append(Run(i, method, d, int(seed), "s"))
         spec = method_spec(method, steps[d], cfg.target, agent.gamma, filters.get(d), l_max)
         params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
     run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
     if cfg.agent.abstain_margins:
         _check_validation_sampling(env_config, env_params[delays[0]])
     return Experiment(cfg, structure, motion, env_config, agent, tracking, env, runs, env_params, filters, run_params,
-                      l_max, load_eval_motions(cfg.eval.records))
+                      l_max, load_eval_motions(cfg.eval.records), budget_slots(cfg, env_config.episode_steps))
 
 
 def _check_validation_sampling(env_config: EnvConfig, params: EnvParams) -> None:

@@ -1,5 +1,9 @@
 """The main job in named stages: prepare, train, evaluate, baselines, assemble, write.
 
+Every env runs through these stages: the structural env (``env=structural``) and any gymnax env
+(``env=gymnax``). What only the structural env offers (the uncontrolled structure, the validated
+abstention, the LQR rows and the bounds) runs where the experiment is structural.
+
 :func:`run_experiment` runs them in order; each stage is a function that a test can call in
 process:
 
@@ -17,7 +21,7 @@ Tables and figures are drawn from those files by :mod:`jaxrl_delay.analysis.repo
 line does both). A folder that already holds ``results.json`` is finished: it is never recomputed
 or overwritten. A folder with a checkpoint resumes from it, and because every chunk is a pure
 function of its inputs, ends with the same numbers as an uninterrupted run. Chunk sizes and the
-checkpoint period are progress settings: evaluation points are fixed in episodes
+checkpoint period are progress settings: evaluation points are fixed in slots
 (``eval.every_episodes``), so neither changes a number.
 """
 
@@ -44,13 +48,13 @@ from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
 from . import checkpoint, evaluate, outputs
+from . import results_table
+from .config import is_structural
 from .experiment import Experiment, build, validation_windows
 from .tracking import open_tracker
 
 CHECKPOINT = "checkpoint.ckpt"
 RESULTS = "results.json"
-EVAL_KEYS = ("peak_displacement", "peak_velocity", "peak_absolute_acceleration", "peak_relative_acceleration",
-             "peak_force", "mean_reward")
 
 
 class TrainingDiverged(RuntimeError):
@@ -69,9 +73,10 @@ class Prepared:
     run_params: object  # padded to a multiple of the device count
     init: Callable
     chunk: Callable
-    metrics_fn: Callable
-    histories_fn: Callable
-    abstaining_fn: Callable  # metrics(q_params, margin, env_params) of the abstaining policy (agent.abstain_margins)
+    metrics_fn: Callable  # metrics(q_params, env_params, index) of the greedy policies at evaluation ``index``
+    final_metrics_fn: Callable  # the same, for the final evaluation
+    histories_fn: Callable | None  # structural: the greedy policies' response histories
+    abstaining_fn: Callable | None  # structural: metrics(q_params, margin, env_params) of the abstaining policy
 
     @property
     def n_runs(self) -> int:
@@ -112,13 +117,38 @@ def _fmt_time(s: float) -> str:
     return f"{s // 3600}h{(s % 3600) // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _git_commit() -> str | None:
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                             text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
 def _versions(devices) -> dict:
+    """The run's provenance: versions, devices, CPU, git commit and date (written to versions.json)."""
+    import datetime
+
     import flax
     import optax
 
     return {"python": sys.version.split()[0], "platform": platform.platform(), "jax": jax.__version__,
             "flax": flax.__version__, "optax": optax.__version__, "numpy": np.__version__,
-            "backend": jax.default_backend(), "devices": [str(d) for d in devices]}
+            "backend": jax.default_backend(), "devices": [str(d) for d in devices], "cpu": _cpu_model(),
+            "git_commit": _git_commit(), "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat()}
 
 
 def _append(history: dict, key: str, values) -> None:
@@ -131,7 +161,7 @@ def _append(history: dict, key: str, values) -> None:
 def prepare(cfg, out_dir) -> Prepared:
     """Validate and build (every check happens here, before any compile); write the resolved config."""
     out_dir = Path(out_dir)
-    exp = build(cfg)
+    exp = build_experiment(cfg)
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     write_text_atomic(out_dir / "config_resolved.yaml", OmegaConf.to_yaml(OmegaConf.create(cfg_dict)))
@@ -141,10 +171,23 @@ def prepare(cfg, out_dir) -> Prepared:
     write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
     run_params, _ = pad_runs(exp.run_params, padded_run_count(len(exp.runs), len(devices)))
     init, chunk = make_batched(exp.train_spec, devices)
-    metrics_fn, histories_fn = evaluate.make_evaluator(exp.env, exp.train_spec.network)
-    abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, exp.train_spec.network, zero_force_action(exp))
+    metrics_fn, final_metrics_fn = exp.make_evaluators(exp.train_spec.network)
+    histories_fn = abstaining_fn = None
+    if exp.kind == "structural":
+        histories_fn = evaluate.make_evaluator(exp.env, exp.train_spec.network)[1]
+        abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, exp.train_spec.network, zero_force_action(exp))
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
-                    histories_fn, abstaining_fn)
+                    final_metrics_fn, histories_fn, abstaining_fn)
+
+
+def build_experiment(cfg):
+    """The experiment of ``cfg``'s env: :func:`experiment.build` (structural) or
+    :func:`gymnax_experiment.build`; every check happens here, before any compile."""
+    if is_structural(cfg):
+        return build(cfg)
+    from .gymnax_experiment import build as build_gymnax
+
+    return build_gymnax(cfg)
 
 
 def zero_force_action(exp: Experiment) -> int:
@@ -164,7 +207,7 @@ def start_training(prep: Prepared, log=print) -> Training:
             f"{path} was written by a different config (fingerprint {meta.get('fingerprint')} != {prep.fingerprint}); "
             "use a new output folder, or delete the checkpoint to start over")
     state = jax.device_put(restored, jax.tree.map(lambda x: x.sharding, state))
-    log(f"resumed from {path} at episode {meta['episodes_done']}/{prep.cfg.train.episodes}")
+    log(f"resumed from {path} at slot {meta['episodes_done']}/{prep.exp.n_slots}")
     return Training(state=state, history=history, episodes_done=int(meta["episodes_done"]),
                     chunks_done=int(meta["chunks_done"]))
 
@@ -172,20 +215,20 @@ def start_training(prep: Prepared, log=print) -> Training:
 # ----------------------------------------------------------------------------- 2. train
 
 
-def next_chunk_length(cfg, episodes_done: int) -> int:
-    """Episodes in the next chunk: at most ``train.chunk_episodes``, never past the next
-    evaluation point (``eval.every_episodes``) or the end."""
+def next_chunk_length(cfg, episodes_done: int, n_slots: int) -> int:
+    """Slots in the next chunk: at most ``train.chunk_episodes``, never past the next
+    evaluation point (``eval.every_episodes``) or the end (``n_slots``)."""
     every = cfg.eval.every_episodes
-    return min(cfg.train.chunk_episodes, cfg.train.episodes - episodes_done, every - episodes_done % every)
+    return min(cfg.train.chunk_episodes, n_slots - episodes_done, every - episodes_done % every)
 
 
 def train(prep: Prepared, training: Training, callbacks=(), log=print) -> Training:
-    """Train chunk by chunk until ``train.episodes``; after each chunk, every callback is called
-    as ``callback(prep, training, chunk)`` (see :func:`default_callbacks`)."""
+    """Train chunk by chunk until the budget (``prep.exp.n_slots``); after each chunk, every callback
+    is called as ``callback(prep, training, chunk)`` (see :func:`default_callbacks`)."""
     cfg = prep.cfg
-    while training.episodes_done < cfg.train.episodes:
+    while training.episodes_done < prep.exp.n_slots:
         first = training.episodes_done
-        n = next_chunk_length(cfg, first)
+        n = next_chunk_length(cfg, first, prep.exp.n_slots)
         t0 = time.time()
         training.state, metrics = prep.chunk(training.state, prep.run_params, first, n)
         metrics = {k: np.asarray(v)[: prep.n_runs] for k, v in jax.device_get(metrics).items()}
@@ -205,7 +248,7 @@ def _count_time(prep: Prepared, training: Training, chunk: Chunk) -> None:
     if training.compile_s is None:
         training.compile_s = chunk.seconds  # this process's first call includes compilation; not a rate
     else:
-        training.steps_timed += chunk.n_episodes * prep.exp.env.episode_steps * prep.n_runs
+        training.steps_timed += chunk.n_episodes * prep.exp.slot_steps * prep.n_runs
         training.time_timed += chunk.seconds
 
 
@@ -223,24 +266,26 @@ def check_finite(prep: Prepared, training: Training, chunk: Chunk) -> None:
             run_i, ep_i = bad[0]
             raise TrainingDiverged(
                 f"training produced a non-finite {key} ({values[run_i, ep_i]}) in run {prep.exp.runs[run_i].label} "
-                f"at episode {episodes[mask][ep_i]}; the last good checkpoint ({prep.out_dir / CHECKPOINT}, "
-                f"episode {training.episodes_done}) is kept. "
+                f"at slot {episodes[mask][ep_i]}; the last good checkpoint ({prep.out_dir / CHECKPOINT}, "
+                f"slot {training.episodes_done}) is kept. "
                 "Try a smaller agent.learning_rate, agent.loss=huber or target.scaling=sum.")
 
 
 def evaluate_greedy(prep: Prepared, training: Training, chunk: Chunk) -> None:
-    """At every evaluation point: the greedy policies on the training record (for best-of)."""
+    """At every evaluation point: the greedy policies on the training record, or on the evaluation
+    episodes of evaluation ``index`` (for best-of)."""
     done = training.episodes_done
-    if done % prep.cfg.eval.every_episodes and done != prep.cfg.train.episodes:
+    if done % prep.cfg.eval.every_episodes and done != prep.exp.n_slots:
         return
-    ev = prep.metrics_fn(training.state.learner.params, prep.run_params.env)
-    for key in EVAL_KEYS:
+    index = len(training.history.get("eval_episode", ()))
+    ev = prep.metrics_fn(training.state.learner.params, prep.run_params.env, index)
+    for key in prep.exp.eval_keys:
         _append(training.history, f"eval_{key}", np.asarray(ev[key])[: prep.n_runs, None])
     training.history["eval_episode"] = np.append(training.history.get("eval_episode", np.zeros(0)), done)
 
 
 def save_checkpoint(prep: Prepared, training: Training, chunk: Chunk) -> None:
-    if training.chunks_done % prep.cfg.train.checkpoint_every_chunks and training.episodes_done != prep.cfg.train.episodes:
+    if training.chunks_done % prep.cfg.train.checkpoint_every_chunks and training.episodes_done != prep.exp.n_slots:
         return
     t0 = time.time()
     meta = {"episodes_done": training.episodes_done, "chunks_done": training.chunks_done,
@@ -251,14 +296,15 @@ def save_checkpoint(prep: Prepared, training: Training, chunk: Chunk) -> None:
 
 def progress(log):
     def report(prep: Prepared, training: Training, chunk: Chunk) -> None:
-        total, steps = prep.cfg.train.episodes, prep.exp.env.episode_steps
+        total, steps = prep.exp.n_slots, prep.exp.slot_steps
         if training.time_timed > 0:
             rate = training.steps_timed / training.time_timed
             eta = (total - training.episodes_done) * steps * prep.n_runs / rate
             speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time(eta)}"
         else:
             speed = f"first chunk incl. compilation {chunk.seconds:.1f} s"
-        log(f"[{training.episodes_done}/{total} episodes] {speed} | mean reward "
+        slots = "episodes" if prep.exp.kind == "structural" else f"segments of {steps} steps"
+        log(f"[{training.episodes_done}/{total} {slots}] {speed} | mean reward "
             f"{chunk.metrics['mean_reward'][:, -1].mean():.3f} | checkpoint {training.checkpoint_bytes / 1e6:,.0f} MB "
             f"in {training.checkpoint_write_s:.1f} s")
 
@@ -293,10 +339,16 @@ def training_record_name(exp: Experiment) -> str:
     return exp.motion.name or "training motion"
 
 
+GYMNAX_RECORD = "eval_episodes"  # a gymnax env's evaluation set: greedy episodes on keys every run shares
+
+
 def record_params(prep: Prepared) -> dict:
     """``{record: (protocol, batched env params, {delay: env params})}``, the training record first.
-    Held-out records keep the training normalisers: the policy must not see the test record's peaks."""
+    Held-out records keep the training normalisers: the policy must not see the test record's peaks.
+    A gymnax env has one evaluation set, its greedy episodes (no per-delay params: ``None``)."""
     exp = prep.exp
+    if exp.kind != "structural":
+        return {GYMNAX_RECORD: ("in_distribution", prep.run_params.env, None)}
     reference = training_record_name(exp)
     protocol = "in_sample" if exp.train_spec.episode_params is None else "training_reference"
     out = {reference: (protocol, prep.run_params.env, exp.env_params)}
@@ -309,22 +361,25 @@ def record_params(prep: Prepared) -> dict:
 
 
 def final_evaluation(prep: Prepared, training: Training, records: dict) -> dict:
-    """Final greedy policies and the uncontrolled structure on every record; best of training
-    (selected on the training record's peak displacement) and its chance level."""
+    """Final greedy policies (and, for the structural env, the uncontrolled structure) on every
+    record; best of training (selected on the training record's ``exp.selection`` metric: the peak
+    displacement, or a gymnax env's return) and its chance level."""
     exp, n = prep.exp, prep.n_runs
     params = training.state.learner.params
     evaluations = {}
     for record, (protocol, env_batch, per_delay) in records.items():
-        final = {k: np.asarray(v)[:n] for k, v in prep.metrics_fn(params, env_batch).items()}
-        unc = evaluate.uncontrolled_metrics(exp.env, next(iter(per_delay.values())))
-        evaluations[record] = {"protocol": protocol, "final": final, "uncontrolled": unc}
+        final = {k: np.asarray(v)[:n] for k, v in prep.final_metrics_fn(params, env_batch, None).items()}
+        evaluations[record] = {"protocol": protocol, "final": final}
+        if exp.kind == "structural":
+            evaluations[record]["uncontrolled"] = evaluate.uncontrolled_metrics(exp.env, next(iter(per_delay.values())))
     reference = next(iter(records))
     history = training.history
     block = evaluations[reference]
-    selection = np.asarray(history["eval_peak_displacement"])
-    _, best_idx = stats.best_of(selection, axis=1, higher_is_better=False)
-    block["best"] = {k[len("eval_"):]: np.asarray(history[k])[np.arange(n), best_idx]
-                     for k in history if k.startswith("eval_peak")}
+    key, higher = exp.selection
+    selection = np.asarray(history[f"eval_{key}"])
+    _, best_idx = stats.best_of(selection, axis=1, higher_is_better=higher)
+    best_keys = [k for k in exp.eval_keys if k != "mean_reward"]  # the reward is not a result
+    block["best"] = {k: np.asarray(history[f"eval_{k}"])[np.arange(n), best_idx] for k in best_keys}
     block["best_selected_on"] = reference
     block["best_episode"] = np.asarray(history["eval_episode"])[best_idx]
     if prep.cfg.eval.chance_level:
@@ -333,18 +388,20 @@ def final_evaluation(prep: Prepared, training: Training, records: dict) -> dict:
 
 
 def chance_level(prep: Prepared, k: int) -> dict:
-    """The best-of selection applied to k untrained networks per run (as many as evaluations)."""
+    """The best-of selection applied to k *different* untrained networks per run, as many as there
+    were evaluations: network j is scored as the trained one was at evaluation j (on its keys)."""
     exp, n = prep.exp, prep.n_runs
     padded = prep.run_params.seed.shape[0]
     seeds = jnp.asarray([r.seed for r in exp.runs] + [exp.runs[-1].seed] * (padded - n), jnp.uint32)
     untrained = _untrained_params(exp, seeds, k)
     scores = {}
     for j in range(k):
-        ev = prep.metrics_fn(jax.tree.map(lambda x: x[:, j], untrained), prep.run_params.env)
+        ev = prep.metrics_fn(jax.tree.map(lambda x: x[:, j], untrained), prep.run_params.env, j)
         for key, v in ev.items():
             scores.setdefault(key, []).append(np.asarray(v)[:n])
     scores = {key: np.stack(v, axis=1) for key, v in scores.items()}
-    _, chance_idx = stats.best_of(scores["peak_displacement"], axis=1, higher_is_better=False)
+    key, higher = exp.selection
+    _, chance_idx = stats.best_of(scores[key], axis=1, higher_is_better=higher)
     return {key: v[np.arange(n), chance_idx] for key, v in scores.items()}
 
 
@@ -390,7 +447,9 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
 
 def baselines(prep: Prepared, records: dict) -> dict:
     """``{record: {"lqr": {delay: metrics}, "lqr_no_predictor": ..., "bounds": ...}}``: the LQR rows
-    (``eval.lqr``) and the two bounds (``eval.bounds``, see :func:`bounds`)."""
+    (``eval.lqr``) and the two bounds (``eval.bounds``, see :func:`bounds`); the structural env's only."""
+    if prep.exp.kind != "structural":
+        return {}
     out = lqr_rows(prep, records) if prep.cfg.eval.lqr else {}
     if prep.cfg.eval.bounds:
         for record, block in bounds(prep, records).items():
@@ -456,19 +515,22 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
         evaluations[record].update(rows)
     rate = training.steps_timed / training.time_timed if training.time_timed > 0 else float("nan")
     results = {
-        "name": cfg.name, "structure": exp.structure.name, "motion": exp.motion.name,
-        "acceleration": cfg.env.acceleration, "episodes": cfg.train.episodes, "n_seeds": len(cfg.grid.seeds),
-        "agent": cfg.agent.name, "observe": cfg.agent.observe,
+        "name": cfg.name, "env": exp.env_id, "kind": exp.kind, "delay_unit": exp.delay_unit,
+        "episodes": exp.n_slots, "slot_steps": exp.slot_steps, "env_steps": exp.n_slots * exp.slot_steps,
+        "n_seeds": len(cfg.grid.seeds), "agent": cfg.agent.name, "observe": str(cfg.agent.observe),
         "best_selected_on": next(iter(evaluations)),
-        "runs": [dataclasses.asdict(r) for r in exp.runs],
+        "eval_slots": np.asarray(training.history["eval_episode"]).astype(int).tolist(),
+        "runs": [r.to_json() for r in exp.runs],
         "evaluations": evaluations,
-        "filters": {str(d): {"weights": f.weights.tolist(), "after_cut_value": f.after_cut_value,
+        "filters": {str(d): {"weights": np.asarray(f.weights).tolist(), "after_cut_value": f.after_cut_value,
                              "peak_index": f.peak_index, "start_index": f.start_index}
                     for d, f in exp.filters.items()},
-        "control_dt": exp.env_config.control_dt,
         "timings": {**timings, "compile_s": training.compile_s, "env_steps_per_s": rate,
                     "checkpoint_bytes": training.checkpoint_bytes, "checkpoint_write_s": training.checkpoint_write_s},
     }
+    if exp.kind == "structural":
+        results.update(structure=exp.structure.name, motion=exp.motion.name, acceleration=cfg.env.acceleration,
+                       control_dt=exp.env_config.control_dt)
     return json.loads(json.dumps(results, default=lambda o: np.asarray(o).tolist()))
 
 
@@ -476,11 +538,13 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
 
 
 def write_outputs(prep: Prepared, training: Training, results: dict) -> None:
-    """Learning curves and figure data, then ``results.json`` last: its presence marks the folder finished."""
+    """Learning curves, figure data and the results table (``results.csv``), then ``results.json``
+    last: its presence marks the folder finished."""
     outputs.write_learning_curves(prep.out_dir / outputs.LEARNING_CURVES, results["runs"],
                                   {k: v for k, v in training.history.items() if not k.startswith("eval")})
     if prep.cfg.figures:
         outputs.write_figure_data(prep.out_dir / outputs.FIGURE_DATA, prep, training)
+    write_text_atomic(prep.out_dir / results_table.RESULTS_CSV, results_table.csv_text(results_table.rows(results)))
     write_text_atomic(prep.out_dir / RESULTS, json.dumps(results))
 
 
@@ -497,9 +561,7 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     exp = prep.exp
     log(f"jaxrl_delay: {cfg.name}: {prep.n_runs} runs ({len(cfg.agent.methods)} methods x {len(cfg.grid.delays)} "
         f"delays x {len(cfg.grid.seeds)} seeds) on {len(prep.devices)} {jax.default_backend()} device(s); "
-        f"structure {exp.structure.name} (T1 = {exp.structure.periods[0]:.3f} s, zeta1 = "
-        f"{exp.structure.damping_ratios[0]:.3f}); motion '{exp.motion.name}'; {cfg.train.episodes} episodes of "
-        f"{exp.env.episode_steps} steps; filter length L_max = {exp.l_max}")
+        f"{exp.describe()}")
     training = start_training(prep, log)
     t_train = time.time()
     with open_tracker(exp.tracking, prep.out_dir, [r.label for r in exp.runs],

@@ -1,0 +1,242 @@
+"""``env=gymnax``: the run grid on any discrete-action gymnax env with action delays.
+
+The env is ``jd.DelayedAction(gymnax.make(env.id), d_max=max(grid.delays), noop_action)``: the
+action chosen at t acts at t + delay; until then the noops act in turn (``env.noop_action``: one
+action or a list; the default ``[0, 1]`` alternates CartPole's pushes, since CartPole has no noop).
+``agent.observe=pending`` appends the actions in flight, one-hot (the augmented state, the standard
+delay-aware baseline). Training plays segments of ``env.segment_steps`` env steps with episodes
+restarting inside them (:class:`jaxrl_delay.learn.trainer.TrainSpec`), so the budget is exact in
+env steps whatever the episodes' lengths.
+
+The methods are the same data as the structural env's (:func:`experiment.method_spec`). The
+filtered method uses the reward response filter measured from the env
+(:func:`jaxrl_delay.envs.measured_filter.measured_filter`): ``env.filter.source=shifted`` (the
+default) measures it once without delay and shifts it by each delay (the delay line is a pure
+shift); ``measured`` measures it at every delay. Under random play the delayed measurement sees an
+action only if both probe rollouts outlive the delay, and a random CartPole episode lasts about 20
+steps, so at 10 and 20 steps of delay it sees nothing.
+
+Evaluation plays greedy episodes with keys shared by every run (common random numbers: paired
+comparisons see the same start states): evaluation ``c`` during training uses the keys
+:func:`eval_key` (c), the final evaluation ``eval_key(None)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..envs.response_filter import FilterWeights
+from ..learn import dqn
+from ..learn.trainer import RunParams, TrainSpec
+from ..envs.gymnax_envs import GymnaxTask
+from .config import Config, ConfigError, FilterSource, budget_slots, validate_common, validate_gymnax_grid
+from .experiment import Run, method_length, method_spec
+from .tracking import TrackingConfig
+
+EVAL_SEED = 2023  # the evaluation keys' root (shared by every run and method)
+EVAL_KEYS = ("return",)
+
+
+def _need(ok: bool, key: str, value, why: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}: {why}, got {value!r}")
+
+
+def noop_actions(noop_action) -> list:
+    """``env.noop_action`` as the list of noops that act in turn (one action: a list of one)."""
+    return list(noop_action) if isinstance(noop_action, (list, tuple)) else [noop_action]
+
+
+def eval_key(index: int | None):
+    """The keys of evaluation ``index`` (the final one: None, whatever the evaluation period)."""
+    root = jax.random.PRNGKey(EVAL_SEED)
+    return jax.random.fold_in(jax.random.fold_in(root, 1), 0) if index is None else jax.random.fold_in(root, index)
+
+
+@dataclasses.dataclass
+class GymnaxExperiment:
+    """Everything one gymnax program trains and evaluates (built by :func:`build`)."""
+
+    cfg: Config
+    agent: dqn.DQNConfig
+    tracking: TrackingConfig
+    inner: object  # the gymnax env
+    inner_params: object
+    wrapped: object  # DelayedAction of it
+    task: GymnaxTask
+    runs: list[Run]
+    run_params: RunParams
+    filters: dict[int, FilterWeights]
+    l_max: int
+    n_slots: int
+
+    kind = "gymnax"
+    delay_unit = "steps"
+    eval_keys = EVAL_KEYS
+    selection = ("return", True)  # best of training: the highest greedy return
+
+    @property
+    def env(self):
+        return self.task
+
+    @property
+    def env_id(self) -> str:
+        return self.cfg.env.id
+
+    @property
+    def slot_steps(self) -> int:
+        return int(self.cfg.env.segment_steps)
+
+    @property
+    def train_spec(self) -> TrainSpec:
+        return TrainSpec(env=self.task, agent=self.agent, n_episodes=self.n_slots, segment_steps=self.slot_steps)
+
+    def describe(self) -> str:
+        return (f"env {self.env_id} (episode limit {self.task.episode_steps} steps, {self.task.n_actions} actions, "
+                f"{self.task.observation_size} inputs); {self.n_slots} segments of {self.slot_steps} env steps; "
+                f"delays in env steps; target length L_max = {self.l_max}")
+
+    def make_evaluators(self, network: dqn.QNetwork):
+        """``(during, final)``: ``fn(params, env_batch, index) -> {"return": (runs,)}``, the mean greedy
+        return over ``env.eval_episodes`` (``final_eval_episodes``) episodes on the keys of evaluation
+        ``index`` (:func:`eval_key`); every run plays the same keys."""
+        during = make_return_evaluator(self.task, network.activation, self.cfg.env.eval_episodes)
+        final = make_return_evaluator(self.task, network.activation, self.cfg.env.final_eval_episodes)
+        # The mean over episodes on the host, in NumPy: one summation order whatever XLA fuses.
+        return (lambda params, env, index: {"return": np.asarray(during(params, env, eval_key(index))).mean(axis=1)},
+                lambda params, env, index=None: {"return": np.asarray(final(params, env, eval_key(None))).mean(axis=1)})
+
+
+def make_return_evaluator(task, activation: str, episodes: int):
+    """``evaluate(params, run_env_params, key) -> (runs, episodes)`` greedy returns; every run plays
+    the same ``episodes`` keys (one jitted program over the runs)."""
+    steps = task.episode_steps
+
+    def episode(layers, env_params, key):
+        k_reset, k_steps = jax.random.split(key)
+        obs, state = task.reset(k_reset, env_params)
+
+        def body(carry, k):
+            state, obs, alive, total = carry
+            action = jnp.argmax(dqn.q_values(layers, obs, activation))
+            obs, state, reward, terminated, truncated, _ = task.step(k, state, action, env_params)
+            total = total + jnp.where(alive, reward, 0.0)
+            return (state, obs, alive & ~(terminated | truncated), total), None
+
+        carry = (state, obs, jnp.bool_(True), jnp.float32(0.0))
+        return jax.lax.scan(body, carry, jax.random.split(k_steps, steps))[0][3]
+
+    def run(params, env_params, key):
+        layers = dqn.dense_layers(params)
+        return jax.vmap(lambda k: episode(layers, env_params, k))(jax.random.split(key, episodes))
+
+    return jax.jit(jax.vmap(run, in_axes=(0, 0, None)))
+
+
+def delayed(env_conf, inner, d_max: int, augment: bool):
+    """``jd.DelayedAction`` of the env, its noops acting in turn while the line fills."""
+    from ..envs.gymnax_delay import DelayedAction
+
+    return DelayedAction(inner, d_max, noop_action=jnp.asarray(noop_actions(env_conf.noop_action), jnp.int32),
+                         augment=augment, noop_cycle=True)
+
+
+def validate_env(cfg: Config):
+    """Refuse an impossible gymnax config before anything compiles; returns ``(inner, params, n_actions)``."""
+    try:
+        import gymnax
+        from gymnax.environments import spaces
+    except ImportError:
+        raise ConfigError("env: env=gymnax needs gymnax (pip install -e '.[gymnax]')") from None
+    e = cfg.env
+    _need(e.id in gymnax.registered_envs, "env.id", e.id, "must be a registered gymnax env")
+    inner, params = gymnax.make(e.id)
+    space = inner.action_space(params)
+    _need(isinstance(space, spaces.Discrete), "env.id", e.id, "needs a Discrete action space (agent=dqn)")
+    n, limit = int(space.n), int(params.max_steps_in_episode)
+    noops = noop_actions(e.noop_action)
+    _need(len(noops) >= 1 and all(isinstance(a, int) and 0 <= a < n for a in noops), "env.noop_action",
+          e.noop_action, f"must be an action in [0, {n}) or a list of them")
+    validate_gymnax_grid(cfg.grid, limit)
+    _need(cfg.agent.observe in ("paper", "pending"), "agent.observe", str(cfg.agent.observe),
+          "a gymnax env observes paper (the delayed observation) or pending (plus the actions in flight)")
+    seg = e.segment_steps
+    _need(seg >= 1, "env.segment_steps", seg, "must be at least 1")
+    _need(cfg.agent.train_every >= 1 and seg % cfg.agent.train_every == 0, "agent.train_every",
+          cfg.agent.train_every, f"must divide env.segment_steps ({seg})")
+    _need(e.eval_episodes >= 1, "env.eval_episodes", e.eval_episodes, "must be at least 1")
+    _need(e.final_eval_episodes >= 1, "env.final_eval_episodes", e.final_eval_episodes, "must be at least 1")
+    f = e.filter
+    for key in ("horizon", "n_states", "spacing"):
+        _need(getattr(f, key) >= 1, f"env.filter.{key}", getattr(f, key), "must be at least 1")
+    for key in ("perturbed_action", "first_action"):
+        _need(0 <= getattr(f, key) < n, f"env.filter.{key}", getattr(f, key), f"must be an action in [0, {n})")
+    _need(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
+    _need(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
+          "abstention is validated on synthetic motions: env=structural only")
+    return inner, params
+
+
+def measure_filters(cfg: Config, wrapped, inner_params) -> dict:
+    """The filtered method's filter per delay (see ``env.filter.source``)."""
+    from ..envs.measured_filter import measured_filter
+
+    f, threshold = cfg.env.filter, cfg.target.filter_threshold
+    task = GymnaxTask(wrapped, wrapped.params(0, inner_params))
+
+    def measure(delay):
+        try:
+            return measured_filter(task, wrapped.params(delay, inner_params), jax.random.PRNGKey(0),
+                                   perturbed_action=f.perturbed_action, first_action=f.first_action,
+                                   horizon=f.horizon, n_states=f.n_states, spacing=f.spacing, threshold=threshold)
+        except ValueError as err:
+            reason = str(err).split("; raise the probe length")[0]
+            raise ConfigError(f"env.filter: cannot measure the filter of {cfg.env.id} at delay {delay} "
+                              f"(env.filter.horizon={f.horizon}, target.filter_threshold={threshold}): {reason}") from None
+
+    delays = [int(d) for d in cfg.grid.delays]
+    if f.source == FilterSource.measured:
+        return {d: measure(d) for d in delays}
+    base = measure(0)
+    return {d: FilterWeights(weights=[0.0] * d + list(base.weights), after_cut_value=base.after_cut_value,
+                             peak_index=base.peak_index + d, start_index=base.start_index + d,
+                             threshold=base.threshold) for d in delays}
+
+
+def validate(cfg: Config):
+    """Every check of an env=gymnax config that needs no filter measurement; returns ``(inner env,
+    its params, DQNConfig, TrackingConfig, budget in slots)``."""
+    inner, inner_params = validate_env(cfg)
+    agent, tracking = validate_common(cfg)
+    return inner, inner_params, agent, tracking, budget_slots(cfg, cfg.env.segment_steps)
+
+
+def build(cfg: Config) -> GymnaxExperiment:
+    """Validate ``cfg`` (env=gymnax) and build every run; raises ConfigError naming the key."""
+    inner, inner_params, agent, tracking, n_slots = validate(cfg)
+    delays = [int(d) for d in cfg.grid.delays]
+    methods = list(cfg.agent.methods)
+    wrapped = delayed(cfg.env, inner, max(delays), augment=cfg.agent.observe == "pending")
+    filters = measure_filters(cfg, delayed(cfg.env, inner, max(delays), augment=False), inner_params) \
+        if "filtered" in methods else {}
+    l_max = max(method_length(m, d, cfg.target, filters.get(d)) for m in methods for d in delays)
+    runs, params = [], []
+    for i, (method, d, seed) in enumerate(itertools.product(methods, delays, cfg.grid.seeds)):
+        runs.append(Run(i, method, d, int(seed), "steps"))
+        spec = method_spec(method, d, cfg.target, agent.gamma, filters.get(d), l_max)
+        params.append(RunParams(env=wrapped.params(d, inner_params), target=spec,
+                                seed=jnp.asarray(int(seed), jnp.uint32)))
+    task = GymnaxTask(wrapped, wrapped.params(0, inner_params))
+    run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+    exp = GymnaxExperiment(cfg, agent, tracking, inner, inner_params, wrapped, task, runs, run_params, filters,
+                           l_max, n_slots)
+    try:
+        exp.train_spec  # its own checks (segment length, train_every) before any compile
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return exp

@@ -1,0 +1,110 @@
+"""The one results table: ``results.csv``, one long-form row per run x evaluation set x policy x metric.
+
+Every run of every env writes it beside ``results.json`` (which keeps the config's summary, the
+filters and the timings). Reports are pivots of it. Its columns:
+
+=============  ==========================================================================================
+column         meaning
+=============  ==========================================================================================
+``env``        the env's id: ``StructuralControl-v0`` or a gymnax id such as ``CartPole-v1``
+``agent``      the agent group's name (``agent=...``), e.g. ``paper``, ``delay_aware``
+``learner``    the learning algorithm: ``dqn``; empty for a model-based row
+``observe``    what the learner observes: ``paper``, ``pending`` (plus the commands in flight) or ``predicted``
+``method``     the target (``one_step``, ``n_step``, ``delay_shifted``, ``filtered``), or a reference row:
+               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal``
+``delay``      the action delay, in ``delay_unit``
+``delay_unit`` ``s`` (structural env) or ``steps`` (gymnax env)
+``seed``       the run's seed; empty for reference rows
+``record``     the evaluation set: a ground-motion record's name, or ``eval_episodes`` (a gymnax env's
+               greedy episodes on keys every run shares)
+``protocol``   ``in_sample`` (trained and scored on it), ``held_out`` (never trained on or selected on),
+               ``training_reference`` (a reference draw of a synthetic training distribution) or
+               ``in_distribution`` (fresh episodes of the training env)
+``policy``     ``final`` (the policy at the end of training), ``best`` (the best greedy evaluation during
+               training, selected in-sample on the training record), ``chance`` (the same selection over
+               as many different untrained networks) or ``abstaining`` (the final policy with its validated
+               abstention margin)
+``metric``     e.g. ``peak_displacement`` [m], ``peak_velocity`` [m/s], ``peak_relative_acceleration``
+               [m/s^2], ``peak_force`` [N], ``mean_reward``, ``return``; ``selected_at_slot`` (best: the
+               slot it was taken after), ``margin`` (abstaining: the chosen margin, inf = never act)
+``value``      the number (SI units), written with ``repr`` so that it reads back exactly
+=============  ==========================================================================================
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+
+RESULTS_CSV = "results.csv"
+COLUMNS = ("env", "agent", "learner", "observe", "method", "delay", "delay_unit", "seed", "record", "protocol",
+           "policy", "metric", "value")
+POLICIES = {"final": "final", "best": "best", "chance": "chance", "calibrated": "abstaining"}
+REFERENCE_METHODS = ("lqr", "lqr_no_predictor")
+
+
+def rows(results: dict) -> list[dict]:
+    """The long-form rows of a finished run's ``results`` (as written to results.json)."""
+    runs = results["runs"]
+    common = {"env": results["env"], "agent": results["agent"], "observe": results["observe"]}
+    unit = runs[0]["delay_unit"]
+    delays = list(dict.fromkeys(r["delay"] for r in runs))
+    out = []
+
+    def reference(method, delay, record, protocol, metric, value):
+        out.append(dict(common, learner="", method=method, delay=delay, delay_unit=unit, seed="", record=record,
+                        protocol=protocol, policy="final", metric=metric, value=float(value)))
+
+    for record, block in results["evaluations"].items():
+        protocol = block["protocol"]
+        for key, policy in POLICIES.items():
+            for metric, values in block.get(key, {}).items():
+                for run, value in zip(runs, values):
+                    out.append(dict(common, learner="dqn", method=run["method"], delay=run["delay"], delay_unit=unit,
+                                    seed=run["seed"], record=record, protocol=protocol, policy=policy, metric=metric,
+                                    value=float(value)))
+        if "best_episode" in block:
+            for run, slot in zip(runs, block["best_episode"]):
+                out.append(dict(common, learner="dqn", method=run["method"], delay=run["delay"], delay_unit=unit,
+                                seed=run["seed"], record=record, protocol=protocol, policy="best",
+                                metric="selected_at_slot", value=float(slot)))
+        if "calibration" in block:
+            candidates = [math.inf if c is None else c for c in block["calibration"]["candidates"]]
+            for run, chosen in zip(runs, block["calibration"]["chosen"]):
+                out.append(dict(common, learner="dqn", method=run["method"], delay=run["delay"], delay_unit=unit,
+                                seed=run["seed"], record=record, protocol=protocol, policy="abstaining",
+                                metric="margin", value=float(candidates[chosen])))
+        for delay in delays:
+            for metric, value in block.get("uncontrolled", {}).items():
+                reference("uncontrolled", delay, record, protocol, metric, value)
+            for method in REFERENCE_METHODS:
+                for metric, value in block.get(method, {}).get(str(delay), {}).items():
+                    reference(method, delay, record, protocol, metric, value)
+            bounds = block.get("bounds", {}).get(str(delay))
+            if bounds:
+                for method in ("clairvoyant", "causal"):
+                    for metric, value in bounds[method].items():
+                        if isinstance(value, (int, float)):
+                            reference(method, delay, record, protocol, metric, value)
+                    reference(method, delay, record, protocol, "uncontrolled_peak_displacement",
+                              bounds["uncontrolled_peak_displacement"])
+    return out
+
+
+def csv_text(table: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in table:
+        writer.writerow({k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
+    return buf.getvalue()
+
+
+def read(path):
+    """``results.csv`` as a pandas DataFrame, every value exactly as written (pandas 3 parses floats
+    to the nearest double, so a ``repr`` reads back bit for bit)."""
+    import pandas as pd
+
+    return pd.read_csv(path, dtype={"seed": "Int64", "learner": "string"},
+                       keep_default_na=False, na_values={"seed": [""], "value": ["nan"]})
