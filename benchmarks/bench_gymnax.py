@@ -3,7 +3,7 @@
     python benchmarks/bench_gymnax.py                 # ~6 min: 30 runs x 50k timed steps, SB3 20k timed steps
     python benchmarks/bench_gymnax.py --quick         # smoke (~1 min)
 
-Both learners train with the settings of ``jaxrl_delay.run.gymnax_grid`` (AD-DQN's: 2 x 40 MLP,
+Both learners train with the settings of ``experiment=classic_control`` (AD-DQN's: 2 x 40 MLP,
 batch 128, replay 10k, Adam 2.5e-4, gamma 0.99, an update every 5 env steps, target sync every
 500, learning from 10k steps, epsilon 1 -> 0.05 over 40 % of training), on CartPole-v1 with the
 same action delay (``--delay``, default 5 steps):
@@ -61,36 +61,39 @@ def parse_args():
     return args
 
 
-def grid_config(args, seeds: int):
+def experiment(args, seeds: int):
+    """The classic-control study's settings (``experiment=classic_control``: AD-DQN's) for one-step
+    DQN on delayed CartPole-v1, past the learning start and then the timed steps."""
+    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from jaxrl_delay.run.gymnax_grid import GridConfig
+    from jaxrl_delay.run.config import register
+    from jaxrl_delay.run.gymnax_experiment import build
 
-    cfg = OmegaConf.structured(GridConfig)
-    total = 10_000 + args.steps  # past the learning start, then the timed steps
-    cfg.merge_with({"env_id": "CartPole-v1", "delays": [args.delay], "methods": ["one_step"], "seeds": seeds,
-                    "env_steps": total, "eval_every_steps": total, "agent": {"epsilon_decay_steps": int(0.4 * total)}})
-    return OmegaConf.to_object(cfg)
+    total = 10_000 + args.steps
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[
+            "experiment=classic_control", "env.id=CartPole-v1", "agent=dqn", f"grid.delays=[{args.delay}]",
+            f"grid.seeds=[{','.join(map(str, range(seeds)))}]", f"train.env_steps={total}", "figures=false"])
+    return build(OmegaConf.to_object(cfg))
 
 
 def bench_trainer(args) -> dict:
     from jaxrl_delay.learn.trainer import make_batched
-    from jaxrl_delay.run.gymnax_grid import build_groups, validate
 
-    cfg = grid_config(args, args.runs)
-    validate(cfg)
-    (group,), _ = build_groups(cfg)
-    init, chunk = make_batched(group.spec)
-    states = init(group.run_params)
-    per = 10_000 // cfg.segment_steps  # chunks of 10k steps: the first is the learning start, and compiles
+    exp = experiment(args, args.runs)
+    init, chunk = make_batched(exp.train_spec)
+    states = init(exp.run_params)
+    per = 10_000 // exp.slot_steps  # chunks of 10k steps: the first is the learning start, and compiles
     t0 = time.perf_counter()
-    states, _ = chunk(states, group.run_params, 0, per)
+    states, _ = chunk(states, exp.run_params, 0, per)
     jax.block_until_ready(states)
     compile_and_warm = time.perf_counter() - t0
     walls = []
     for c in range(1, args.steps // 10_000 + 1):
         t0 = time.perf_counter()
-        states, metrics = chunk(states, group.run_params, c * per, per)
+        states, metrics = chunk(states, exp.run_params, c * per, per)
         jax.block_until_ready(states)
         walls.append(time.perf_counter() - t0)
         assert np.all(np.isfinite(np.asarray(metrics["loss"])))
@@ -123,14 +126,16 @@ def bench_sb3(args) -> dict:
     except ImportError as err:
         return {"skipped": f"stable-baselines3/torch not installed ({err}); pip install -e .[sb3]"}
     torch.set_num_threads(1)
-    a = grid_config(args, 1).agent
-    total = 10_000 + args.sb3_steps
+    exp = experiment(args, 1)
+    a, segment = exp.agent, exp.slot_steps  # the schedules count 500-step segments
+    learning_starts = a.learning_starts_episodes * segment
     model = DQN("MlpPolicy", delayed_gymnasium(args.delay), learning_rate=a.learning_rate,
-                buffer_size=a.buffer_transitions, learning_starts=a.learning_starts_steps, batch_size=a.batch_size,
-                gamma=a.gamma, train_freq=a.train_every, gradient_steps=1, target_update_interval=a.target_period_steps,
-                exploration_fraction=a.epsilon_decay_steps / total, exploration_final_eps=a.epsilon_end,
+                buffer_size=a.buffer_transitions, learning_starts=learning_starts, batch_size=a.batch_size,
+                gamma=a.gamma, train_freq=a.train_every, gradient_steps=1,
+                target_update_interval=a.target_period_episodes * segment,
+                exploration_fraction=a.epsilon_decay_fraction, exploration_final_eps=a.epsilon_end,
                 policy_kwargs={"net_arch": list(a.hidden)}, device="cpu", seed=0, verbose=0)
-    model.learn(total_timesteps=a.learning_starts_steps)
+    model.learn(total_timesteps=learning_starts)
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.sb3_steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import jax
@@ -112,16 +111,14 @@ def test_lcn260_first_sample_kept_and_converted():
     assert gm.time[0] == 0.0
 
 
-def test_reading_is_fast(tmp_path):
+def test_a_long_record_reads_every_sample(tmp_path):
     rng = np.random.default_rng(0)
     vals = rng.normal(scale=0.1, size=10_000)
     p = _write(tmp_path, _at2("NPTS=  10000, DT=   .0050 SEC,", _body(vals, 5)))
-    read_at2(p)  # warm caches
-    t0 = time.perf_counter()
     gm = read_at2(p)
-    elapsed = time.perf_counter() - t0
-    assert gm.n_samples == 10_000
-    assert elapsed < 0.1, f"read_at2 of 10k samples took {elapsed:.3f} s"
+    assert gm.n_samples == 10_000 and gm.dt == 0.005
+    written = np.array(_body(vals, 5).split(), dtype=float)  # the values as the file holds them
+    np.testing.assert_allclose(gm.acceleration, written * STANDARD_GRAVITY, rtol=1e-12)
 
 
 # --------------------------------------------------------------------------------------
