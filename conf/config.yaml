@@ -38,6 +38,7 @@ hydra:
         grid           the vmapped axes: grid.seeds, grid.delays
         experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
                        delay_curve_held_out, classic_control
+        study          a study's jobs, run with -m: +study=classic_control_cartpole, classic_control_acrobot
       Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
       held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
       scaling), tracking (TensorBoard, W&B).

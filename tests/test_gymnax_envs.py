@@ -52,6 +52,7 @@ def test_structural_control_follows_gymnax():
         jd.make("Structural-v9")
 
 
+@pytest.mark.slow
 def test_delayed_cartpole_trains_with_delays_vmapped():
     inner, inner_params = gymnax.make("CartPole-v1")
     wrapped = jd.DelayedAction(inner, d_max=5, noop_action=jnp.int32(0))
@@ -72,15 +73,16 @@ def test_delayed_cartpole_trains_with_delays_vmapped():
     assert np.all(np.isfinite(np.asarray(metrics["loss"])[:, 1:]))
 
 
-def test_the_readme_gymnax_example_runs():
-    """The README's example, as written there (its code block under '### gymnax environments')."""
+@pytest.mark.slow
+def test_the_architecture_pages_gymnax_example_runs():
+    """docs/architecture.md's example, as written there (the first Python block of its gymnax section)."""
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme.split("### gymnax environments", 1)[1]
+    page = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text()
+    section = page.split("## gymnax environments", 1)[1]
     code = section.split("```python", 1)[1].split("```", 1)[0]
     scope: dict = {}
-    exec(compile(code, "README.md", "exec"), scope)
+    exec(compile(code, "docs/architecture.md", "exec"), scope)
     returns, episodes = np.asarray(scope["metrics"]["return"]), np.asarray(scope["metrics"]["episodes"])
     assert returns.shape == (4, 20) and np.all(episodes >= 1)  # random CartPole ends well inside 500 steps
     assert np.all((returns >= 1) & (returns <= 500))

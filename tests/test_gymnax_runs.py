@@ -13,27 +13,17 @@ import pytest
 
 gymnax = pytest.importorskip("gymnax", reason="gymnax is not installed (pip install -e '.[gymnax]')")
 
-from hydra import compose, initialize_config_dir  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
+from test_runner_stages import make_cfg  # noqa: E402
 
 from jaxrl_delay.run import runner  # noqa: E402
-from jaxrl_delay.run.config import ConfigError, check_known_keys, register  # noqa: E402
+from jaxrl_delay.run.config import ConfigError  # noqa: E402
 from jaxrl_delay.run.results_table import COLUMNS, read  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
 # A tiny classic-control grid: 4 segments of 100 steps, an evaluation every 2, learning from the second.
 TINY = ["experiment=classic_control", "grid.seeds=[0]", "grid.delays=[0,3]", "train.env_steps=400",
         "env.segment_steps=100", "eval.every_episodes=2", "train.chunk_episodes=2", "env.eval_episodes=2",
         "env.final_eval_episodes=3", "agent.learning_starts_episodes=1", "agent.batch_size=16", "agent.hidden=[16,16]",
         "env.filter.n_states=64", "env.filter.horizon=100", "figures=false"]
-
-
-def make_cfg(overrides):
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=overrides)
-    check_known_keys(cfg)
-    return OmegaConf.to_object(cfg)
 
 
 def run(overrides, out_dir, **kw):
@@ -50,6 +40,7 @@ def cartpole(tmp_path_factory):
     return out, run([*TINY, "agent.methods=[one_step,n_step,delay_shifted,filtered]"], out)
 
 
+@pytest.mark.slow
 def test_every_method_trains_on_delayed_cartpole_and_writes_the_table(cartpole):
     out, results = cartpole
     assert results["kind"] == "gymnax" and results["env"] == "CartPole-v1" and results["delay_unit"] == "steps"
@@ -74,6 +65,7 @@ def test_every_method_trains_on_delayed_cartpole_and_writes_the_table(cartpole):
     assert {"cpu", "git_commit", "date_utc", "jax"} <= set(versions)
 
 
+@pytest.mark.slow
 def test_chance_level_scores_different_untrained_networks(cartpole):
     """Each run's chance level is the best of as many *different* untrained networks as there were
     evaluations, each scored on its evaluation's keys; it is not the initial network's best."""
@@ -91,6 +83,7 @@ def test_chance_level_scores_different_untrained_networks(cartpole):
     assert np.array_equal(scores.max(axis=1), np.asarray(chance, np.float32).astype(scores.dtype))
 
 
+@pytest.mark.slow
 def test_a_progress_setting_changes_no_number_and_a_finished_folder_is_kept(tmp_path):
     base = [*TINY, "agent.methods=[one_step]"]
     a = run(base, tmp_path / "a")
@@ -107,6 +100,7 @@ class Interrupted(Exception):
     pass
 
 
+@pytest.mark.slow
 def test_an_interrupted_gymnax_run_resumes_to_identical_numbers(tmp_path):
     """Stop after the second chunk's checkpoint (in process: no race with a kill), rerun: it resumes
     from the checkpoint and ends with the numbers of an uninterrupted run."""
@@ -127,6 +121,7 @@ def test_an_interrupted_gymnax_run_resumes_to_identical_numbers(tmp_path):
     assert resumed["evaluations"]["eval_episodes"]["best"] == reference["evaluations"]["eval_episodes"]["best"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id, noop", [("Acrobot-v1", 1), ("MountainCar-v0", 1)])
 def test_other_classic_control_envs_train(tmp_path, env_id, noop):
     results = run([*TINY, f"env.id={env_id}", f"env.noop_action={noop}", "agent=delay_aware"], tmp_path)
@@ -167,6 +162,7 @@ def test_an_env_without_a_filter_is_refused_before_training():
                                           "env.filter.n_states=1024", "env.filter.horizon=200"]))
 
 
+@pytest.mark.slow
 def test_the_issue_command_writes_the_results_table(tmp_path):
     """The command line from a folder outside the clone: runs, and writes results.csv and results.md."""
     out = tmp_path / "out"
@@ -182,6 +178,7 @@ def test_the_issue_command_writes_the_results_table(tmp_path):
     assert (out / "fig_learning_curves.png").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_the_classic_control_report_reads_finished_runs(cartpole, tmp_path):
     from jaxrl_delay.analysis import classic_control
 
@@ -209,3 +206,22 @@ def test_the_classic_control_report_reads_finished_runs(cartpole, tmp_path):
         (study / "copy" / name).write_bytes((study / "paper" / name).read_bytes())
     with pytest.raises(ValueError, match="already in another CartPole-v1 run folder"):
         classic_control.load(tmp_path / "study")
+
+
+@pytest.mark.slow
+def test_a_gymnax_run_is_tracked_like_a_structural_one(tmp_path):
+    """tracking.tensorboard=true: one TensorBoard run per grid run, a scalar per metric and segment,
+    the returns of the segments in which an episode ended (NaN ones skipped)."""
+    pytest.importorskip("tensorboard", reason="tensorboard reads the event files back (the test extra)")
+    from test_tracking import read_scalars
+
+    results = run([*TINY, "agent=dqn", "tracking.tensorboard=true"], tmp_path)
+    curves = read(tmp_path / "results.csv")  # the run finished and wrote its table
+    assert set(curves.env) == {"CartPole-v1"}
+    runs = sorted(p.name for p in (tmp_path / "tensorboard").iterdir())
+    assert runs == ["one_step_0steps_seed0", "one_step_3steps_seed0"]
+    scalars = read_scalars(tmp_path / "tensorboard" / runs[0])
+    assert [step for step, _ in scalars["train/epsilon"]] == [0, 1, 2, 3]  # every segment
+    assert len(scalars["train/loss"]) == 3  # learning starts after the first segment
+    assert 1 <= len(scalars["train/return"]) <= 4 and all(v >= 1 for _, v in scalars["train/return"])
+    assert len(results["runs"]) == 2

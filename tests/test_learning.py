@@ -198,6 +198,7 @@ def test_run_key_streams_are_distinct():
     assert len(keys) == 2 * 3 * 4
 
 
+@pytest.mark.slow
 def test_distinct_seeds_give_distinct_runs(seed_training):
     states, metrics = seed_training
     init, _ = batched(SEED_SPEC)
@@ -217,6 +218,7 @@ def test_same_seed_in_one_batch_gives_identical_runs(seed_training):
     assert_trees_equal(run_slice(metrics, 0), run_slice(metrics, 3))
 
 
+@pytest.mark.slow
 def test_same_seed_reproduces_bit_for_bit(seed_training):
     states, metrics = seed_training
     # A freshly built program (new closures, traced and compiled again) from fresh inputs.
@@ -235,6 +237,7 @@ def test_training_in_chunks_equals_one_chunk(seed_training):
     assert_trees_equal(metrics, chunked_metrics)
 
 
+@pytest.mark.slow
 def test_runs_trained_in_sequential_groups_match_runs_trained_at_once(monkeypatch):
     """The path a device takes with more than _GROUP_MAX runs (lax.map over groups) changes no number."""
     import jaxrl_delay.learn.trainer as train_module
@@ -452,6 +455,7 @@ def test_structural_env_trains_finitely_and_runs_compile_once():
 # --------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_random_env_gets_fresh_keys_learns_and_its_seeds_reproduce():
     """KeyedCueEnv draws every cue from the key of its step: Q* = +-1 is learned, two trainings
     with the same seeds agree bit for bit, and cue sequences differ across seeds and episodes."""

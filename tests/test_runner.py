@@ -35,6 +35,7 @@ def final_numbers(out_dir):
     return {rec: block["final"] for rec, block in results["evaluations"].items()}
 
 
+@pytest.mark.slow
 def test_smoke_experiment_writes_every_output(tmp_path):
     out = tmp_path / "smoke"
     proc = run_main(["experiment=smoke"], out)
@@ -71,6 +72,7 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     assert len(curves) - 1 == 12 * 6  # runs x episodes
 
 
+@pytest.mark.slow
 def test_finished_run_is_not_recomputed(tmp_path):
     out = tmp_path / "done"
     assert run_main(TINY, out).returncode == 0
@@ -85,6 +87,7 @@ class Interrupted(Exception):
     pass
 
 
+@pytest.mark.slow
 def test_interrupted_run_resumes_to_identical_numbers(tmp_path):
     """Stop after the second chunk's checkpoint (in process, so no race with a kill), then rerun the
     command: it resumes from the checkpoint and ends with the numbers of an uninterrupted run."""
@@ -176,6 +179,7 @@ def test_malformed_record_is_refused_with_its_path(tmp_path):
     assert "broken.AT2" in proc.stderr and "3" in proc.stderr
 
 
+@pytest.mark.slow
 def test_submitit_local_runs_a_ready_sweep_and_writes_its_table(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     sweep_dir = tmp_path / "sweep"
@@ -194,6 +198,7 @@ def test_submitit_local_runs_a_ready_sweep_and_writes_its_table(tmp_path):
     assert sum(line.startswith("| target.scaling=") for line in table.splitlines()) == 2
 
 
+@pytest.mark.slow
 def test_generalisation_protocol_trains_on_fresh_draws_and_scores_held_out(tmp_path):
     from conftest import require_records
 

@@ -46,6 +46,7 @@ def synthetic_chunked(tmp_path_factory):
             for n in (1, 10)}
 
 
+@pytest.mark.slow
 def test_chunk_size_changes_no_number_with_synthetic_motions(synthetic_chunked):
     (_, one), (_, ten) = synthetic_chunked[1], synthetic_chunked[10]
     for a, b in zip(leaves(one.state), leaves(ten.state)):
@@ -57,6 +58,7 @@ def test_chunk_size_changes_no_number_with_synthetic_motions(synthetic_chunked):
     assert list(one.history["eval_episode"]) == [5, 10]
 
 
+@pytest.mark.slow
 def test_every_episode_trains_on_a_fresh_motion(synthetic_chunked):
     _, training = synthetic_chunked[10]
     # Every episode of every run met a different ground motion (the peaks of the response differ).
@@ -83,6 +85,7 @@ def test_callbacks_see_every_chunk_in_order(tmp_path):
     assert seen == [(0, 3, 3, (4, 3)), (3, 2, 5, (4, 2)), (5, 3, 8, (4, 3)), (8, 2, 10, (4, 2))]
 
 
+@pytest.mark.slow
 def test_a_non_finite_loss_stops_training_naming_the_run_and_episode(synthetic_chunked):
     prep, training = synthetic_chunked[10]
     metrics = {k: np.array(v[:, 4:6]) for k, v in training.history.items() if not k.startswith("eval")}
@@ -92,6 +95,7 @@ def test_a_non_finite_loss_stops_training_naming_the_run_and_episode(synthetic_c
         runner.check_finite(prep, training, chunk)
 
 
+@pytest.mark.slow
 def test_checkpoint_round_trip_is_bit_identical_and_sharded(synthetic_chunked, tmp_path):
     prep, training = synthetic_chunked[10]
     path = tmp_path / "state.ckpt"
@@ -106,6 +110,7 @@ def test_checkpoint_round_trip_is_bit_identical_and_sharded(synthetic_chunked, t
     assert len(jax.tree.leaves(training.state)[0].sharding.device_set) == len(jax.local_devices())
 
 
+@pytest.mark.slow
 def test_a_failed_checkpoint_write_keeps_the_old_checkpoint(synthetic_chunked, tmp_path):
     _, training = synthetic_chunked[10]
     path = tmp_path / "state.ckpt"

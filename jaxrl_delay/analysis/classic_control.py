@@ -1,8 +1,8 @@
 """The classic-control study's report: tables, paired tests and learning curves from finished runs.
 
-    python -m jaxrl_delay -m --config-dir sweeps --config-name classic_control_cartpole   # the runs
-    python -m jaxrl_delay -m --config-dir sweeps --config-name classic_control_acrobot
-    python -m jaxrl_delay.analysis.classic_control multirun/classic_control              # this report
+    python -m jaxrl_delay -m +study=classic_control_cartpole        # the runs (conf/study/)
+    python -m jaxrl_delay -m +study=classic_control_acrobot
+    python -m jaxrl_delay.analysis.classic_control multirun/classic_control   # this report
 
 reads every finished run folder below the folder given (``results.csv``, ``results.json`` and
 ``figure_data.npz`` of ``python -m jaxrl_delay env=gymnax ...`` runs), groups them by env, and
@@ -60,8 +60,8 @@ def load(folder: Path) -> dict[str, dict]:
 
     paths = sorted(Path(folder).rglob(RESULTS_CSV))
     if not paths:
-        raise FileNotFoundError(f"{folder}: no finished run folder (results.csv) below it; run the study's sweeps "
-                                "first (sweeps/classic_control_*.yaml)")
+        raise FileNotFoundError(f"{folder}: no finished run folder (results.csv) below it; run the study first "
+                                "(python -m jaxrl_delay -m +study=classic_control_cartpole, conf/study/)")
     found: dict[str, dict] = {}
     for path in paths:
         results = json.loads((path.parent / "results.json").read_text())

@@ -334,30 +334,42 @@ def _plt():
     return plt
 
 
-def figure_training_reward(path: Path, runs: list[dict], history: dict) -> None:
-    """Average reward per episode during training, mean and 95 % band over seeds (paper Fig. 4)."""
+def _run_delay(run: dict):
+    return run["delay"] if "delay" in run else run["delay_s"]  # archived runs name it delay_s
+
+
+def figure_bands(path: Path, runs: list[dict], values, x, *, unit: str, xlabel: str, ylabel: str,
+                 width: float = 4.5) -> None:
+    """``values`` (runs, points) against ``x``: per method the mean over seeds and its 2.5-97.5 %
+    band, one panel per delay."""
     plt = _plt()
     methods = list(dict.fromkeys(r["method"] for r in runs))
-    delays = list(dict.fromkeys(r["delay_s"] for r in runs))
-    fig, axes = plt.subplots(1, len(delays), figsize=(4.5 * len(delays), 3.4), squeeze=False, sharey=True)
-    rewards = np.asarray(history["mean_reward"])
+    delays = list(dict.fromkeys(_run_delay(r) for r in runs))
+    fig, axes = plt.subplots(1, len(delays), figsize=(width * len(delays), 3.4), squeeze=False, sharey=True)
+    values = np.asarray(values)
     for ax, delay in zip(axes[0], delays):
         for method in methods:
-            idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
-            curve = rewards[idx]
+            idx = [i for i, r in enumerate(runs) if r["method"] == method and _run_delay(r) == delay]
+            curve = values[idx]
             mean = curve.mean(axis=0)
             lo, hi = np.percentile(curve, [2.5, 97.5], axis=0) if len(idx) > 1 else (mean, mean)
-            x = np.arange(1, curve.shape[1] + 1)
             ax.plot(x, mean, label=METHOD_NAMES.get(method, method))
             ax.fill_between(x, lo, hi, alpha=0.2)
-        ax.set_title(f"delay {delay:g} s")
-        ax.set_xlabel("episode")
+        ax.set_title(f"delay {delay:g} {unit}")
+        ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("average reward per step")
+    axes[0][0].set_ylabel(ylabel)
     axes[0][-1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def figure_training_reward(path: Path, runs: list[dict], history: dict) -> None:
+    """Average reward per episode during training, mean and 95 % band over seeds (paper Fig. 4)."""
+    rewards = np.asarray(history["mean_reward"])
+    figure_bands(path, runs, rewards, np.arange(1, rewards.shape[1] + 1), unit="s", xlabel="episode",
+                 ylabel="average reward per step")
 
 
 def figure_responses(path: Path, time, uncontrolled, controlled: dict) -> None:
@@ -389,14 +401,16 @@ def figure_responses(path: Path, time, uncontrolled, controlled: dict) -> None:
     plt.close(fig)
 
 
-def figure_filters(path: Path, filters: dict, control_dt: float) -> None:
-    """The reward response filter (reflexive gamma weights) for each delay."""
+def figure_filters(path: Path, filters: dict, control_dt: float | None) -> None:
+    """The reward response filter (reflexive gamma weights) for each delay; ``control_dt`` [s] per
+    step, or None to plot against env steps (a gymnax env)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 3.4))
+    unit, scale = ("s", control_dt) if control_dt is not None else ("steps", 1.0)
     for delay, flt in filters.items():
         w = np.asarray(flt["weights"])
-        ax.plot(np.arange(len(w)) * control_dt, w, label=f"delay {delay:g} s (n = {len(w)}, sum = {w.sum():.0f})")
-    ax.set_xlabel("time after the action [s]")
+        ax.plot(np.arange(len(w)) * scale, w, label=f"delay {delay:g} {unit} (n = {len(w)}, sum = {w.sum():.0f})")
+    ax.set_xlabel(f"time after the action [{unit}]")
     ax.set_ylabel("weight gamma_j")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -454,7 +468,7 @@ def write_figures(out_dir: Path, results: dict) -> None:
             figure_learning_curves(out_dir / "fig_learning_curves.png", runs, data["eval_env_steps"],
                                    data["eval_return"], results["delay_unit"])
         if results["filters"]:
-            figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()}, 1.0)
+            figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()}, None)
         return
     with np.load(out_dir / FIGURE_DATA) as data:
         figure_training_reward(out_dir / "fig_training_reward.png", runs, {"mean_reward": data["mean_reward"]})
@@ -550,23 +564,5 @@ def write_returns_report(out_dir: Path, results: dict) -> dict:
 
 def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return, unit: str) -> None:
     """Greedy return at each evaluation point, mean and 95 % band over seeds, one panel per delay."""
-    plt = _plt()
-    methods = list(dict.fromkeys(r["method"] for r in runs))
-    delays = list(dict.fromkeys(r["delay"] for r in runs))
-    fig, axes = plt.subplots(1, len(delays), figsize=(4.2 * len(delays), 3.3), squeeze=False, sharey=True)
-    for ax, delay in zip(axes[0], delays):
-        for method in methods:
-            idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay"] == delay]
-            curve = np.asarray(eval_return)[idx]
-            mean = curve.mean(axis=0)
-            lo, hi = np.percentile(curve, [2.5, 97.5], axis=0) if len(idx) > 1 else (mean, mean)
-            ax.plot(env_steps, mean, label=METHOD_NAMES.get(method, method))
-            ax.fill_between(env_steps, lo, hi, alpha=0.2)
-        ax.set_title(f"delay {delay:g} {unit}")
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("greedy return")
-    axes[0][-1].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    figure_bands(path, runs, eval_return, env_steps, unit=unit, xlabel="env steps", ylabel="greedy return",
+                 width=4.2)
