@@ -63,7 +63,7 @@ def test_curve_report_reads_every_number_from_the_runs(tmp_path):
 
 def test_the_report_is_rendered_from_run_folders_only(tmp_path):
     """The command line and the study configs' Hydra callback render the folders they are given;
-    the report's command runs the configs (sweeps/delay_curve_*.yaml) and then renders."""
+    the report's command runs the study's multirun (sweeps/delay_curve.yaml) and then renders."""
     from omegaconf import OmegaConf
 
     (tmp_path / "in_sample").mkdir()
@@ -71,7 +71,7 @@ def test_the_report_is_rendered_from_run_folders_only(tmp_path):
     (tmp_path / "in_sample" / "results.json").write_text(json.dumps(results))
     delay_curve.main([str(tmp_path)])
     md = (tmp_path / "delay_curve.md").read_text()
-    assert f"--config-name $(basename $c .yaml) hydra.sweep.dir={tmp_path}; done; " in md
+    assert f"`python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve hydra.sweep.dir={tmp_path}; " in md
     assert f"python -m jaxrl_delay.analysis.delay_curve {tmp_path}` (finished jobs are read, not rerun)" in md
     (tmp_path / "delay_curve.md").unlink()
     delay_curve.Report().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": str(tmp_path)}}}))

@@ -1,5 +1,5 @@
-"""The study: its parts are valid configs (sweeps/study_*.yaml and the delay curve's and the safe
-learner's configs), and its report, read from finished run folders only, pairs runs by seed across jobs."""
+"""The study: its parts are valid jobs (of sweeps/study.yaml, and of the delay curve's and the safe
+learner's multiruns), and its report, read from finished run folders only, pairs runs by seed across jobs."""
 
 import json
 
@@ -17,10 +17,10 @@ METRICS = ("peak_displacement", "peak_velocity", "peak_relative_acceleration")
 
 @pytest.fixture(scope="module")
 def composed_parts(tmp_path_factory):
-    """Each part's description (no run folder: its overrides are its config's) and the job config
-    its config runs."""
+    """Each part's description (no run folder: its overrides are its part file's) and the config
+    of its job."""
     spec = study.resolved_parts(tmp_path_factory.mktemp("no_runs") / "study", study.PARTS)
-    return spec, {name: compose_job(part["config"]) for name, part in spec.items()}
+    return spec, {name: compose_job(part["sweep"], part["job"]) for name, part in spec.items()}
 
 
 def test_every_part_is_a_valid_config_with_the_study_size(composed_parts):
@@ -128,30 +128,40 @@ def test_study_report_collects_finished_parts_and_names_missing_ones(tmp_path):
 def test_the_report_reads_the_parts_where_the_study_configs_write_them(tmp_path):
     """multirun/study/<part> for the study's own parts, multirun/delay_curve/<job> and
     multirun/safe_learner/<job> for the others; the overrides shown are those the job was launched
-    with (Hydra's .hydra/overrides.yaml), the held-out record list as the records the run used."""
+    with (Hydra's .hydra/overrides.yaml), its part (+study_part=<part>) as the overrides its part file
+    stands for, the held-out record list as the records the run used."""
     seeds = [0, 1, 2]
     runs = {("one_step", 5.0): {s: 0.01 for s in seeds}}
     out = tmp_path / "multirun" / "study"
-    for folder in (out / "methods", tmp_path / "multirun" / "delay_curve" / "in_sample"):
+    for folder in (out / "methods", out / "delay_aware", tmp_path / "multirun" / "delay_curve" / "in_sample"):
         (folder / ".hydra").mkdir(parents=True)
         (folder / "results.json").write_text(json.dumps(fake_results(runs, seeds)))
     (out / "methods" / ".hydra" / "overrides.yaml").write_text(OmegaConf.to_yaml(
         ["experiment=paper_matched", "train.episodes=50", "+held_out=trained_on_lucerne260", "name=methods"]))
     (out / "methods" / "config_resolved.yaml").write_text("eval:\n  records: [/r/A.AT2, /r/B.AT2]\n")
+    # A job of `python -m jaxrl_delay -m --config-dir sweeps --config-name study grid.delays=[10.0]`.
+    (out / "delay_aware" / ".hydra" / "overrides.yaml").write_text(OmegaConf.to_yaml(
+        ["+study_part=delay_aware", "grid.delays=[10.0]"]))
+    (out / "delay_aware" / "config_resolved.yaml").write_text("eval:\n  records: [/r/C.AT2]\n")
     (out / "methods" / "fig_responses.png").write_bytes(b"png")
     study.main([str(out)])
     text = (out / "study.md").read_text()
     methods = text.split("### methods")[1].split("###")[0]
     assert "Overrides: `experiment=paper_matched train.episodes=50 eval.records=[/r/A.AT2,/r/B.AT2]`." in methods
     assert "](methods/results.md)" in methods and "](methods/fig_responses.png)" in methods
+    aware = text.split("### delay_aware")[1].split("###")[0]
+    assert ("Overrides: `experiment=paper_matched agent=delay_aware grid.seeds=[0,1,2,3,4,5,6,7,8,9] grid.delays=[10.0] "
+            "train.episodes=400 eval.lqr=false eval.records=[/r/C.AT2]`.") in aware
     curve = text.split("### delay_curve_in_sample\n")[1].split("###")[0]
     assert "](../delay_curve/in_sample/results.md)" in curve
-    # A part with no run folder is described from its config (sweeps/study_ablation_p05.yaml).
+    # A part with no run folder is described from its part file (sweeps/study_part/ablation_p05.yaml).
     assert "_filter threshold p = 5 % (400 target syncs over 400 episodes)_" in text
-    assert "not run yet (no results.json)" in text.split("### delay_aware")[1].split("###")[0]
-    # Nothing is run: the report's command runs the study configs, then renders this report.
-    assert "--config-name $(basename $c .yaml) hydra.sweep.dir=" in text
-    assert "python -m jaxrl_delay.analysis.study " in text
+    assert "not run yet (no results.json)" in text.split("### ablation_p30")[1].split("###")[0]
+    # Nothing is run: the report's command runs the three studies' multiruns, then renders this report.
+    for name in ("study", "delay_curve", "safe_learner"):
+        assert (f"python -m jaxrl_delay -m --config-dir sweeps --config-name {name} "
+                f"hydra.sweep.dir={tmp_path / 'multirun' / name}; ") in text
+    assert f"python -m jaxrl_delay.analysis.study {out}` (finished parts are read, not rerun)" in text
 
 
 def test_the_command_line_renders_only_folders_that_exist(tmp_path, capsys):

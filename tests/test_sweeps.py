@@ -9,17 +9,16 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from test_study import fake_results
-from test_study_configs import study_configs
+from test_study_configs import STUDIES
 
 from jaxrl_delay.analysis.sweep_table import SweepTable, collect
 from jaxrl_delay.run import gymnax_experiment
 from jaxrl_delay.run.config import check_known_keys, is_structural, register, validate
 
 ROOT = Path(__file__).resolve().parents[1]
-# The sweeps; sweeps/_<study>.yaml and the study configs built on them (one job each) are tested in
+# The sweeps; the studies (sweeps/<study>.yaml, one job per file of sweeps/<study>_part/) are tested in
 # test_study_configs.py.
-SWEEPS = sorted(p.stem for p in (ROOT / "sweeps").glob("*.yaml")
-                if not p.stem.startswith("_") and p.stem not in study_configs())
+SWEEPS = sorted(p.stem for p in (ROOT / "sweeps").glob("*.yaml") if p.stem not in STUDIES)
 
 
 def compose_sweep(name: str, overrides=(), hydra_node=True):

@@ -1,8 +1,8 @@
 """The delay curve: how much each learner controls at each delay from 0 to 10 s, between the bounds.
 
-Its four jobs are Hydra configs, ``sweeps/delay_curve_<job>.yaml`` (one job each, run with
-``python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve_<job>``; see
-``sweeps/README.md``), which write ``multirun/delay_curve/<job>/``:
+Its four jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve``
+(see ``sweeps/README.md``): the job ``+delay_curve_part=<job>`` (its config:
+``sweeps/delay_curve_part/<job>.yaml``) writes ``multirun/delay_curve/<job>/``:
 
 * ``in_sample``: ``experiment=delay_curve`` (paper_matched, trained and scored on Lucerne 260),
   one-step, delay-shifted n-step and filtered DQN, all delays in one program;
@@ -12,10 +12,10 @@ Its four jobs are Hydra configs, ``sweeps/delay_curve_<job>.yaml`` (one job each
   synthetic motion every episode, scored on three real records never used in training).
 
 ``python -m jaxrl_delay.analysis.delay_curve [FOLDER ...]`` (default: ``multirun/delay_curve`` and the
-archived ``docs/delay_curve``, where they exist) runs nothing: it writes ``FOLDER/delay_curve.md``,
+archived ``docs/results/delay_curve``, where they exist) runs nothing: it writes ``FOLDER/delay_curve.md``,
 ``FOLDER/delay_curve.csv`` and ``FOLDER/delay_curve.png`` from the jobs' ``results.json`` files only,
-so every number is read from the runs. The configs' Hydra callback (:class:`Report`) does the same
-when a multirun of them ends.
+so every number is read from the runs. The config's Hydra callback (:class:`Report`) does the same
+when its multirun ends.
 
 Held-out numbers are means over the held-out records of each seed's improvement, then over seeds.
 """
@@ -37,7 +37,7 @@ from ..files import write_text_atomic
 from . import report
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository (analysis/ -> jaxrl_delay/ -> root)
-# The jobs' folders; job X is run by sweeps/delay_curve_X.yaml.
+# The jobs' folders; job X is run by sweeps/delay_curve_part/X.yaml (+delay_curve_part=X).
 JOBS = ("in_sample", "in_sample_predicted", "held_out", "held_out_predicted")
 LABELS = {"one_step": "one-step DQN", "delay_shifted": "delay-shifted n-step DQN", "filtered": "filtered DQN",
           "predicted": "predicted-state DQN (one-step)"}
@@ -49,25 +49,29 @@ def shown(path: Path) -> str:
     return os.path.relpath(path, ROOT) if path.is_relative_to(ROOT) else str(path)
 
 
+ARCHIVE = ROOT / "docs" / "results"  # the archived runs: docs/results/<study>
+
+
 def default_folders(study: str) -> list[Path]:
-    """The folder a study's configs write (``multirun/<study>``) and its archived run (``docs/<study>``),
-    those that exist."""
-    return [p for p in (ROOT / "multirun" / study, ROOT / "docs" / study) if p.is_dir()]
+    """The folder a study's multirun writes (``multirun/<study>``) and its archived run
+    (``docs/results/<study>``), those that exist."""
+    return [p for p in (ROOT / "multirun" / study, ARCHIVE / study) if p.is_dir()]
 
 
 def regenerate_command(module: str, jobs: dict[str, Path], report_args: str) -> str:
-    """The shell line that runs every job of the studies in ``jobs`` (``{config prefix: the folder its
-    jobs write}``; finished jobs are read, not rerun) and then renders ``module``'s report."""
-    loops = [f"for c in sweeps/{prefix}_*.yaml; do python -m jaxrl_delay -m --config-dir sweeps --config-name "
-             f"$(basename $c .yaml) hydra.sweep.dir={shown(folder)}; done" for prefix, folder in jobs.items()]
-    return "; ".join([*loops, f"python -m jaxrl_delay.analysis.{module} {report_args}"])
+    """The shell line that runs every job of the studies in ``jobs`` (``{study: the folder its
+    multirun writes}``, one multirun each, ``sweeps/<study>.yaml``; finished jobs are read, not rerun)
+    and then renders ``module``'s report."""
+    runs = [f"python -m jaxrl_delay -m --config-dir sweeps --config-name {study} hydra.sweep.dir={shown(folder)}"
+            for study, folder in jobs.items()]
+    return "; ".join([*runs, f"python -m jaxrl_delay.analysis.{module} {report_args}"])
 
 
 def folders_parser(description: str, study: str) -> argparse.ArgumentParser:
     """The command line shared by the report renderers: the run folders to render."""
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("folders", nargs="*", type=Path,
-                    help=f"run folders (default: multirun/{study} and docs/{study}, where they exist)")
+                    help=f"run folders (default: multirun/{study} and docs/results/{study}, where they exist)")
     return ap
 
 
@@ -75,7 +79,8 @@ def parse_folders(ap: argparse.ArgumentParser, argv, study: str):
     args = ap.parse_args(argv)
     args.folders = args.folders or default_folders(study)
     if not args.folders:
-        ap.error(f"no run folder: neither multirun/{study} nor docs/{study} exists (sweeps/README.md runs the jobs)")
+        ap.error(f"no run folder: neither multirun/{study} nor docs/results/{study} exists "
+                 "(sweeps/README.md runs the jobs)")
     for folder in args.folders:
         if not folder.is_dir():
             ap.error(f"{folder}: not a folder")
@@ -302,7 +307,7 @@ def command(folder: Path) -> str:
 
 
 class Report(ReportCallback):
-    """Renders ``delay_curve.md`` when a multirun of ``sweeps/delay_curve_*.yaml`` ends."""
+    """Renders ``delay_curve.md`` when the multirun of ``sweeps/delay_curve.yaml`` ends."""
 
     def render(self, folder: Path) -> Path:
         return write_curve(folder, command(folder))

@@ -1,8 +1,8 @@
 """The safe learner (``agent=safe``) along the delay curve, against the issue's goals and levers.
 
-Its two jobs are Hydra configs, ``sweeps/safe_learner_<job>.yaml`` (one job each, run with
-``python -m jaxrl_delay -m --config-dir sweeps --config-name safe_learner_<job>``; see
-``sweeps/README.md``), which write ``multirun/safe_learner/<job>/``:
+Its two jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name safe_learner``
+(see ``sweeps/README.md``): the job ``+safe_learner_part=<job>`` (its config:
+``sweeps/safe_learner_part/<job>.yaml``) writes ``multirun/safe_learner/<job>/``:
 
 * ``held_out``: ``experiment=delay_curve_held_out agent=safe``, with the delay-shifted target beside
   the one-step one (a lever): trained on a fresh synthetic motion every episode, scored on three
@@ -10,11 +10,11 @@ Its two jobs are Hydra configs, ``sweeps/safe_learner_<job>.yaml`` (one job each
 * ``in_sample_0s``: ``experiment=delay_curve agent=safe`` at 0 s: trained and scored on Lucerne 260.
 
 ``python -m jaxrl_delay.analysis.safe_learner [FOLDER ...] [--curve DIR]`` (default: ``multirun/safe_learner``
-and the archived ``docs/safe_learner``, where they exist) runs nothing: it writes ``FOLDER/safe_learner.md``
+and the archived ``docs/results/safe_learner``, where they exist) runs nothing: it writes ``FOLDER/safe_learner.md``
 and ``FOLDER/safe_learner.png`` from the jobs' ``results.json`` (and, for the state lever, from the delay
 curve's ``held_out`` job in ``--curve``, by default the ``delay_curve`` folder beside ``FOLDER``). Every
-number is read from the runs. The configs' Hydra callback (:class:`Report`) does the same when a
-multirun of them ends.
+number is read from the runs. The config's Hydra callback (:class:`Report`) does the same when its
+multirun ends.
 
 The goals (final policies, held-out records, mean over seeds): no harm (mean at least -2 %, the
 lower end of the 95 % interval at least -5 %), within 5 points of the causal bound at every delay
@@ -33,7 +33,7 @@ from ..files import write_text_atomic
 from . import delay_curve, report
 from .delay_curve import ReportCallback, folders_parser, parse_folders, regenerate_command, shown
 
-JOBS = ("held_out", "in_sample_0s")  # the jobs' folders; job X is run by sweeps/safe_learner_X.yaml
+JOBS = ("held_out", "in_sample_0s")  # the jobs' folders; job X is run by sweeps/safe_learner_part/X.yaml
 LABELS = {"one_step": "safe, one-step target", "delay_shifted": "safe, delay-shifted target",
           "filtered": "safe, filtered target", "n_step": "safe, n-step target"}
 NO_HARM_MEAN, NO_HARM_LOW, NEAR_BOUND, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
@@ -242,7 +242,7 @@ def command(folder: Path, curve_dir: Path) -> str:
 
 
 class Report(ReportCallback):
-    """Renders ``safe_learner.md`` when a multirun of ``sweeps/safe_learner_*.yaml`` ends."""
+    """Renders ``safe_learner.md`` when the multirun of ``sweeps/safe_learner.yaml`` ends."""
 
     def render(self, folder: Path) -> Path:
         return write_report(folder, curve_folder(folder), command(folder, curve_folder(folder)))

@@ -1,15 +1,15 @@
 """A study: several experiments (programs of different shapes) and one report over all of them.
 
-Each part is a Hydra config, ``sweeps/study_<part>.yaml`` (one job each, run with
-``python -m jaxrl_delay -m --config-dir sweeps --config-name study_<part>``; see ``sweeps/README.md``),
-which writes ``multirun/study/<part>/``; the delay curve's parts are the jobs of
-``sweeps/delay_curve_*.yaml`` and the safe learner's those of ``sweeps/safe_learner_*.yaml``.
+Each part is one job of one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name study``
+(see ``sweeps/README.md``): the job ``+study_part=<part>`` (its config: ``sweeps/study_part/<part>.yaml``)
+writes ``multirun/study/<part>/``. The delay curve's parts are the jobs of ``sweeps/delay_curve.yaml`` and
+the safe learner's those of ``sweeps/safe_learner.yaml``, the same way.
 
 ``python -m jaxrl_delay.analysis.study [FOLDER ...]`` (default: ``multirun/study`` and the archived
-``docs/study``, where they exist) runs nothing: it writes ``FOLDER/study.md`` from the parts' finished
+``docs/results/study``, where they exist) runs nothing: it writes ``FOLDER/study.md`` from the parts' finished
 runs, each read from ``FOLDER/<part>/`` (the delay curve's and the safe learner's parts, where that
 folder does not exist, from ``delay_curve/<job>/`` and ``safe_learner/<job>/`` beside ``FOLDER``). The
-study configs' Hydra callback (:class:`Report`) does the same when a multirun of them ends. The report:
+study config's Hydra callback (:class:`Report`) does the same when its multirun ends. The report:
 
 * every controller on the paper's record in one table (uncontrolled peak, LQR with and without a
   predictor, one-step, n-step, delay-shifted, filtered and delay-aware DQN), with final, best of
@@ -33,6 +33,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from omegaconf import OmegaConf
 
@@ -41,11 +42,11 @@ from .delay_curve import ROOT, ReportCallback, folders_parser, parse_folders, re
 
 CLASSIC_CONTROL = "classic_control"  # the part read by analysis/classic_control.py (gymnax grids)
 
-# Each part: what it is (``about``), the config that runs it (``sweeps/<config>.yaml``: its overrides),
-# and how the report uses it. Ablations that change both learners run both; those that only touch the
-# filtered target run the filtered learner alone: its one-step partner would repeat the `methods`
-# part's run (random streams depend on the seed alone, train.run_key), so the report pairs it with
-# that run instead.
+# Each part: what it is (``about``), the job that runs it (job ``job`` of ``sweeps/<sweep>.yaml``, whose
+# config is ``sweeps/<sweep>_part/<job>.yaml``: its overrides), and how the report uses it. Ablations
+# that change both learners run both; those that only touch the filtered target run the filtered
+# learner alone: its one-step partner would repeat the `methods` part's run (random streams depend on
+# the seed alone, train.run_key), so the report pairs it with that run instead.
 PARTS: dict[str, dict] = {
     "methods": {
         "about": "paper_matched, Lucerne 260 (in-sample, the paper's protocol) and three held-out records: "
@@ -76,15 +77,15 @@ PARTS: dict[str, dict] = {
     "ablation_geometric_bootstrap": {"about": "gamma_(n+1) = 0.99^(n+1) instead of the filter value after the cut"},
 }
 for _name, _part in PARTS.items():
-    _part["config"] = f"study_{_name}"
+    _part.update(sweep="study", job=_name)
     if _name.startswith("ablation"):
         _part["against"] = {"part": "methods"}
 # The delay curve (analysis/delay_curve.py): its four jobs, 11 delays from 0 to 10 s.
 PARTS.update({f"delay_curve_{job}": {"about": f"the delay curve, {job.replace('_', ' ')}: 11 delays from 0 to 10 s",
-                                     "curve": job, "config": f"delay_curve_{job}"} for job in delay_curve.JOBS})
+                                     "curve": job, "sweep": "delay_curve", "job": job} for job in delay_curve.JOBS})
 # The safe learner (analysis/safe_learner.py): agent=safe held out along the curve, and in-sample at 0 s.
 PARTS.update({f"safe_{job}": {"about": f"the safe learner (agent=safe), {job.replace('_', ' ')}", "safe": job,
-                              "config": f"safe_learner_{job}"} for job in safe_learner.JOBS})
+                              "sweep": "safe_learner", "job": job} for job in safe_learner.JOBS})
 del _name, _part
 
 
@@ -110,19 +111,83 @@ def _shown_override(item: str, folder: Path) -> str:
     return item
 
 
+def part_file(group: str, job: str) -> Path:
+    """The config of one job of a study's multirun: ``sweeps/<group>/<job>.yaml`` (``group``:
+    ``<study>_part``)."""
+    return ROOT / "sweeps" / group / f"{job}.yaml"
+
+
+def _value(v: Any) -> str:
+    """A config value as an override spells it."""
+    if isinstance(v, bool):
+        return str(v).lower()
+    if v is None:
+        return "null"
+    if isinstance(v, list):
+        return "[" + ",".join(_value(x) for x in v) + "]"
+    return str(v)
+
+
+def _flat(node: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k, v in node.items():
+        out += _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}={_value(v)}"]
+    return out
+
+
+def file_overrides(path: Path) -> list[str]:
+    """What a job's part file stands for, as overrides of the main config: its group choices
+    (``override /experiment: X`` as ``experiment=X``), its keys, then the groups it adds
+    (``/held_out: X`` as ``+held_out=X``). The job's ``name`` (its folder) is left out."""
+    cfg = OmegaConf.to_container(OmegaConf.load(path))
+    choices, added = [], []
+    for entry in cfg.pop("defaults", []):
+        if isinstance(entry, str):  # _self_, or a config of the file's own group
+            added += [] if entry == "_self_" else [entry]
+            continue
+        ((key, option),) = entry.items()
+        if key.startswith("override "):
+            choices.append(f"{key.removeprefix('override ').strip().lstrip('/')}={option}")
+        else:
+            added.append(f"+{key.lstrip('/')}={option}")
+    cfg.pop("name", None)
+    return [*choices, *_flat(cfg), *added]
+
+
+def _selected_part(item: str) -> Path | None:
+    """The part file an override selects (``+<study>_part=<job>``), if it selects one that exists."""
+    group, _, job = item.lstrip("+").partition("=")
+    path = part_file(group, job)
+    return path if group.endswith("_part") and path.exists() else None
+
+
+def expanded_overrides(items: list[str]) -> list[str]:
+    """A job's overrides with each part it selects (``+<study>_part=<job>``) replaced by what its file
+    stands for (:func:`file_overrides`); the job's other overrides (given on the command line) win
+    over those, in place. The job's ``name`` is left out."""
+    out: dict[str, str] = {}
+    for path in filter(None, map(_selected_part, items)):
+        out.update((o.partition("=")[0], o) for o in file_overrides(path))
+    for item in (o for o in items if _selected_part(o) is None):
+        key = item.partition("=")[0]
+        out[next((k for k in out if k.lstrip("+") == key.lstrip("+")), key)] = item
+    return [o for o in out.values() if not o.startswith("name=")]
+
+
 def part_overrides(part: dict, folder: Path) -> list[str] | None:
     """The part's overrides: those its run was launched with (``.hydra/overrides.yaml``, written by
-    Hydra), else its config's (``sweeps/<config>.yaml``); None where neither exists. The job's
-    ``name`` (its folder) is left out."""
+    Hydra), else the job its study's multirun gives it (``+<sweep>_part=<job>``), each part file
+    expanded (:func:`expanded_overrides`); None where neither exists. The job's ``name`` (its folder)
+    is left out."""
     launched = folder / ".hydra" / "overrides.yaml"
-    config = ROOT / "sweeps" / f"{part.get('config')}.yaml"
+    group = f"{part.get('sweep')}_part"
     if launched.exists():
         items = [str(o) for o in OmegaConf.load(launched)]
-    elif config.exists():
-        items = [f"{k}={v}" for k, v in OmegaConf.load(config).hydra.sweeper.params.items()]
+    elif part_file(group, part.get("job", "")).exists():
+        items = [f"+{group}={part['job']}"]
     else:
         return None
-    return [_shown_override(o, folder) for o in items if not o.startswith("name=")]
+    return [_shown_override(o, folder) for o in expanded_overrides(items)]
 
 
 def _override(overrides: list[str] | None, key: str):
@@ -421,7 +486,7 @@ def command(out: Path) -> str:
 
 
 class Report(ReportCallback):
-    """Renders ``study.md`` when a multirun of ``sweeps/study_*.yaml`` ends."""
+    """Renders ``study.md`` when the multirun of ``sweeps/study.yaml`` ends."""
 
     def render(self, folder: Path) -> Path:
         return write_study(folder, PARTS, command(folder))

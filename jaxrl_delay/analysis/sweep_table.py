@@ -4,7 +4,7 @@ each job paired by seed against a reference job.
 Written by the Hydra callback :class:`SweepTable` when a multirun ends (the ready sweeps in
 ``sweeps/`` enable it), or by hand for any sweep folder::
 
-    python -m jaxrl_delay.sweep_table multirun/sweep_target_sync --reference agent.target_period_episodes=1
+    python -m jaxrl_delay.analysis.sweep_table multirun/sweep_target_sync --reference agent.target_period_episodes=1
 
 It writes ``sweep.md`` and ``sweep.csv`` into the sweep folder. Jobs are the sub-folders that hold a
 ``results.json``; a job still running or failed is listed as missing, never guessed.

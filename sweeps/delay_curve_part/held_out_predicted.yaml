@@ -1,0 +1,11 @@
+# @package _global_
+# Delay-curve job `held_out_predicted`: held out, the predicted-state learner.
+defaults:
+  - _self_
+  - override /experiment: delay_curve_held_out
+  - override /agent: delay_predicted
+name: held_out_predicted  # the job's folder (hydra.sweep.subdir) and its results' name
+grid:
+  seeds: [0, 1, 2, 3, 4]
+train:
+  episodes: 400
