@@ -37,8 +37,8 @@ hydra:
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
         grid           the vmapped axes: grid.seeds, grid.delays
         experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
-                       delay_curve_held_out, classic_control
-        study          a study's jobs, run with -m: +study=classic_control_cartpole, classic_control_acrobot
+                       delay_curve_held_out, classic_control; with -m, a whole study:
+                       classic_control_cartpole, classic_control_acrobot (one job per learner)
       Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
       held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
       scaling), tracking (TensorBoard, W&B).

@@ -6,8 +6,8 @@
 # 3-step targets. Two differences: the network is the paper's 2 x 40 unless the agent says otherwise
 # (AD-DQN's is 128-64), and the learning rate is constant (AD-DQN anneals it).
 # Schedules count 500-step segments: sync every 1 (500 steps), learning after 20 (10k steps).
-# The whole study (one multirun per env, one job per learner): +study=classic_control_cartpole and
-# +study=classic_control_acrobot (conf/study/).
+# The whole study (one multirun per env, one job per learner): experiment=classic_control_cartpole and
+# experiment=classic_control_acrobot.
 defaults:
   - override /env: gymnax
 name: classic_control

@@ -1,7 +1,7 @@
 """The classic-control study's report: tables, paired tests and learning curves from finished runs.
 
-    python -m jaxrl_delay -m +study=classic_control_cartpole        # the runs (conf/study/)
-    python -m jaxrl_delay -m +study=classic_control_acrobot
+    python -m jaxrl_delay -m experiment=classic_control_cartpole   # the runs
+    python -m jaxrl_delay -m experiment=classic_control_acrobot
     python -m jaxrl_delay.analysis.classic_control multirun/classic_control   # this report
 
 reads every finished run folder below the folder given (``results.csv``, ``results.json`` and
@@ -61,7 +61,7 @@ def load(folder: Path) -> dict[str, dict]:
     paths = sorted(Path(folder).rglob(RESULTS_CSV))
     if not paths:
         raise FileNotFoundError(f"{folder}: no finished run folder (results.csv) below it; run the study first "
-                                "(python -m jaxrl_delay -m +study=classic_control_cartpole, conf/study/)")
+                                "(python -m jaxrl_delay -m experiment=classic_control_cartpole)")
     found: dict[str, dict] = {}
     for path in paths:
         results = json.loads((path.parent / "results.json").read_text())
