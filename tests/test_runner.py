@@ -58,6 +58,17 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     reference = set(peaks[peaks.learner != "dqn"].method)
     assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "causal"}
     assert peaks[peaks.method == "uncontrolled"].shape[0] == 3  # one per delay (the same structure)
+    # The reports read the table: pivoted back, it holds every number of results.json, exactly.
+    from jaxrl_delay.analysis.report import load_run
+
+    from_table = load_run(out)["evaluations"]
+    for record, block in json.loads((out / "results.json").read_text())["evaluations"].items():
+        for key in ("final", "best", "chance", "uncontrolled", "lqr", "lqr_no_predictor", "best_episode"):
+            assert from_table[record][key] == block[key], (record, key)
+        for delay, bound in block["bounds"].items():
+            assert from_table[record]["bounds"][delay]["clairvoyant"] == bound["clairvoyant"]
+            causal = {k: v for k, v in bound["causal"].items() if k != "tuned_on"}  # a name, not a number
+            assert from_table[record]["bounds"][delay]["causal"] == causal
     results = json.loads((out / "results.json").read_text())
     for delay, b in next(iter(results["evaluations"].values()))["bounds"].items():
         # No causal controller beats the record known in advance; the tuned one never does harm.

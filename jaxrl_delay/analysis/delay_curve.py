@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import os
 from pathlib import Path
 
@@ -171,8 +170,7 @@ def delay_marks(delays, means) -> tuple[float | None, float | None]:
 
 
 def load(out: Path) -> dict:
-    return {name: json.loads((out / name / "results.json").read_text())
-            for name in JOBS if (out / name / "results.json").exists()}
+    return {name: report.load_run(out / name) for name in JOBS if (out / name / "results.json").exists()}
 
 
 def curve_points(loaded: dict) -> tuple[dict, dict]:

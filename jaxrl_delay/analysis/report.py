@@ -54,6 +54,61 @@ def is_model_based(method: str) -> bool:
     return method in MODEL_BASED
 
 
+POLICY_BLOCKS = {"final": "final", "best": "best", "chance": "chance", "abstaining": "calibrated"}
+
+
+def evaluations_from_table(frame, runs: list[dict]) -> dict:
+    """A run's evaluation blocks, pivoted from its results table (``results.csv``): per record its
+    protocol, each policy's metrics in run order, the uncontrolled, LQR and bound rows (the shape
+    :func:`results_rows` and the study reports read)."""
+    position = {(r["method"], float(_run_delay(r)), int(r["seed"])): i for i, r in enumerate(runs)}
+    out: dict = {}
+    for record, rows in frame.groupby("record", sort=False):
+        block = out.setdefault(record, {"protocol": rows.protocol.iloc[0]})
+        learned = rows[rows.learner == "dqn"]
+        for (policy, metric), sel in learned.groupby(["policy", "metric"], sort=False):
+            values = [None] * len(runs)
+            for method, delay, seed, value in zip(sel.method, sel.delay, sel.seed, sel.value):
+                values[position[(method, float(delay), int(seed))]] = float(value)
+            if metric == "selected_at_slot":
+                block["best_episode"] = values
+            elif metric != "margin":  # the chosen margins stay in results.json's calibration block
+                block.setdefault(POLICY_BLOCKS[policy], {})[metric] = values
+        for method, delay, metric, value in zip(*(rows[rows.learner != "dqn"][c] for c in
+                                                   ("method", "delay", "metric", "value"))):
+            key, value = str(float(delay)), float(value)
+            if method == "uncontrolled":
+                block.setdefault("uncontrolled", {})[metric] = value
+            elif method in ("clairvoyant", "causal"):
+                bound = block.setdefault("bounds", {}).setdefault(key, {})
+                if metric == "uncontrolled_peak_displacement":
+                    bound[metric] = value
+                else:
+                    bound.setdefault(method, {})[metric] = value
+            else:
+                block.setdefault(method, {}).setdefault(key, {})[metric] = value
+    return out
+
+
+def load_run(folder: Path) -> dict:
+    """A finished run folder's results: ``results.json``, with its evaluations taken from the run's
+    results table (``results.csv``) where it has one (a folder that predates the table keeps
+    results.json's own)."""
+    import json
+
+    from ..run.results_table import RESULTS_CSV, is_table, read
+
+    folder = Path(folder)
+    results = json.loads((folder / "results.json").read_text())
+    table = folder / RESULTS_CSV
+    if table.exists() and is_table(table) and results.get("kind", "structural") == "structural":
+        from_table = evaluations_from_table(read(folder / RESULTS_CSV), results["runs"])
+        for record, block in results["evaluations"].items():
+            extra = {k: v for k, v in block.items() if k in ("calibration", "best_selected_on")}
+            results["evaluations"][record] = {**from_table[record], **extra}
+    return results
+
+
 def _metric(key: str, acceleration: str) -> str:
     if key == "acceleration":
         return f"peak_{acceleration}_acceleration"
@@ -420,11 +475,12 @@ def figure_filters(path: Path, filters: dict, control_dt: float | None) -> None:
 
 
 def write_report(out_dir: Path, results: dict) -> dict:
-    """Write a finished run folder's ``results.md`` (and ``paired.csv``); returns the rows. A gymnax
-    env's run is rendered from its ``results.csv`` (:func:`write_returns_report`)."""
+    """Write a finished run folder's ``results.md`` (and ``paired.csv``), rendered from its results
+    table (:func:`load_run`); returns the rows. A gymnax env's run: :func:`write_returns_report`."""
     out_dir = Path(out_dir)
     if results.get("kind", "structural") != "structural":
         return write_returns_report(out_dir, results)
+    results = load_run(out_dir)  # the numbers from the run's results table
     rows = results_rows(results)
     paired = paired_rows(results)
     if paired:

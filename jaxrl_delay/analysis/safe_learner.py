@@ -23,7 +23,6 @@ and at or above it at 0-0.1 s, and at least 90 % in-sample at 0 s.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -202,10 +201,9 @@ def figure(path: Path, results: dict) -> None:
 
 
 def write_report(out: Path, curve_dir: Path | None, command: str | None = None) -> Path:
-    loaded = {name: json.loads((out / name / "results.json").read_text())
-              for name in JOBS if (out / name / "results.json").exists()}
+    loaded = {name: report.load_run(out / name) for name in JOBS if (out / name / "results.json").exists()}
     curve_file = curve_dir / "held_out" / "results.json" if curve_dir else None
-    curve = json.loads(curve_file.read_text()) if curve_file and curve_file.exists() else None
+    curve = report.load_run(curve_file.parent) if curve_file and curve_file.exists() else None
     md = ["# The safe learner under delay (`agent=safe`)", "",
           "Final policies, peak-displacement improvement 100 (1 − controlled / uncontrolled) %, as the mean and "
           "95 % bootstrap interval over seeds of each seed's mean over the held-out records. 'Abstaining' is the "

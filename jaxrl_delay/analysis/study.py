@@ -30,7 +30,6 @@ separate (ablations) or their shapes differ (the delay-aware learner observes 10
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -427,8 +426,8 @@ def write_study(out: Path, spec: dict | None = None, command: str | None = None)
     """``out/study.md`` from every part of ``spec`` (default: :data:`PARTS`) that has finished (a part
     not yet run is listed as such)."""
     spec = resolved_parts(Path(out), PARTS if spec is None else spec)
-    loaded = {name: json.loads((part["folder"] / "results.json").read_text())
-              for name, part in spec.items() if (part["folder"] / "results.json").exists()}
+    loaded = {name: report.load_run(part["folder"]) for name, part in spec.items()
+              if (part["folder"] / "results.json").exists()}
     total = sum(r["timings"]["total_s"] for r in loaded.values())
     some = next(iter(loaded.values()), None)
     md = ["# jaxrl_delay study", "",

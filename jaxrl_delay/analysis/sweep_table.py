@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
@@ -54,8 +53,7 @@ def collect(sweep_dir: Path, reference: str | None = None, metric_key: str = "di
     sweep_dir = Path(sweep_dir)
     job_dirs = sorted(p for p in sweep_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
     overrides = {p.name: _job_overrides(p) for p in job_dirs}
-    finished = {p.name: json.loads((p / "results.json").read_text())
-                for p in job_dirs if (p / "results.json").exists()}
+    finished = {p.name: report.load_run(p) for p in job_dirs if (p / "results.json").exists()}
     if not finished:
         raise FileNotFoundError(f"{sweep_dir}: no job folder holds results.json yet")
     # Label each job by what the sweep varies (the overrides that differ between jobs).

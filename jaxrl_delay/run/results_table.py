@@ -46,8 +46,11 @@ REFERENCE_METHODS = ("lqr", "lqr_no_predictor")
 
 def rows(results: dict) -> list[dict]:
     """The long-form rows of a finished run's ``results`` (as written to results.json)."""
-    runs = results["runs"]
-    common = {"env": results["env"], "agent": results["agent"], "observe": results["observe"]}
+    # A run folder written before the table existed names its env and delays the structural way.
+    runs = [{**r, "delay": r.get("delay", r.get("delay_s")), "delay_unit": r.get("delay_unit", "s")}
+            for r in results["runs"]]
+    common = {"env": results.get("env", "StructuralControl-v0"), "agent": results["agent"],
+              "observe": results["observe"]}
     unit = runs[0]["delay_unit"]
     delays = list(dict.fromkeys(r["delay"] for r in runs))
     out = []
@@ -99,6 +102,12 @@ def csv_text(table: list[dict]) -> str:
     for row in table:
         writer.writerow({k: repr(v) if isinstance(v, float) else v for k, v in row.items()})
     return buf.getvalue()
+
+
+def is_table(path) -> bool:
+    """Whether ``path`` is a results table (an older run folder's results.csv may be another table)."""
+    with open(path) as f:
+        return tuple(f.readline().strip().split(",")) == COLUMNS
 
 
 def read(path):
