@@ -115,7 +115,7 @@ def test_an_interrupted_gymnax_run_resumes_to_identical_numbers(tmp_path):
     assert (tmp_path / "run" / "checkpoint.ckpt").exists() and not (tmp_path / "run" / "results.json").exists()
     lines = []
     resumed = runner.run_experiment(make_cfg(base), tmp_path / "run", log=lines.append)
-    assert any("resumed from" in line and "slot 2/4" in line for line in lines)
+    assert any("resumed from" in line and "segment 2/4" in line for line in lines)
     assert finals(resumed) == finals(reference)
     assert resumed["evaluations"]["eval_episodes"]["best"] == reference["evaluations"]["eval_episodes"]["best"]
 

@@ -121,7 +121,7 @@ def test_interrupted_run_resumes_to_identical_numbers(tmp_path):
     assert (out / "checkpoint.ckpt").exists() and not (out / "results.json").exists()
     resumed = run_main(TINY, out)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "resumed from" in resumed.stdout and "slot 2/4" in resumed.stdout
+    assert "resumed from" in resumed.stdout and "episode 2/4" in resumed.stdout
     assert final_numbers(out) == final_numbers(reference)
 
 

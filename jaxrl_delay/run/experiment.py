@@ -178,6 +178,7 @@ class Experiment:
 
     kind = "structural"
     delay_unit = "s"
+    slot_name = "episode"  # what one slot of the schedules is
     eval_keys = ("peak_displacement", "peak_velocity", "peak_absolute_acceleration", "peak_relative_acceleration",
                  "peak_force", "mean_reward")
     selection = ("peak_displacement", False)  # best of training: the lowest peak displacement

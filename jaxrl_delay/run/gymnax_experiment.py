@@ -77,6 +77,7 @@ class GymnaxExperiment:
 
     kind = "gymnax"
     delay_unit = "steps"
+    slot_name = "segment"  # what one slot of the schedules is (env.segment_steps env steps)
     eval_keys = EVAL_KEYS
     selection = ("return", True)  # best of training: the highest greedy return
 

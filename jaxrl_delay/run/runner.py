@@ -207,7 +207,7 @@ def start_training(prep: Prepared, log=print) -> Training:
             f"{path} was written by a different config (fingerprint {meta.get('fingerprint')} != {prep.fingerprint}); "
             "use a new output folder, or delete the checkpoint to start over")
     state = jax.device_put(restored, jax.tree.map(lambda x: x.sharding, state))
-    log(f"resumed from {path} at slot {meta['episodes_done']}/{prep.exp.n_slots}")
+    log(f"resumed from {path} at {prep.exp.slot_name} {meta['episodes_done']}/{prep.exp.n_slots}")
     return Training(state=state, history=history, episodes_done=int(meta["episodes_done"]),
                     chunks_done=int(meta["chunks_done"]))
 
@@ -266,8 +266,8 @@ def check_finite(prep: Prepared, training: Training, chunk: Chunk) -> None:
             run_i, ep_i = bad[0]
             raise TrainingDiverged(
                 f"training produced a non-finite {key} ({values[run_i, ep_i]}) in run {prep.exp.runs[run_i].label} "
-                f"at slot {episodes[mask][ep_i]}; the last good checkpoint ({prep.out_dir / CHECKPOINT}, "
-                f"slot {training.episodes_done}) is kept. "
+                f"at {prep.exp.slot_name} {episodes[mask][ep_i]}; the last good checkpoint ({prep.out_dir / CHECKPOINT}, "
+                f"{prep.exp.slot_name} {training.episodes_done}) is kept. "
                 "Try a smaller agent.learning_rate, agent.loss=huber or target.scaling=sum.")
 
 
@@ -303,7 +303,7 @@ def progress(log):
             speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time(eta)}"
         else:
             speed = f"first chunk incl. compilation {chunk.seconds:.1f} s"
-        slots = "episodes" if prep.exp.kind == "structural" else f"segments of {steps} steps"
+        slots = "episodes" if prep.exp.kind == "structural" else f"{prep.exp.slot_name}s of {steps} steps"
         log(f"[{training.episodes_done}/{total} {slots}] {speed} | mean reward "
             f"{chunk.metrics['mean_reward'][:, -1].mean():.3f} | checkpoint {training.checkpoint_bytes / 1e6:,.0f} MB "
             f"in {training.checkpoint_write_s:.1f} s")
