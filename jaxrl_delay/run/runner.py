@@ -47,8 +47,7 @@ from ..baselines.bounds import causal_bound, clairvoyant_bound, score_lqr
 from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
-from . import checkpoint, evaluate, outputs
-from . import results_table
+from . import checkpoint, evaluate, outputs, results_table
 from .config import is_structural
 from .experiment import Experiment, build, validation_windows
 from .tracking import open_tracker
@@ -135,7 +134,9 @@ def _git_commit() -> str | None:
                              text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
+    if out.returncode != 0:  # not a git checkout (an installed copy)
+        return None
+    return out.stdout.strip() or None
 
 
 def _versions(devices) -> dict:
