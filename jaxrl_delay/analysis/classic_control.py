@@ -15,8 +15,8 @@ where it observes more (``delay_aware``: the augmented state). For each env, del
 * **best of training**: each seed's best greedy evaluation during training, selected and reported
   on the same evaluation episodes (in-sample), beside its **chance level**: the same selection over
   as many different untrained networks, scored on the same episodes;
-* **paired tests** by seed (sign-flip, Holm within each env) on the final return, for the pairs of
-  :data:`PAIRS` that the runs have.
+* **paired tests** by seed (sign-flip, Holm within each comparison over its delays) on the final
+  return, for the pairs of :data:`PAIRS` that the runs have.
 
 This module reads results files and writes text and a figure; it does not import jax.
 """
@@ -40,10 +40,12 @@ NAMES = {"one_step": "one-step", "n_step": "n-step", "delay_shifted": "delay-shi
          "delay_aware": "augmented state (40-40)", "delay_aware_wide": "augmented state (120-84)"}
 COLORS = {"one_step": "tab:blue", "n_step": "tab:purple", "delay_shifted": "tab:red", "filtered": "tab:orange",
           "delay_aware": "tab:green", "delay_aware_wide": "tab:olive"}  # one colour per learner in every panel
-# The study's conclusions are drawn against the stronger augmented state (the network sized for its inputs).
-PAIRS = [("filtered", "one_step"), ("filtered", "delay_aware_wide"), ("filtered", "delay_shifted"),
-         ("delay_shifted", "one_step"), ("delay_shifted", "delay_aware_wide"), ("delay_aware_wide", "one_step"),
-         ("delay_aware", "one_step"), ("delay_aware_wide", "delay_aware"), ("n_step", "one_step")]
+# Each question is asked of both augmented states (the paper's 40-40 network and one sized for its inputs),
+# so that a conclusion against the augmented state holds against the stronger of the two.
+PAIRS = [("filtered", "one_step"), ("filtered", "delay_shifted"), ("filtered", "delay_aware"),
+         ("filtered", "delay_aware_wide"), ("delay_shifted", "one_step"), ("delay_shifted", "delay_aware"),
+         ("delay_shifted", "delay_aware_wide"), ("delay_aware", "one_step"), ("delay_aware_wide", "one_step"),
+         ("delay_aware_wide", "delay_aware"), ("n_step", "one_step")]
 
 
 def learner_of(agent: str, observe: str, method: str) -> str:
@@ -139,7 +141,9 @@ def paired_rows(env: str, study: dict) -> list[dict]:
             out.append({"env": env, "delay": delay, "a": a, "b": b, "n": comp.n,
                         "difference": comp.mean_difference, "low": comp.interval.low, "high": comp.interval.high,
                         "p_sign_flip": comp.p_value, "direction": comp.direction})
-    for row, reject in zip(out, holm_by(out, lambda r: r["env"])):
+    # One family per question: a pair's comparisons at every delay (with 10 seeds the exact sign-flip
+    # test's smallest p is 0.002, so a family of more than 25 tests could never reject).
+    for row, reject in zip(out, holm_by(out, lambda r: (r["env"], r["a"], r["b"]))):
         row["significant_holm"] = reject
     return out
 
@@ -179,7 +183,7 @@ def markdown(studies: dict[str, dict]) -> str:
              "the folder (each with its `results.csv`, `results.json` and resolved config). Returns are greedy-policy",
              "episode returns; brackets are 95 % bootstrap intervals over seeds. 'chance level' is the best-of",
              "selection applied to as many different untrained networks as there were evaluations. Paired tests are",
-             "sign-flip tests by seed on the final return, Holm-corrected within each env.", ""]
+             "sign-flip tests by seed on the final return, Holm-corrected within each comparison over its delays.", ""]
     for env, study in studies.items():
         rows, pairs = summary_rows(env, study), paired_rows(env, study)
         lines += [f"## {env}", "",

@@ -1,3 +1,0 @@
-- env_id=Acrobot-v1
-- noop_action=1
-- methods=[one_step,delay_shifted,augmented]

@@ -1,3 +1,0 @@
-- env_id=CartPole-v1
-- noop_action=[0,1]
-- methods=[delay_shifted]
