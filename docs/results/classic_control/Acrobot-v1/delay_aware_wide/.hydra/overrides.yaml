@@ -1,0 +1,1 @@
+- agent=delay_aware_wide
