@@ -294,7 +294,8 @@ class ConfigError(ValueError):
     """A config value that is well typed but impossible; the message names the key."""
 
 
-def _check(condition: bool, key: str, value, why: str):
+def require(condition: bool, key: str, value, why: str):
+    """Raise a :class:`ConfigError` naming ``key`` and ``value`` unless ``condition`` holds."""
     if not condition:
         raise ConfigError(f"{key}: {why}, got {value!r}")
 
@@ -305,41 +306,41 @@ def is_structural(cfg: "Config") -> bool:
 
 
 def validate_seeds(grid: GridConf):
-    _check(len(grid.seeds) > 0, "grid.seeds", list(grid.seeds), "needs at least one seed")
-    _check(len(set(grid.seeds)) == len(grid.seeds), "grid.seeds", list(grid.seeds), "has duplicates")
+    require(len(grid.seeds) > 0, "grid.seeds", list(grid.seeds), "needs at least one seed")
+    require(len(set(grid.seeds)) == len(grid.seeds), "grid.seeds", list(grid.seeds), "has duplicates")
     for s in grid.seeds:
-        _check(0 <= int(s) < 2**32, "grid.seeds", s, "each seed must be in [0, 2^32)")
-    _check(len(grid.delays) > 0, "grid.delays", list(grid.delays), "needs at least one delay")
+        require(0 <= int(s) < 2**32, "grid.seeds", s, "each seed must be in [0, 2^32)")
+    require(len(grid.delays) > 0, "grid.delays", list(grid.delays), "needs at least one delay")
 
 
 def validate_grid(grid: GridConf, env):
     validate_seeds(grid)
     horizon = env.episode_steps * env.control_dt
     for d in grid.delays:
-        _check(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
-        _check(d < horizon, "grid.delays", d, f"a delay must be shorter than the episode ({horizon:g} s)")
+        require(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
+        require(d < horizon, "grid.delays", d, f"a delay must be shorter than the episode ({horizon:g} s)")
 
 
 def validate_gymnax_grid(grid: GridConf, episode_limit: int):
     """A gymnax env's delays are whole numbers of its own steps, shorter than its episode limit."""
     validate_seeds(grid)
     for d in grid.delays:
-        _check(int(d) == d and d >= 0, "grid.delays", d, "a gymnax env's delays are whole numbers of env steps >= 0")
-        _check(d < episode_limit, "grid.delays", d,
+        require(int(d) == d and d >= 0, "grid.delays", d, "a gymnax env's delays are whole numbers of env steps >= 0")
+        require(d < episode_limit, "grid.delays", d,
                f"a delay must be shorter than the episode limit ({episode_limit} steps)")
 
 
 def validate_agent(agent):
     methods = list(agent.methods)
-    _check(len(methods) > 0, "agent.methods", methods, "needs at least one method")
-    _check(len(set(methods)) == len(methods), "agent.methods", methods, "has duplicates")
+    require(len(methods) > 0, "agent.methods", methods, "needs at least one method")
+    require(len(set(methods)) == len(methods), "agent.methods", methods, "has duplicates")
     for m in methods:
-        _check(m in METHODS, "agent.methods", m, f"each method must be one of {list(METHODS)}")
-    _check(agent.observe in OBSERVATIONS, "agent.observe", agent.observe, f"must be one of {list(OBSERVATIONS)}")
+        require(m in METHODS, "agent.methods", m, f"each method must be one of {list(METHODS)}")
+    require(agent.observe in OBSERVATIONS, "agent.observe", agent.observe, f"must be one of {list(OBSERVATIONS)}")
     for m in agent.abstain_margins:
-        _check(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
+        require(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
                "each margin must be finite and non-negative (never acting is always a candidate)")
-    _check(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
+    require(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
 
 
 def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
@@ -360,21 +361,21 @@ def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
 
 def _validate_loop(cfg: Config):
     if cfg.train.env_steps is not None:
-        _check(cfg.train.env_steps >= 1, "train.env_steps", cfg.train.env_steps, "must be at least 1")
+        require(cfg.train.env_steps >= 1, "train.env_steps", cfg.train.env_steps, "must be at least 1")
     for key in ("episodes", "chunk_episodes", "checkpoint_every_chunks"):
         value = getattr(cfg.train, key)
-        _check(value >= 1, f"train.{key}", value, "must be at least 1")
-    _check(cfg.eval.every_episodes >= 1, "eval.every_episodes", cfg.eval.every_episodes, "must be at least 1")
+        require(value >= 1, f"train.{key}", value, "must be at least 1")
+    require(cfg.eval.every_episodes >= 1, "eval.every_episodes", cfg.eval.every_episodes, "must be at least 1")
     if cfg.train.devices is not None:
-        _check(cfg.train.devices >= 1, "train.devices", cfg.train.devices, "must be at least 1")
+        require(cfg.train.devices >= 1, "train.devices", cfg.train.devices, "must be at least 1")
     if cfg.ground_motion.scale_to_pga is not None:
-        _check(cfg.ground_motion.scale_to_pga > 0, "ground_motion.scale_to_pga",
+        require(cfg.ground_motion.scale_to_pga > 0, "ground_motion.scale_to_pga",
                cfg.ground_motion.scale_to_pga, "must be positive (m/s^2)")
 
 
 def _validate_target(t: TargetConf):
-    _check(t.n_step >= 1, "target.n_step", t.n_step, "must be at least 1")
-    _check(0 < t.filter_threshold < 1, "target.filter_threshold", t.filter_threshold, "must be in (0, 1)")
+    require(t.n_step >= 1, "target.n_step", t.n_step, "must be at least 1")
+    require(0 < t.filter_threshold < 1, "target.filter_threshold", t.filter_threshold, "must be in (0, 1)")
 
 
 def budget_slots(cfg: Config, slot_steps: int) -> int:
@@ -383,7 +384,7 @@ def budget_slots(cfg: Config, slot_steps: int) -> int:
     steps = cfg.train.env_steps
     if steps is None:
         return cfg.train.episodes
-    _check(steps % slot_steps == 0, "train.env_steps", steps,
+    require(steps % slot_steps == 0, "train.env_steps", steps,
            f"must be a whole number of slots of {slot_steps} env steps")
     return steps // slot_steps
 
@@ -394,7 +395,7 @@ def agent_config(cfg: Config) -> DQNConfig:
 
 def _env_config(cfg: Config) -> EnvConfig:
     control_dt = cfg.env.control_dt
-    _check(control_dt > 0, "env.control_dt", control_dt, "must be positive")
+    require(control_dt > 0, "env.control_dt", control_dt, "must be positive")
     d_max = cfg.env.d_max_steps
     if d_max is None:
         d_max = max(round(d / control_dt) for d in cfg.grid.delays)
@@ -418,7 +419,7 @@ def validate_common(cfg: Config):
 def validate(cfg: Config):
     """Refuse impossible values of a structural config, naming the key. Returns the validated host
     objects ``(EnvConfig, DQNConfig, TrackingConfig)``."""
-    _check(cfg.env.id == STRUCTURAL_ENV_ID, "env.id", cfg.env.id, f"env=structural runs {STRUCTURAL_ENV_ID}")
+    require(cfg.env.id == STRUCTURAL_ENV_ID, "env.id", cfg.env.id, f"env=structural runs {STRUCTURAL_ENV_ID}")
     validate_grid(cfg.grid, cfg.env)
     agent, tracking = validate_common(cfg)
     env_config = _env_config(cfg)

@@ -34,17 +34,13 @@ from ..envs.response_filter import FilterWeights
 from ..learn import dqn
 from ..learn.trainer import RunParams, TrainSpec
 from ..envs.gymnax_envs import GymnaxTask
-from .config import Config, ConfigError, FilterSource, budget_slots, validate_common, validate_gymnax_grid
+from .config import (Config, ConfigError, FilterSource, budget_slots, require, validate_common,
+                     validate_gymnax_grid)
 from .experiment import Run, method_length, method_spec
 from .tracking import TrackingConfig
 
 EVAL_SEED = 2023  # the evaluation keys' root (shared by every run and method)
 EVAL_KEYS = ("return",)
-
-
-def _need(ok: bool, key: str, value, why: str) -> None:
-    if not ok:
-        raise ConfigError(f"{key}: {why}, got {value!r}")
 
 
 def noop_actions(noop_action) -> list:
@@ -155,30 +151,30 @@ def validate_env(cfg: Config):
     except ImportError:
         raise ConfigError("env: env=gymnax needs gymnax (pip install -e '.[gymnax]')") from None
     e = cfg.env
-    _need(e.id in gymnax.registered_envs, "env.id", e.id, "must be a registered gymnax env")
+    require(e.id in gymnax.registered_envs, "env.id", e.id, "must be a registered gymnax env")
     inner, params = gymnax.make(e.id)
     space = inner.action_space(params)
-    _need(isinstance(space, spaces.Discrete), "env.id", e.id, "needs a Discrete action space (agent=dqn)")
+    require(isinstance(space, spaces.Discrete), "env.id", e.id, "needs a Discrete action space (agent=dqn)")
     n, limit = int(space.n), int(params.max_steps_in_episode)
     noops = noop_actions(e.noop_action)
-    _need(len(noops) >= 1 and all(isinstance(a, int) and 0 <= a < n for a in noops), "env.noop_action",
+    require(len(noops) >= 1 and all(isinstance(a, int) and 0 <= a < n for a in noops), "env.noop_action",
           e.noop_action, f"must be an action in [0, {n}) or a list of them")
     validate_gymnax_grid(cfg.grid, limit)
-    _need(cfg.agent.observe in ("paper", "pending"), "agent.observe", str(cfg.agent.observe),
+    require(cfg.agent.observe in ("paper", "pending"), "agent.observe", str(cfg.agent.observe),
           "a gymnax env observes paper (the delayed observation) or pending (plus the actions in flight)")
     seg = e.segment_steps
-    _need(seg >= 1, "env.segment_steps", seg, "must be at least 1")
-    _need(cfg.agent.train_every >= 1 and seg % cfg.agent.train_every == 0, "agent.train_every",
+    require(seg >= 1, "env.segment_steps", seg, "must be at least 1")
+    require(cfg.agent.train_every >= 1 and seg % cfg.agent.train_every == 0, "agent.train_every",
           cfg.agent.train_every, f"must divide env.segment_steps ({seg})")
-    _need(e.eval_episodes >= 1, "env.eval_episodes", e.eval_episodes, "must be at least 1")
-    _need(e.final_eval_episodes >= 1, "env.final_eval_episodes", e.final_eval_episodes, "must be at least 1")
+    require(e.eval_episodes >= 1, "env.eval_episodes", e.eval_episodes, "must be at least 1")
+    require(e.final_eval_episodes >= 1, "env.final_eval_episodes", e.final_eval_episodes, "must be at least 1")
     f = e.filter
     for key in ("horizon", "n_states", "spacing"):
-        _need(getattr(f, key) >= 1, f"env.filter.{key}", getattr(f, key), "must be at least 1")
+        require(getattr(f, key) >= 1, f"env.filter.{key}", getattr(f, key), "must be at least 1")
     for key in ("perturbed_action", "first_action"):
-        _need(0 <= getattr(f, key) < n, f"env.filter.{key}", getattr(f, key), f"must be an action in [0, {n})")
-    _need(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
-    _need(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
+        require(0 <= getattr(f, key) < n, f"env.filter.{key}", getattr(f, key), f"must be an action in [0, {n})")
+    require(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
+    require(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
           "abstention is validated on synthetic motions: env=structural only")
     return inner, params
 
