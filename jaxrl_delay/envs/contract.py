@@ -16,6 +16,17 @@ pure functions over two pytrees, its params (everything physical, vmappable) and
   ignored. The learner also ends an episode at ``episode_steps`` (a time limit: it bootstraps).
 * ``info`` is a dict of arrays, free for the env's own diagnostics.
 
+Actions are discrete or continuous, a static fact of the env (:func:`is_continuous`):
+
+* discrete (:class:`DiscreteEnvironment`): ``n_actions >= 1``; an action is an int32 scalar in
+  ``0 .. n_actions - 1``.
+* continuous (:class:`ContinuousEnvironment`): ``action_dim`` is a positive int; an action is a
+  float32 array of shape ``(action_dim,)`` in [-1, 1]. The env clips it to [-1, 1] and maps it
+  to its own physical range, so a learner needs to know nothing about units or bounds.
+
+An env is continuous exactly when it has a positive ``action_dim`` (:func:`action_dim_of`); an
+``n_actions`` it may also have is then ignored, and ``action_dim == 0`` (or none) means discrete.
+
 Domain metrics are optional (:class:`HasStepMetrics`): an env that has ``step_metrics`` tells
 the trainer which per-step magnitudes to log as episode peaks (``peak_<name>``); an env without
 it trains the same and logs the return and the losses only.
@@ -36,15 +47,13 @@ StepResult = tuple  # (obs, state, reward, terminated, truncated, info)
 
 @runtime_checkable
 class Environment(Protocol):
-    """A discrete-action environment the trainer can run (see the module docstring)."""
+    """An environment the trainer can run (see the module docstring). How its actions look is
+    :class:`DiscreteEnvironment` or :class:`ContinuousEnvironment`; :func:`check_environment`
+    checks that it is one of them."""
 
     @property
     def episode_steps(self) -> int:
         """The longest episode the learner plays (static); it ends there by truncation."""
-
-    @property
-    def n_actions(self) -> int:
-        """Actions are the integers ``0 .. n_actions - 1``."""
 
     @property
     def observation_size(self) -> int:
@@ -58,6 +67,24 @@ class Environment(Protocol):
 
 
 @runtime_checkable
+class DiscreteEnvironment(Environment, Protocol):
+    """An environment whose actions are the int32 scalars ``0 .. n_actions - 1``."""
+
+    @property
+    def n_actions(self) -> int:
+        """Actions are the integers ``0 .. n_actions - 1``."""
+
+
+@runtime_checkable
+class ContinuousEnvironment(Environment, Protocol):
+    """An environment whose actions are float32 arrays of shape ``(action_dim,)`` in [-1, 1]."""
+
+    @property
+    def action_dim(self) -> int:
+        """A positive int: the length of the action vector (0 would mean a discrete env)."""
+
+
+@runtime_checkable
 class HasStepMetrics(Protocol):
     """An env whose per-step magnitudes the trainer logs as episode peaks."""
 
@@ -68,7 +95,9 @@ class HasStepMetrics(Protocol):
 @runtime_checkable
 class HasCommandWindow(Protocol):
     """An env whose observation holds its own recent actions (the commands in flight), so the
-    learner may store observations without them and rebuild them from the actions it stored."""
+    learner may store observations without them and rebuild them from the actions it stored.
+    The rebuild looks values up by action index, so only a discrete env has a window (a
+    continuous env's ``command_window`` is None)."""
 
     @property
     def command_window(self) -> tuple[int, int] | None:
@@ -91,13 +120,52 @@ def step_metrics_of(env):
     return lambda info, params: {}
 
 
+def action_dim_of(env) -> int:
+    """The length of a continuous env's action vector, or 0 for a discrete env (one without a
+    positive ``action_dim``). A malformed ``action_dim`` raises (see :func:`check_environment`)."""
+    value = getattr(env, "action_dim", None)
+    if value is None:
+        return 0
+    if not _is_whole(value) or value < 0:
+        raise ValueError(f"env.action_dim: must be a whole number >= 0 (0: discrete actions), got {value!r}")
+    return int(value)
+
+
+def is_continuous(env) -> bool:
+    """Whether the env takes float actions of shape ``(action_dim,)`` in [-1, 1] (see the module docstring)."""
+    return action_dim_of(env) > 0
+
+
 def check_environment(env) -> None:
-    """Refuse, with a clear message, an object that does not follow :class:`Environment`."""
+    """Refuse, with a clear message, an object that does not follow :class:`Environment` and one
+    of :class:`DiscreteEnvironment` (a positive whole ``n_actions``) or :class:`ContinuousEnvironment`
+    (a positive whole ``action_dim``)."""
     if not isinstance(env, Environment):
-        missing = [name for name in ("episode_steps", "n_actions", "observation_size", "reset", "step")
-                   if not hasattr(env, name)]
+        missing = [name for name in ("episode_steps", "observation_size", "reset", "step") if not hasattr(env, name)]
         raise TypeError(f"env: {type(env).__name__} does not follow the env contract; missing {missing}")
-    for name in ("episode_steps", "n_actions", "observation_size"):
-        value = getattr(env, name)
-        if int(value) != value or value < 1:
-            raise ValueError(f"env.{name}: must be a positive whole number, got {value!r}")
+    for name in ("episode_steps", "observation_size"):
+        _positive_whole(name, getattr(env, name))
+    if is_continuous(env):
+        return  # a positive whole action_dim (action_dim_of checked it); n_actions is ignored
+    if not hasattr(env, "n_actions"):
+        raise TypeError(
+            f"env: {type(env).__name__} does not follow the env contract; missing ['n_actions'] "
+            f"(a discrete env) or a positive 'action_dim' (a continuous env), got "
+            f"action_dim={getattr(env, 'action_dim', None)!r}"
+        )
+    _positive_whole("n_actions", env.n_actions, " (or give a positive action_dim for continuous actions)")
+
+
+def _is_whole(value) -> bool:
+    # bool is an int in Python, but True as a size is a bug, not a 1.
+    if isinstance(value, bool):
+        return False
+    try:
+        return int(value) == value
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
+def _positive_whole(name: str, value, hint: str = "") -> None:
+    if not _is_whole(value) or value < 1:
+        raise ValueError(f"env.{name}: must be a positive whole number, got {value!r}{hint}")

@@ -2,7 +2,9 @@
 
 :func:`make_gym_env` wraps one :class:`jaxrl_delay.envs.structural.Env` and one set of its
 :class:`jaxrl_delay.envs.structural.EnvParams` (one structure, ground motion and delay) as a
-``gymnasium.Env`` with ``Discrete(n_actions)`` actions and a float32 ``Box`` observation.
+``gymnasium.Env`` with ``Discrete(n_actions)`` actions (or, for a continuous env, float32
+``Box(-1, 1, (action_dim,))`` actions that the env scales by ``force_max``) and a float32 ``Box``
+observation.
 ``reset`` and ``step`` are the JAX env's own functions, jitted once per adapter; the env state
 stays on the device and only the observation and the reward come back to the host.
 
@@ -58,7 +60,10 @@ def _env_class():
             self.env = env
             self.params = params
             self.observation_space = spaces.Box(-np.inf, np.inf, shape=(env.observation_size,), dtype=np.float32)
-            self.action_space = spaces.Discrete(env.n_actions)
+            if env.continuous:
+                self.action_space = spaces.Box(-1.0, 1.0, shape=(env.action_dim,), dtype=np.float32)
+            else:
+                self.action_space = spaces.Discrete(env.n_actions)
             self._reset = jax.jit(lambda: env.reset(None, params))
 
             def step(state, action):
@@ -77,10 +82,16 @@ def _env_class():
         def step(self, action):
             if self._state is None:
                 raise RuntimeError("call reset() before step()")
-            obs, self._state, reward, flags, applied, commanded = self._step(self._state, np.int32(action))
+            obs, self._state, reward, flags, applied, commanded = self._step(self._state, self._action(action))
             terminated, truncated = (bool(f) for f in np.asarray(flags))
             info = {"force_applied": float(applied), "force_commanded": float(commanded)}
             return np.asarray(obs, dtype=np.float32), float(reward), terminated, truncated, info
+
+        def _action(self, action):
+            # A fixed dtype and shape, so the jitted step compiles once.
+            if self.env.continuous:
+                return np.asarray(action, dtype=np.float32).reshape(self.env.action_dim)
+            return np.int32(action)
 
     return JaxGymEnv
 

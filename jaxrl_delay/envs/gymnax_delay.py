@@ -9,9 +9,11 @@ vmaps delays inside one compiled program (``0 <= delay <= d_max``, ``d_max`` sta
 * ``DelayedAction(env, d_max, noop_action)``: the action applied at step t is the one chosen at
   step t - delay; for the first ``delay`` steps of an episode ``noop_action`` acts (a required
   argument: most envs have no natural noop; ``noop_cycle=True`` takes a leading axis of noops that act
-  in turn, e.g. CartPole's left and right pushes). Action pytrees work. ``augment=True`` appends the
-  actions in flight, one-hot and soonest first (zero beyond the delay), to the observation: the
-  standard delay-aware baseline (discrete action spaces).
+  in turn, e.g. CartPole's left and right pushes). Action pytrees work, and so do float actions of
+  a Box space (the noop is then typically ``jnp.zeros(shape)``). ``augment=True`` appends the
+  actions in flight, soonest first (zero beyond the delay), flattened, to the observation: the
+  standard delay-aware baseline. A Discrete space's actions appear one-hot; a Box space's each
+  divided elementwise by the box's ``high`` (so in [-1, 1] for a symmetric box).
 * ``DelayedObservation(env, d_max)``: the observation returned at step t is the inner env's from
   step t - delay; for the first ``delay`` steps, the episode's first observation. Rewards and
   terminations are not delayed. (For control, a constant action delay and a constant observation
@@ -97,11 +99,22 @@ class DelayedAction(_Delayed):
         super().__init__(env, d_max)
         self.noop_action, self.noop_cycle = noop_action, bool(noop_cycle)
         self.augment = bool(augment)
-        if self.augment and not isinstance(env.action_space(env.default_params), spaces.Discrete):
-            raise ValueError("augment: the one-hot actions in flight need a Discrete action space")
+        space = env.action_space(env.default_params)
+        if self.augment and isinstance(space, spaces.Box):
+            _check_scalable(env.name, space)
+        elif self.augment and not isinstance(space, spaces.Discrete):
+            raise ValueError(f"augment: the actions in flight need a Discrete (one-hot) or Box (scaled) action "
+                             f"space, {env.name} has {space!r}")
         if self.noop_cycle and not all(jnp.ndim(x) >= 1 and jnp.shape(x)[0] >= 1
                                        for x in jax.tree.leaves(noop_action)):
             raise ValueError("noop_action: with noop_cycle=True it needs a leading axis of one or more actions")
+        if isinstance(space, spaces.Box):
+            # The line holds arrays of the noop's shape: a noop of another shape would broadcast silently.
+            want = tuple(jnp.shape(jnp.zeros(space.shape)))
+            got = tuple(jnp.shape(noop_action))[1:] if self.noop_cycle else tuple(jnp.shape(noop_action))
+            if got != want:
+                raise ValueError(f"noop_action: {env.name}'s Box action space {space!r} needs a noop of shape {want}"
+                                 f"{' after the leading axis of noops' if self.noop_cycle else ''}, got shape {got}")
 
     def noop_at(self, time):
         """The action that acts at step ``time`` of an episode while the line fills: the noop, or
@@ -147,17 +160,36 @@ class DelayedAction(_Delayed):
         if not self.augment:
             return obs
         values, in_flight = self.pending(state, params)
-        one_hot = jax.nn.one_hot(values, self.env.num_actions) * in_flight[:, None]
-        return jnp.concatenate([jnp.ravel(obs), one_hot.reshape(-1).astype(jnp.result_type(obs, jnp.float32))])
+        space = self.action_space(params)
+        if isinstance(space, spaces.Box):
+            # (d_max, *shape) / high: the pending actions on the scale of the box, whatever its units.
+            block = values / jnp.broadcast_to(jnp.asarray(space.high, jnp.float32), space.shape)
+            block = block * in_flight.reshape((-1,) + (1,) * (block.ndim - 1))
+        else:
+            block = jax.nn.one_hot(values, self.env.num_actions) * in_flight[:, None]
+        return jnp.concatenate([jnp.ravel(obs), block.reshape(-1).astype(jnp.result_type(obs, jnp.float32))])
 
     def observation_space(self, params: DelayedParams | None = None):
         inner = self.env.observation_space(self.env.default_params if params is None else params.inner)
         if not self.augment:
             return inner
-        size = int(jnp.prod(jnp.asarray(inner.shape))) + self.d_max * self.env.num_actions
-        low = jnp.concatenate([jnp.ravel(jnp.broadcast_to(inner.low, inner.shape)), jnp.zeros(size - _size(inner))])
-        high = jnp.concatenate([jnp.ravel(jnp.broadcast_to(inner.high, inner.shape)), jnp.ones(size - _size(inner))])
-        return spaces.Box(low, high, (size,), jnp.float32)
+        block_low, block_high = self._pending_bounds(params)
+        low = jnp.concatenate([jnp.ravel(jnp.broadcast_to(inner.low, inner.shape)), block_low])
+        high = jnp.concatenate([jnp.ravel(jnp.broadcast_to(inner.high, inner.shape)), block_high])
+        return spaces.Box(low, high, (_size(inner) + block_low.shape[0],), jnp.float32)
+
+    def _pending_bounds(self, params: DelayedParams | None):
+        """Flat bounds of the augmented block: one-hot entries lie in [0, 1]; a Box's entries are
+        ``a / high`` for ``a`` in [low, high], or 0 beyond the delay."""
+        space = self.action_space(params)
+        if not isinstance(space, spaces.Box):
+            n = self.d_max * self.env.num_actions
+            return jnp.zeros(n), jnp.ones(n)
+        high = jnp.broadcast_to(jnp.asarray(space.high, jnp.float32), space.shape)
+        ends = jnp.stack([jnp.broadcast_to(jnp.asarray(space.low, jnp.float32), space.shape) / high,
+                          jnp.ones(space.shape), jnp.zeros(space.shape)])
+        low, high = jnp.ravel(ends.min(0)), jnp.ravel(ends.max(0))
+        return jnp.tile(low, self.d_max), jnp.tile(high, self.d_max)
 
 
 class DelayedObservation(_Delayed):
@@ -180,3 +212,11 @@ class DelayedObservation(_Delayed):
 
 def _size(space) -> int:
     return int(jnp.prod(jnp.asarray(space.shape)))
+
+
+def _check_scalable(name: str, space: spaces.Box) -> None:
+    """The augmented block divides a Box's actions by its ``high``: it must be finite and non-zero."""
+    high = jnp.asarray(space.high, jnp.float32)
+    if not bool(jnp.all(jnp.isfinite(high) & (high != 0))):
+        raise ValueError(f"augment: the actions in flight are divided by the action space's high, which must be "
+                         f"finite and non-zero; {name} has {space!r}")

@@ -1,15 +1,21 @@
-"""gymnax in both directions: the structural env as a gymnax ``Environment``, and any discrete
-gymnax env as an env the trainer runs (:class:`jaxrl_delay.envs.contract.Environment`).
+"""gymnax in both directions: the structural env as a gymnax ``Environment``, and any gymnax env
+with a Discrete or Box action space as an env the trainer runs
+(:class:`jaxrl_delay.envs.contract.Environment`).
 
 * ``env, params = jd.make("StructuralControl-v0", **overrides)`` mirrors ``gymnax.make``:
-  ``StructuralControl`` has ``default_params``, ``action_space`` (``Discrete(n_actions)``),
-  ``observation_space``, and ``step(key, state, action, params) -> (obs, state, reward,
+  ``StructuralControl`` has ``default_params``, ``action_space`` (``Discrete(n_actions)``, or
+  with ``action="continuous"`` ``Box(-1, 1, (action_dim,), float32)``: the env scales by
+  ``force_max`` itself), ``observation_space``, and ``step(key, state, action, params) -> (obs, state, reward,
   terminated, truncated, info)`` with gymnax's auto-reset (``info["truncated"]``,
   ``info["final_observation"]``). ``overrides`` are :class:`EnvConfig` fields, plus ``structure``
   (a preset name or a :class:`Structure`), ``motion`` (a :class:`GroundMotion`, default: the
   embedded synthetic one) and ``delay_s``.
-* ``GymnaxTask(env, params)`` runs a discrete-action gymnax env (e.g. ``DelayedAction(gymnax.make(
-  "CartPole-v1")[0], ...)``) in the trainer. It steps with ``step_env``, which does not reset
+* ``GymnaxTask(env, params)`` runs a gymnax env (e.g. ``DelayedAction(gymnax.make(
+  "CartPole-v1")[0], ...)``) in the trainer. A Discrete action space gives a discrete task
+  (``n_actions``, int32 actions); a Box space with finite bounds a continuous one: ``action_dim``
+  is the box's size and an action in [-1, 1]^action_dim is clipped and mapped linearly onto
+  [low, high] (reshaped to the box's shape, in its dtype) before the env sees it. Other spaces
+  are refused. It steps with ``step_env``, which does not reset
   itself, so the trainer sees the true last observation of an episode and ends it there: a
   termination (no bootstrap) or the env's time limit ``max_steps_in_episode`` (truncation:
   bootstrap), exactly as for the structural env. Observations are flattened to float32.
@@ -18,10 +24,12 @@ gymnax env as an env the trainer runs (:class:`jaxrl_delay.envs.contract.Environ
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from gymnax.environments import environment, spaces
 
 from ..physics.ground_motion import GroundMotion, default_motion
@@ -56,9 +64,12 @@ class StructuralControl(environment.Environment):
 
     @property
     def num_actions(self) -> int:
-        return self.env.n_actions
+        """Discrete actions, or (gymnax's convention for a Box, e.g. Pendulum's 1) the action's size."""
+        return self.env.action_dim if self.env.continuous else self.env.n_actions
 
     def action_space(self, params: EnvParams | None = None):
+        if self.env.continuous:
+            return spaces.Box(-1.0, 1.0, (self.env.action_dim,), jnp.float32)
         return spaces.Discrete(self.env.n_actions)
 
     def observation_space(self, params: EnvParams | None = None):
@@ -89,10 +100,11 @@ def make(env_id: str, *, structure: str | Structure = "paper_matched", motion: G
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class GymnaxTask:
-    """A discrete-action gymnax env under the trainer's contract (see the module docstring).
+    """A gymnax env with a Discrete or Box action space under the trainer's contract (see the
+    module docstring).
 
-    ``params`` fixes the static facts (episode length, observation size); the trainer's run
-    params may be any params of the same shapes (e.g. other delays).
+    ``params`` fixes the static facts (episode length, observation size, action space); the
+    trainer's run params may be any params of the same shapes (e.g. other delays).
     """
 
     env: Any
@@ -100,18 +112,36 @@ class GymnaxTask:
 
     def __post_init__(self):
         space = self.env.action_space(self.params)
-        if not isinstance(space, spaces.Discrete):
-            raise ValueError(f"env: the trainer needs a Discrete action space, {self.env.name} has {space!r}")
+        if isinstance(space, spaces.Box):
+            _check_box(self.env.name, space)
+        elif not isinstance(space, spaces.Discrete):
+            raise ValueError(f"env: the trainer needs a Discrete or Box action space, {self.env.name} has {space!r}")
 
     def __hash__(self):
         return id(self)
+
+    @property
+    def _box(self) -> spaces.Box | None:
+        space = self.env.action_space(self.params)
+        return space if isinstance(space, spaces.Box) else None
 
     @property
     def episode_steps(self) -> int:
         return int(_inner_params(self.params).max_steps_in_episode)
 
     @property
+    def action_dim(self) -> int:
+        """The size of a Box action space (a continuous task), or 0 (a discrete task)."""
+        box = self._box
+        return 0 if box is None else math.prod(_shape(box))
+
+    @property
     def n_actions(self) -> int:
+        """The Discrete space's size; a Box task has none (AttributeError, so ``hasattr`` is False)."""
+        box = self._box
+        if box is not None:
+            raise AttributeError(f"n_actions: {self.env.name} has a Box action space {box!r}; "
+                                 f"use action_dim ({self.action_dim}) and actions in [-1, 1]")
         return int(self.env.action_space(self.params).n)
 
     @property
@@ -124,9 +154,45 @@ class GymnaxTask:
         return _flat(obs), state
 
     def step(self, key, state, action, params):
+        if self._box is not None:
+            action = to_box(self.env.action_space(params), action)
         obs, state, reward, terminated, info = self.env.step_env(key, state, action, params)
         truncated = self.env.is_truncated(state, params) & ~terminated
         return _flat(obs), state, jnp.asarray(reward, jnp.float32), terminated, truncated, info
+
+
+def to_box(space: spaces.Box, action):
+    """Map an action in [-1, 1]^size (clipped first) linearly onto ``[low, high]`` of ``space``,
+    reshaped to its shape and cast to its dtype. Written as ``mid + a * half`` so that a symmetric
+    box maps exactly to ``a * high``."""
+    shape = _shape(space)
+    size = math.prod(shape)
+    action = jnp.asarray(action)
+    if action.size != size:
+        raise ValueError(f"action: the task takes a float array of shape ({size},) in [-1, 1], "
+                         f"got shape {action.shape}")
+    a = jnp.clip(action.astype(jnp.float32).reshape(shape), -1.0, 1.0)
+    low = jnp.broadcast_to(jnp.asarray(space.low, jnp.float32), shape)
+    high = jnp.broadcast_to(jnp.asarray(space.high, jnp.float32), shape)
+    mid, half = (high + low) / 2, (high - low) / 2
+    return (mid + a * half).astype(space.dtype)
+
+
+def _check_box(name: str, space: spaces.Box) -> None:
+    """A Box is mappable from [-1, 1] only with finite bounds, low <= high."""
+    shape = _shape(space)
+    low = np.broadcast_to(np.asarray(space.low, np.float64), shape)
+    high = np.broadcast_to(np.asarray(space.high, np.float64), shape)
+    if math.prod(shape) < 1:
+        raise ValueError(f"env: {name} has an empty Box action space {space!r}")
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low <= high)):
+        raise ValueError(f"env: a Box action space needs finite bounds low <= high to map [-1, 1] onto, "
+                         f"{name} has {space!r}")
+
+
+def _shape(space: spaces.Box) -> tuple[int, ...]:
+    """The box's shape as a tuple (gymnax allows a bare int)."""
+    return (int(space.shape),) if isinstance(space.shape, int) else tuple(int(n) for n in space.shape)
 
 
 def _flat(obs):

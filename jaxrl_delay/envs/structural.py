@@ -6,7 +6,10 @@ are one vmapped program.
 
 One environment step is one control step of ``control_dt`` seconds:
 
-1. the action picks a commanded force from ``force_levels`` [N];
+1. the action sets the commanded force [N]: a discrete action (an int32 index) picks it from
+   ``force_levels``; a continuous action (``EnvConfig.action = "continuous"``: a float array of
+   shape ``(action_dim,)``, one entry per actuator, one actuator today) commands
+   ``clip(a, -1, 1) * force_max``;
 2. the command enters the delay line; the force applied over this step is the one commanded
    ``delay`` steps ago (zero before any command has arrived);
 3. the structure advances exactly (matrix exponential) with that force held and the ground
@@ -36,6 +39,7 @@ from ..physics.structure import Structure, discretise
 from . import delay as delay_line
 
 FORCE_UNITS = {"N": 1.0, "kN": 1e3}
+N_ACTUATORS = 1  # the structure's actuator is one force pattern; a continuous action has one entry per actuator
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,6 +49,9 @@ class EnvConfig:
     control_dt [s]: the sensor/control interval (paper: 100 Hz). episode_steps: control steps
     per episode (paper: 6000, i.e. 60 s; the record is padded with zeros, i.e. free
     vibration, or trimmed). d_max_steps: the longest delay the program can hold (static).
+    action: ``"discrete"`` (an action is an index into the force levels) or ``"continuous"`` (an
+    action is a float array of shape ``(action_dim,)`` in [-1, 1], one entry per actuator, and
+    commands ``clip(a, -1, 1) * force_max``; ``n_actions`` and ``force_levels`` are then ignored).
     force_max [N] and n_actions: evenly spaced force levels in [-force_max, force_max], unless
     ``force_levels`` [N] lists them. reward_weights: weights of the displacement, velocity
     and acceleration terms. force_penalty per ``force_unit`` of |force| (see README: the
@@ -65,6 +72,7 @@ class EnvConfig:
     control_dt: float = 0.01
     episode_steps: int = 6000
     d_max_steps: int = 1000
+    action: str = "discrete"
     force_max: float = 10e3
     n_actions: int = 11
     force_levels: tuple[float, ...] | None = None
@@ -88,6 +96,10 @@ class EnvConfig:
             bad("episode_steps", self.episode_steps, "must be a positive whole number")
         if int(self.d_max_steps) != self.d_max_steps or self.d_max_steps < 0:
             bad("d_max_steps", self.d_max_steps, "must be a non-negative whole number")
+        if self.action not in ("discrete", "continuous"):
+            bad("action", self.action, "must be 'discrete' or 'continuous'")
+        if self.continuous and not (math.isfinite(self.force_max) and self.force_max >= 0):
+            bad("force_max", self.force_max, "must be non-negative")  # the continuous range, even with force_levels
         if self.force_levels is not None:
             if len(self.force_levels) == 0:
                 bad("force_levels", self.force_levels, "must list at least one force")
@@ -112,8 +124,16 @@ class EnvConfig:
             bad("ground_interpolation", self.ground_interpolation, "must be 'linear' or 'hold'")
 
     @property
+    def continuous(self) -> bool:
+        """Whether actions are float arrays in [-1, 1] scaled by ``force_max`` (``action="continuous"``)."""
+        return self.action == "continuous"
+
+    @property
     def levels(self) -> np.ndarray:
-        """The force of each discrete action [N]."""
+        """The force of each discrete action [N]. For a continuous env, the two ends of its range,
+        ``[-force_max, force_max]``, so code that reads the levels (their peak, their count) works."""
+        if self.continuous:
+            return np.array([-self.force_max, self.force_max], dtype=np.float64)
         if self.force_levels is not None:
             return np.asarray(self.force_levels, dtype=np.float64)
         if self.n_actions == 1:
@@ -159,7 +179,8 @@ class EnvParams:
     out_x: jnp.ndarray  # (4, n, 2n): displacement, velocity, rel. acc., abs. acc. from x
     out_f: jnp.ndarray  # (4, n) from the applied force
     out_g: jnp.ndarray  # (4, n) from the ground acceleration
-    force_levels: jnp.ndarray  # (A,) N
+    force_levels: jnp.ndarray  # (A,) N; continuous env: [-force_max, force_max] (its range, not actions)
+    force_max: jnp.ndarray  # N: a continuous action a commands clip(a, -1, 1) * force_max; discrete: max |level|
     delay: jnp.ndarray  # int32, control steps
     response_max: jnp.ndarray  # (3,) uncontrolled peaks of u [m], v [m/s], a [m/s^2] (monitored floor)
     obs_scale: jnp.ndarray  # (6,) divisors for (u, u-1, u-2, v, a, ag)
@@ -189,9 +210,16 @@ class Env:
     n_dof: int
     episode_steps: int
     d_max_steps: int
-    n_actions: int
+    n_actions: int  # discrete actions; a continuous env keeps len(force_levels) = 2 here, unused
     observe_pending: bool = False
     observe_predicted: bool = False
+    continuous: bool = False
+
+    @property
+    def action_dim(self) -> int:
+        """Entries of a continuous action, one per actuator (the structure has one); 0 if discrete
+        (see :func:`jaxrl_delay.envs.contract.action_dim_of`)."""
+        return N_ACTUATORS if self.continuous else 0
 
     @property
     def observation_size(self) -> int:
@@ -200,8 +228,10 @@ class Env:
     @property
     def command_window(self) -> tuple[int, int] | None:
         """``(offset, width)`` of the commands in flight in the observation (``observe_pending``),
-        else None: the optional hook of :class:`jaxrl_delay.envs.contract.HasCommandWindow`."""
-        return (6, self.d_max_steps) if self.observe_pending else None
+        else None: the optional hook of :class:`jaxrl_delay.envs.contract.HasCommandWindow`.
+        None for a continuous env: the window is rebuilt as ``values[action]``, a lookup that a
+        float action has no index for, so the replay stores whole observations instead."""
+        return (6, self.d_max_steps) if self.observe_pending and not self.continuous else None
 
     def command_values(self, params: EnvParams):
         """``(delay, values)``: the window's entry j is ``values[a_(t - delay + j)]`` (see
@@ -274,10 +304,25 @@ class Env:
             "force": jnp.abs(info["force_applied"]),
         }
 
+    def commanded_force(self, action, params: EnvParams):
+        """The force [N] an action commands: ``force_levels[action]`` (discrete), or
+        ``clip(action, -1, 1) * force_max`` of the one actuator (continuous; ``action`` of shape
+        ``(action_dim,)``). ``self.continuous`` is static, so this is a Python branch."""
+        if not self.continuous:
+            return params.force_levels[action]
+        action = jnp.asarray(action)
+        if action.shape != (self.action_dim,):
+            raise ValueError(
+                f"action: a continuous env takes a float array of shape ({self.action_dim},) in [-1, 1], "
+                f"got shape {action.shape} ({action.dtype})"
+            )
+        forces = jnp.clip(action.astype(params.force_max.dtype), -1.0, 1.0) * params.force_max  # (actuators,) N
+        return forces[0]  # gamma_f drives the structure's one actuator
+
     def step(self, key, state: EnvState, action, params: EnvParams):
         """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
         del key
-        commanded = params.force_levels[action]
+        commanded = self.commanded_force(action, params)
         line = delay_line.push(state.line, commanded)
         applied = delay_line.read(line, params.delay)
         t = jnp.minimum(state.t, self.episode_steps - 1)
@@ -420,9 +465,11 @@ def make_params(
         )
     pga = max(float(np.abs(windows).max()), 1e-12)
     levels = config.levels
+    # The largest commandable |force|: the continuous range, or the largest discrete level.
+    force_max = float(config.force_max) if config.continuous else float(np.abs(levels).max())
     if config.normalise_observation:
         obs_scale = np.array([response_max[0]] * 3 + [response_max[1], response_max[2], pga])
-        force_scale = max(float(np.abs(levels).max()), 1.0)
+        force_scale = max(force_max, 1.0)  # the pending commands then lie in [-1, 1]
     else:
         obs_scale = np.ones(6)
         force_scale = 1.0
@@ -437,6 +484,7 @@ def make_params(
         out_f=as_array(out_f),
         out_g=as_array(out_g),
         force_levels=as_array(levels),
+        force_max=as_array(force_max),
         delay=jnp.asarray(delay, jnp.int32),
         response_max=as_array(response_max),
         obs_scale=as_array(obs_scale),
@@ -459,6 +507,7 @@ def make_env(structure: Structure, config: EnvConfig) -> Env:
         n_actions=len(config.levels),
         observe_pending=bool(config.observe_pending),
         observe_predicted=bool(config.observe_predicted),
+        continuous=config.continuous,
     )
 
 
