@@ -54,8 +54,11 @@ motion ahead) for each control weight ``r`` of a log grid, from forces saturatin
 to a weight where the force is (almost) zero, and keeps the weight with the smallest peak
 displacement. "Do nothing" is a candidate too, so the tuned bound is never below 0 % on its tuning
 record. The tuning is in-sample; :func:`score_lqr` scores a tuned weight on another (held-out)
-record. The controller sees the env's action set (the LQR force is rounded to the nearest force
-level), exactly as the LQR rows of the results table.
+record. By default (``force="levels"``) the controller sees the env's action set (the LQR force
+is rounded to the nearest force level), exactly as the LQR rows of the results table. With
+``force="continuous"`` it commands the LQR force clipped to ``±force_max`` as it is (no
+levels; :data:`jaxrl_delay.baselines.lqr.FORCE_MODES`): the same controller without the
+quantisation. Every :class:`LQRScore` and :class:`CausalBound` records which (``force``).
 """
 
 from __future__ import annotations
@@ -79,7 +82,7 @@ from ..envs.structural import (
 from ..physics.ground_motion import GroundMotion
 from ..physics.simulation import recurse
 from ..physics.structure import Structure
-from .lqr import DEFAULT_R_WEIGHT, lqr_policy_rollout, make_lqr
+from .lqr import DEFAULT_R_WEIGHT, _check_force, lqr_policy_rollout, make_lqr
 
 __all__ = [
     "DEFAULT_R_GRID",
@@ -383,7 +386,9 @@ class LQRScore:
 
     peak_displacement, uncontrolled_peak [m] (monitored floor, at control steps; the forces the
     env's rollout applied, re-simulated in float64 with the env's exact model); peak_force [N]
-    (applied); improvement_pct = 100 (1 - peak / uncontrolled peak); gain (2n,) or None.
+    (applied); improvement_pct = 100 (1 - peak / uncontrolled peak); gain (2n,) or None;
+    force: the command mode, ``"levels"`` (rounded to the env's force levels) or
+    ``"continuous"`` (the LQR force clipped to ±force_max).
     """
 
     r_weight: float | None
@@ -392,8 +397,10 @@ class LQRScore:
     uncontrolled_peak: float
     peak_force: float
     gain: np.ndarray | None = None
+    force: str = "levels"
 
     def __post_init__(self):
+        _check_force(self.force, "LQRScore")
         if self.gain is not None:
             object.__setattr__(self, "gain", _read_only(self.gain))
 
@@ -409,6 +416,8 @@ class CausalBound:
         gain: (2n,) the chosen LQR gain; None when doing nothing wins.
         table: every candidate tried (do nothing first, then the weights in increasing order).
         delay_steps: the delay in control steps.
+        force: the command mode of every candidate, ``"levels"`` (rounded to the env's force
+            levels) or ``"continuous"`` (the LQR force clipped to ±force_max).
     """
 
     improvement_pct: float
@@ -419,8 +428,10 @@ class CausalBound:
     gain: np.ndarray | None
     table: tuple[LQRScore, ...]
     delay_steps: int
+    force: str = "levels"
 
     def __post_init__(self):
+        _check_force(self.force, "CausalBound")
         if self.gain is not None:
             object.__setattr__(self, "gain", _read_only(self.gain))
 
@@ -435,7 +446,8 @@ def _env_config(env_config: EnvConfig | None, env_kw: dict, delay: int) -> EnvCo
 class _Scorer:
     """Scores LQR weights on one record at one delay (the env built once)."""
 
-    def __init__(self, structure, motion, delay_s, env_config, env_kw, q_weights):
+    def __init__(self, structure, motion, delay_s, env_config, env_kw, q_weights, force="levels"):
+        self.force = _check_force(force, "causal bound")
         self.structure = structure
         self.q_weights = tuple(q_weights)
         probe = dataclasses.replace(env_config or EnvConfig(), **env_kw)
@@ -451,19 +463,21 @@ class _Scorer:
             self.params = make_params(structure, motion, self.config, delay_s=delay_s)
 
     def nothing(self) -> LQRScore:
-        return LQRScore(None, 0.0, self.unc, self.unc, 0.0)
+        return LQRScore(None, 0.0, self.unc, self.unc, 0.0, force=self.force)
 
     def __call__(self, r_weight: float | None) -> LQRScore:
         if r_weight is None or not self.feasible:
             return self.nothing()
-        controller = make_lqr(self.structure, self.config, q_weights=self.q_weights, r_weight=float(r_weight))
+        controller = make_lqr(self.structure, self.config, force=self.force, q_weights=self.q_weights,
+                              r_weight=float(r_weight))
         hist = lqr_policy_rollout(self.env, self.params, controller, predictor=True)
         # The env runs in float32; the forces it applied are scored in float64, so that a run whose
         # forces are all zero scores the uncontrolled peak exactly (and ties with doing nothing).
         forces = np.asarray(hist["force_applied"], np.float64)
         peak = float(np.abs(self.episode.displacement(forces)).max())
-        force = float(np.abs(forces).max())
-        return LQRScore(float(r_weight), _pct(peak, self.unc), peak, self.unc, force, controller.gain)
+        peak_force = float(np.abs(forces).max())
+        return LQRScore(float(r_weight), _pct(peak, self.unc), peak, self.unc, peak_force, controller.gain,
+                        force=self.force)
 
 
 def score_lqr(
@@ -474,15 +488,18 @@ def score_lqr(
     r_weight: float | None,
     env_config: EnvConfig | None = None,
     q_weights: Sequence[float] = (1.0, 1.0),
+    force: str = "levels",
     **env_kw,
 ) -> LQRScore:
     """Score the predictor LQR with weight ``r_weight`` (None: do nothing) on ``motion``.
 
+    ``force``: ``"levels"`` (the LQR force rounded to the env's force levels, the default) or
+    ``"continuous"`` (the LQR force clipped to ±force_max, applied as it is).
     For a held-out score pass the weight tuned on another record (``causal_bound(...).r_weight``).
     ``env_kw`` overrides fields of ``env_config`` (default :class:`EnvConfig`), e.g. ``episode_steps``;
     ``d_max_steps`` is raised to the delay when needed.
     """
-    return _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights)(r_weight)
+    return _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights, force)(r_weight)
 
 
 def causal_bound(
@@ -494,6 +511,7 @@ def causal_bound(
     r_grid: Sequence[float] | None = None,
     q_weights: Sequence[float] = (1.0, 1.0),
     extend: bool = True,
+    force: str = "levels",
     **env_kw,
 ) -> CausalBound:
     """The causal bound: the predictor LQR with its weight tuned on ``motion``, or doing nothing.
@@ -503,9 +521,11 @@ def causal_bound(
     largest force level; larger weights only weaken the gain further). If the grid ends before
     that and ``extend`` is set, it grows by decades (at most 12 more). The weight with the smallest
     peak displacement wins; doing nothing wins ties. Peaks are of the applied forces re-simulated in
-    float64 (:class:`LQRScore`). ``env_kw`` overrides fields of ``env_config``.
+    float64 (:class:`LQRScore`). ``env_kw`` overrides fields of ``env_config``. ``force``:
+    ``"levels"`` (the LQR force rounded to the env's force levels, the default) or
+    ``"continuous"`` (the LQR force clipped to ±force_max, applied as it is); the result records it.
     """
-    scorer = _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights)
+    scorer = _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights, force)
     grid = sorted(float(r) for r in (DEFAULT_R_GRID if r_grid is None else r_grid))
     if any(not (math.isfinite(r) and r > 0) for r in grid):
         raise ValueError(f"r_grid: weights must be positive and finite, got {grid!r}")
@@ -527,5 +547,5 @@ def causal_bound(
     return CausalBound(
         improvement_pct=best.improvement_pct, peak_displacement=best.peak_displacement,
         uncontrolled_peak=best.uncontrolled_peak, peak_force=best.peak_force, r_weight=best.r_weight,
-        gain=best.gain, table=tuple(table), delay_steps=scorer.delay,
+        gain=best.gain, table=tuple(table), delay_steps=scorer.delay, force=scorer.force,
     )

@@ -37,11 +37,20 @@ this figure.
 
 Rollout
 -------
-:func:`lqr_policy_rollout` runs one episode of the JAX environment. The controller gets the
-same discrete action set as the learners: the LQR force, clipped to ``force_max``, is rounded to
-the nearest of ``params.force_levels``. The state is known exactly (full state feedback). With a
-delay of ``d`` steps, the command issued now acts ``d`` steps later. With ``predictor=True`` the
-controller predicts the state at that time. It rolls ``phi, gamma_f`` forward through the ``d``
+:func:`lqr_policy_rollout` runs one episode of the JAX environment. How the LQR force becomes
+the command is the controller's ``force`` mode (:data:`FORCE_MODES`):
+
+* ``"levels"`` (the default): the same discrete action set as the learners. The LQR force,
+  clipped to ``force_max``, is rounded to the nearest of ``params.force_levels`` and sent as
+  that action index.
+* ``"continuous"``: the LQR force clipped to ``[-force_max, force_max]`` is commanded as it is
+  [N], with no rounding to levels. It goes through the env's own ``step`` (delay line, plant,
+  reward, info) by :func:`step_force`, which only swaps the looked-up force level for it, so it
+  does not need a continuous-action env.
+
+The state is known exactly (full state feedback). With a delay of ``d`` steps, the command
+issued now acts ``d`` steps later. With ``predictor=True`` the controller predicts the state at
+that time. It rolls ``phi, gamma_f`` forward through the ``d``
 commands already in the delay line, with zero ground motion in the prediction because the
 future earthquake is unknown::
 
@@ -70,17 +79,29 @@ from ..physics.structure import Structure, discretise
 
 __all__ = [
     "DEFAULT_R_WEIGHT",
+    "FORCE_MODES",
     "LQRController",
     "lqr_weights",
     "lqr_gain",
     "make_lqr",
     "predict_state",
+    "step_force",
     "make_rollout",
     "lqr_policy_rollout",
 ]
 
 # Dimensionless force weight r (see the module docstring).
 DEFAULT_R_WEIGHT = 1.0
+
+# How the LQR force becomes the command (see "Rollout" in the module docstring): rounded to the
+# nearest of the env's force levels, or clipped to +-force_max and applied as it is.
+FORCE_MODES = ("levels", "continuous")
+
+
+def _check_force(force, where: str) -> str:
+    if force not in FORCE_MODES:
+        raise ValueError(f"{where}: force must be one of {FORCE_MODES}, got {force!r}")
+    return force
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,12 +113,15 @@ class LQRController:
         phi: (2n, 2n) one control step's state transition (float64).
         gamma_f: (2n,) one control step's response to a held unit force [per N] (float64).
         force_max: saturation [N].
+        force: ``"levels"`` (the clipped force rounded to the nearest env force level) or
+            ``"continuous"`` (the clipped force itself); see :data:`FORCE_MODES`.
     """
 
     gain: np.ndarray
     phi: np.ndarray
     gamma_f: np.ndarray
     force_max: float
+    force: str = "levels"
 
     def __post_init__(self):
         for name in ("gain", "phi", "gamma_f"):
@@ -114,6 +138,7 @@ class LQRController:
         if not (math.isfinite(force_max) and force_max >= 0):
             raise ValueError(f"LQRController.force_max: must be non-negative [N], got {self.force_max!r}")
         object.__setattr__(self, "force_max", force_max)
+        _check_force(self.force, "LQRController")
 
     @property
     def closed_loop(self) -> np.ndarray:
@@ -169,17 +194,21 @@ def lqr_gain(
     return gain[0]
 
 
-def make_lqr(structure: Structure, env_config: EnvConfig, **kw) -> LQRController:
+def make_lqr(structure: Structure, env_config: EnvConfig, *, force: str = "levels", **kw) -> LQRController:
     """An LQR controller for ``structure`` at ``env_config``'s control step and force limit.
 
-    ``kw`` goes to :func:`lqr_gain` (``q_weights``, ``r_weight``, ``interpolation``; the last
-    defaults to the env's ``ground_interpolation``).
+    ``force`` is the command mode (:data:`FORCE_MODES`): ``"levels"`` rounds the clipped LQR
+    force to the nearest of ``env_config.levels``, ``"continuous"`` commands the clipped force
+    itself. Either way ``force_max`` is the largest |level|. ``kw`` goes to :func:`lqr_gain`
+    (``q_weights``, ``r_weight``, ``interpolation``; the last defaults to the env's
+    ``ground_interpolation``).
     """
+    _check_force(force, "make_lqr")
     kw.setdefault("interpolation", env_config.ground_interpolation)
     gain = lqr_gain(structure, env_config.control_dt, **kw)
     model = discretise(structure, env_config.control_dt, kw["interpolation"])
     force_max = float(np.abs(env_config.levels).max())
-    return LQRController(gain=gain, phi=model.phi, gamma_f=model.gamma_f, force_max=force_max)
+    return LQRController(gain=gain, phi=model.phi, gamma_f=model.gamma_f, force_max=force_max, force=force)
 
 
 # --------------------------------------------------------------------------------------
@@ -200,12 +229,29 @@ def predict_state(x, pending, phi, gamma_f, delay, d_max: int):
     return phi_d @ np.asarray(x, np.float64) + np.asarray(pending, np.float64) @ g
 
 
-def make_rollout(env: Env, controller: LQRController, predictor: bool = True):
+def step_force(env: Env, state, force, params: EnvParams):
+    """``env.step`` with the commanded force ``force`` [N] instead of an action index.
+
+    The env looks the command up as ``params.force_levels[action]``; here every level is replaced
+    by ``force`` and action 0 is taken, so the delay line, the plant, the reward and the info are
+    the env's own. A continuous-action env gets ``force / force_max`` as its action (it commands
+    ``clip(a, -1, 1) * force_max``); ``force`` is applied as given (clip it first).
+    """
+    if env.action_dim:  # a continuous env takes the force as a fraction of its cap
+        fraction = force / jnp.maximum(params.force_max, jnp.finfo(params.force_max.dtype).tiny)
+        return env.step(None, state, jnp.reshape(fraction, (env.action_dim,)), params)
+    levels = jnp.full_like(params.force_levels, force)
+    return env.step(None, state, 0, params.replace(force_levels=levels))
+
+
+def make_rollout(env: Env, controller: LQRController, predictor: bool = True, force: str | None = None):
     """A pure JAX function ``params -> info histories`` (each (T, ...)) for one episode.
 
+    ``force`` (default: ``controller.force``) picks the command mode of :data:`FORCE_MODES`.
     It can be jitted and vmapped over params, including params with different delays.
     """
     predictor = bool(predictor)
+    mode = _check_force(controller.force if force is None else force, "make_rollout")
 
     def rollout(params: EnvParams):
         dtype = params.phi.dtype
@@ -217,9 +263,12 @@ def make_rollout(env: Env, controller: LQRController, predictor: bool = True):
         def body(state, _):
             # The predictor is the env's own (the plant's exact model, built into params).
             x = env.predicted_state(state.x, state.line, params) if predictor else state.x
-            force = jnp.clip(-gain @ x, -f_max, f_max)
-            action = jnp.argmin(jnp.abs(levels - force))
-            _, state, _, _, _, info = env.step(None, state, action, params)
+            command = jnp.clip(-gain @ x, -f_max, f_max)
+            if mode == "continuous":
+                _, state, _, _, _, info = step_force(env, state, command, params)
+            else:
+                action = jnp.argmin(jnp.abs(levels - command))
+                _, state, _, _, _, info = env.step(None, state, action, params)
             return state, info
 
         _, info = jax.lax.scan(body, state, None, length=env.episode_steps)
@@ -228,13 +277,17 @@ def make_rollout(env: Env, controller: LQRController, predictor: bool = True):
     return rollout
 
 
-def lqr_policy_rollout(env: Env, params: EnvParams, controller: LQRController, predictor: bool = True) -> dict:
-    """One episode under the quantised LQR law; numpy histories with env.step's info keys.
+def lqr_policy_rollout(env: Env, params: EnvParams, controller: LQRController, predictor: bool = True,
+                       force: str | None = None) -> dict:
+    """One episode under the LQR law; numpy histories with env.step's info keys.
+
+    ``force`` (default: ``controller.force``): ``"levels"`` (quantised) or ``"continuous"``
+    (clipped only); see :data:`FORCE_MODES`.
 
     Each history is (T, ...). Params stacked along a leading run axis (e.g.
     :func:`jaxrl_delay.envs.structural.stack_params`) run in one vmapped call and give (R, T, ...).
     """
-    fn = make_rollout(env, controller, predictor)
+    fn = make_rollout(env, controller, predictor, force)
     batched = np.ndim(params.delay) == 1
     if np.ndim(params.delay) > 1:
         raise ValueError(f"lqr_policy_rollout: params.delay must be a scalar or 1-D, got shape {np.shape(params.delay)}")
