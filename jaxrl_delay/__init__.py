@@ -28,10 +28,13 @@ _EXPORTS = {
     "learn.targets": ["TargetSpec"],
     "envs.response_filter": ["build_filter", "impulse_response", "reflexive_gamma", "FilterWeights"],
     "learn.dqn": ["DQNConfig", "QNetwork"],
+    "learn.td3": ["TD3Config", "TD3Learner"],
+    "learn.sac": ["SACConfig", "SACLearner"],
+    "learn.contract": ["Learner"],
     "learn.trainer": ["TrainSpec", "RunParams", "make_train", "make_batched"],
     "baselines.lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
     "baselines.bounds": ["clairvoyant_bound", "causal_bound", "score_lqr"],
-    "envs.contract": ["Environment", "HasStepMetrics", "HasCommandWindow"],
+    "envs.contract": ["Environment", "HasStepMetrics", "HasCommandWindow", "action_dim_of"],
     "envs.gymnax_delay": ["DelayedAction", "DelayedObservation"],  # these two modules need the gymnax extra
     "envs.gymnax_envs": ["make", "StructuralControl", "GymnaxTask"],
 }

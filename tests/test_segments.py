@@ -11,7 +11,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import jaxrl_delay as jd  # noqa: E402
-from jaxrl_delay.learn import dqn, targets, trainer  # noqa: E402
+from jaxrl_delay.learn import contract, dqn, targets, trainer  # noqa: E402
 from jaxrl_delay.learn.trainer import RunParams, TrainSpec, make_batched  # noqa: E402
 
 
@@ -89,10 +89,10 @@ def test_segments_store_what_the_env_does_step_by_step():
     buf = jax.device_get(states.replay)
     params = wrapped.params(2, inner_params)
     step, reset = jax.jit(task.step), jax.jit(task.reset)
-    obs, state = reset(trainer.run_key(0, 0, trainer._ENV_RESET), params)
+    obs, state = reset(trainer.run_key(0, 0, contract.ENV_RESET), params)
     T, length, episode_return, returns = 64, 0, 0.0, []
     for i in range(3):
-        keys = jax.random.split(trainer.run_key(0, i, trainer._ENV_STEP), T)
+        keys = jax.random.split(trainer.run_key(0, i, contract.ENV_STEP), T)
         for t in range(T):
             np.testing.assert_allclose(buf.obs[0, i, t], np.asarray(obs), rtol=1e-5, atol=1e-6)
             next_obs, state, reward, terminated, truncated, _ = step(keys[t], state, buf.actions[0, i, t], params)
@@ -105,7 +105,7 @@ def test_segments_store_what_the_env_does_step_by_step():
             obs = next_obs
             if ended:
                 returns.append(episode_return)
-                obs, state = reset(jax.random.fold_in(keys[t], trainer._ENV_RESET), params)
+                obs, state = reset(jax.random.fold_in(keys[t], contract.ENV_RESET), params)
                 length, episode_return = 0, 0.0
     counts = np.asarray(metrics["episodes"])[0]
     assert counts.sum() == len(returns) > 3  # random CartPole episodes end early, inside the segments

@@ -32,7 +32,7 @@ from flax import struct
 @struct.dataclass
 class EpisodeReplay:
     obs: jnp.ndarray  # (E, R, obs_dim): R = T + 1 (an episode's s_0..s_T) or 2T (a segment; see above)
-    actions: jnp.ndarray  # (E, T) int32
+    actions: jnp.ndarray  # (E, T) int32 (discrete) or (E, T, action_dim) float32 (continuous, in [-1, 1])
     partial_return: jnp.ndarray  # (E, T) weighted reward sum of each step's target
     bootstrap_index: jnp.ndarray  # (E, T) int32 row of obs[e] holding the bootstrap state
     bootstrap_weight: jnp.ndarray  # (E, T)
@@ -51,12 +51,13 @@ def slot_rows(steps: int, segments: bool = False) -> int:
 
 
 def init(capacity_episodes: int, episode_steps: int, obs_size: int, dtype=jnp.float32,
-         segments: bool = False) -> EpisodeReplay:
-    """An empty ring of episode slots (T + 1 rows each) or, with ``segments``, segment slots (2T)."""
+         segments: bool = False, action_shape: tuple = (), action_dtype=jnp.int32) -> EpisodeReplay:
+    """An empty ring of episode slots (T + 1 rows each) or, with ``segments``, segment slots (2T);
+    one action is ``action_shape`` of ``action_dtype`` (a discrete index by default)."""
     e, t = capacity_episodes, episode_steps
     return EpisodeReplay(
         obs=jnp.zeros((e, slot_rows(t, segments), obs_size), dtype),
-        actions=jnp.zeros((e, t), jnp.int32),
+        actions=jnp.zeros((e, t) + tuple(action_shape), action_dtype),
         partial_return=jnp.zeros((e, t), dtype),
         bootstrap_index=jnp.zeros((e, t), jnp.int32),
         bootstrap_weight=jnp.zeros((e, t), dtype),
@@ -124,6 +125,13 @@ def bootstrap_obs_index(replay: EpisodeReplay) -> jnp.ndarray:
     capacity, rows = replay.obs.shape[:2]
     start = (jnp.arange(capacity, dtype=jnp.int32) * rows)[:, None]
     return (start + replay.bootstrap_index).reshape(-1)
+
+
+def bootstrap_rows(replay: EpisodeReplay, index) -> jnp.ndarray:
+    """Rows of :func:`flat_obs` holding the bootstrap states of the flat transitions ``index``
+    (what ``bootstrap_obs_index(replay)[index]`` gives, without building the whole table)."""
+    steps, rows = replay.actions.shape[1], replay.obs.shape[1]
+    return (index // steps) * rows + replay.bootstrap_index.reshape(-1)[index]
 
 
 def per_episode(fn, replay: EpisodeReplay, expand=None):

@@ -49,11 +49,13 @@ from flax import struct
 
 from ..envs.contract import (
     Environment,
+    action_dim_of,
     check_environment,
     command_window_of,
     step_metrics_of,
 )
-from . import dqn, replay, targets
+from . import contract, dqn, replay, targets
+from .contract import Learner
 from .update import StoredView, Update, WindowView, choose
 
 
@@ -76,7 +78,7 @@ class EpisodeCarry:
 
 @struct.dataclass
 class RunState:
-    learner: dqn.LearnerState
+    learner: Any  # the learner's state (dqn.LearnerState, actor_critic.ActorCriticState, ...)
     replay: replay.EpisodeReplay
     carry: EpisodeCarry | None = None  # segment mode only
 
@@ -100,7 +102,7 @@ class TrainSpec:
     """
 
     env: Environment
-    agent: dqn.DQNConfig
+    agent: Any  # the learner's config: dqn.DQNConfig, td3.TD3Config or sac.SACConfig
     n_episodes: int
     episode_params: Callable | None = None
     store_commands: bool = True  # store an env's command window as actions only (see command_window)
@@ -132,8 +134,20 @@ class TrainSpec:
         return self.env.episode_steps if self.segment_steps is None else int(self.segment_steps)
 
     @property
+    def continuous(self) -> bool:
+        return action_dim_of(self.env) > 0
+
+    @property
     def network(self) -> dqn.QNetwork:
+        """The DQN learner's Q-network (DQN only)."""
         return dqn.QNetwork(self.agent.hidden, self.env.n_actions, self.agent.activation)
+
+    @property
+    def learner(self) -> Learner:
+        """The learner the agent's config names (:func:`jaxrl_delay.learn.learners.make_learner`)."""
+        from .learners import make_learner
+
+        return make_learner(self)
 
     @property
     def capacity_episodes(self) -> int:
@@ -151,8 +165,14 @@ class TrainSpec:
         window = self.command_window
         return self.env.observation_size - (0 if window is None else window.width)
 
+    @property
+    def action_shape(self) -> tuple:
+        """One action as the replay stores it: ``()`` int32 (discrete) or ``(action_dim,)`` float32."""
+        dim = action_dim_of(self.env)
+        return (dim,) if dim else ()
+
     def make_update(self, precompute: bool | None = None, pack_obs: bool | None = None) -> Update:
-        """The update this trainer runs; ``None`` lets the sizes choose (see :func:`update.choose`)."""
+        """DQN's update; ``None`` lets the sizes choose (see :func:`update.choose`)."""
         cfg, steps = self.agent, self.slot_steps
         sampled = (steps // cfg.train_every) * cfg.updates_per_step * cfg.batch_size
         rows = replay.slot_rows(steps, self.segments)
@@ -163,10 +183,6 @@ class TrainSpec:
         window = self.command_window
         view = StoredView() if window is None else WindowView(window)
         return Update(obs_source, target_source, dqn.FlatParams.of(params_shape), dqn.make_optimizer(cfg), cfg, view)
-
-
-# Stream ids for fold_in: each random quantity has its own stream.
-_INIT, _EXPLORE_U, _EXPLORE_A, _SAMPLE, _ENV_STEP, _ENV_RESET, _EPISODE_PARAMS = 0, 1, 2, 3, 4, 5, 7
 
 
 def run_key(seed, episode, stream):
@@ -181,7 +197,7 @@ def make_train(spec: TrainSpec):
     (static) episodes starting at the unbatched integer ``first_episode`` and returns the new
     state and per-episode metrics. vmap both over runs with ``in_axes=(0, 0, None, None)``.
     """
-    program = _Program(spec, spec.make_update(), step_metrics_of(spec.env))
+    program = _Program(spec, spec.learner, step_metrics_of(spec.env))
     return program.init, program.train_chunk
 
 
@@ -190,17 +206,17 @@ class _Program:
     """The training program of one run, as methods over its static parts."""
 
     spec: TrainSpec
-    update: Update
+    learner: Learner
     step_metrics: Callable
 
     def init(self, run: RunParams) -> RunState:
         spec, obs_size = self.spec, self.spec.env.observation_size
-        params = spec.network.init(run_key(run.seed, 0, _INIT), jnp.zeros((obs_size,), jnp.float32))
-        learner = dqn.LearnerState(params=params, target_params=params, opt_state=self.update.optimizer.init(params))
-        buf = replay.init(spec.capacity_episodes, spec.slot_steps, spec.stored_obs_size, segments=spec.segments)
+        learner = self.learner.init(run_key(run.seed, 0, contract.INIT), obs_size)
+        buf = replay.init(spec.capacity_episodes, spec.slot_steps, spec.stored_obs_size, segments=spec.segments,
+                          action_shape=spec.action_shape, action_dtype=jnp.float32 if spec.continuous else jnp.int32)
         carry = None
         if spec.segments:
-            obs, env_state = spec.env.reset(run_key(run.seed, 0, _ENV_RESET), run.env)
+            obs, env_state = spec.env.reset(run_key(run.seed, 0, contract.ENV_RESET), run.env)
             carry = EpisodeCarry(env_state, obs, jnp.zeros((), jnp.float32), jnp.zeros((), jnp.int32))
         return RunState(learner=learner, replay=buf, carry=carry)
 
@@ -212,7 +228,7 @@ class _Program:
     def episode_env(self, run: RunParams, index):
         if self.spec.episode_params is None:
             return run.env
-        return self.spec.episode_params(run_key(run.seed, index, _EPISODE_PARAMS), run.env)
+        return self.spec.episode_params(run_key(run.seed, index, contract.EPISODE_PARAMS), run.env)
 
     def episode_step(self, carry, action, key, env_params):
         """One step of an episode slot: ``carry`` is ``(env_state, obs)``; no reset."""
@@ -227,67 +243,69 @@ class _Program:
         next_obs, env_state, reward, terminated, truncated, info = env.step(key, carry.env_state, action, env_params)
         length, episode_return = carry.episode_length + 1, carry.episode_return + reward
         ended = terminated | truncated | (length >= env.episode_steps)
-        reset_obs, reset_state = env.reset(jax.random.fold_in(key, _ENV_RESET), env_params)
+        reset_obs, reset_state = env.reset(jax.random.fold_in(key, contract.ENV_RESET), env_params)
         pick = lambda fresh, going: jnp.where(ended, fresh, going)  # noqa: E731
         carry = EpisodeCarry(jax.tree.map(pick, reset_state, env_state), pick(reset_obs, next_obs),
                              pick(jnp.zeros_like(episode_return), episode_return), pick(0, length))
         finished = (jnp.where(ended, episode_return, 0.0), jnp.where(ended, length, 0))
         return carry, (reward, terminated, ended, self.stored(next_obs), finished, self.step_metrics(info, env_params))
 
-    def play(self, state: RunState, run: RunParams, env_params, index, eps, learn: bool):
+    def play(self, state: RunState, run: RunParams, env_params, index, schedule, learn: bool):
         """The slot's rounds: ``train_every`` env steps, then (if ``learn``) the updates."""
-        spec, cfg, update = self.spec, self.spec.agent, self.update
+        spec, cfg, learner = self.spec, self.spec.agent, self.learner
         rounds = spec.slot_steps // cfg.train_every
         shape = (rounds, cfg.train_every)
-        uniform = jax.random.uniform(run_key(run.seed, index, _EXPLORE_U), shape)
-        random_actions = jax.random.randint(run_key(run.seed, index, _EXPLORE_A), shape, 0, spec.env.n_actions)
-        env_keys = jax.random.split(run_key(run.seed, index, _ENV_STEP), rounds * cfg.train_every)
+        explore = learner.explore_inputs(lambda stream: run_key(run.seed, index, stream), index, spec.n_episodes,
+                                         shape)
+        env_keys = jax.random.split(run_key(run.seed, index, contract.ENV_STEP), rounds * cfg.train_every)
         env_keys = env_keys.reshape(shape + env_keys.shape[1:])
-        buf, target_params = state.replay, state.learner.target_params
+        buf = state.replay
         learn = learn and cfg.updates_per_step > 0
         if learn:
             # Every update's sample of this slot, drawn at once: (rounds, updates, batch).
-            draws = replay.draw_transitions(buf, run_key(run.seed, index, _SAMPLE),
-                                            (rounds, cfg.updates_per_step, cfg.batch_size))
+            updates = (rounds, cfg.updates_per_step)
+            draws = replay.draw_transitions(buf, run_key(run.seed, index, contract.SAMPLE),
+                                            updates + (cfg.batch_size,))
+            update_keys = jax.random.split(run_key(run.seed, index, contract.UPDATE), updates)
+            # The update's count since learning started: unbatched, like the slot index.
+            numbers = ((index - cfg.learning_starts_episodes) * rounds * cfg.updates_per_step
+                       + jnp.arange(rounds * cfg.updates_per_step, dtype=jnp.int32).reshape(updates))
             window_values = None if spec.command_window is None else spec.env.command_values(env_params)
-            tables = update.tables(buf, target_params, window_values)
         else:
-            draws = jnp.zeros((rounds, 0), jnp.int32)
+            draws = update_keys = numbers = jnp.zeros((rounds, 0), jnp.int32)
+            window_values = None
+        live, tables = learner.begin(state.learner, buf, window_values, learn)
         if spec.segments:
             env_carry, env_step, obs_of = state.carry, self.segment_step, lambda c: c.obs
         else:
-            obs0, env_state = spec.env.reset(run_key(run.seed, index, _ENV_RESET), env_params)
+            obs0, env_state = spec.env.reset(run_key(run.seed, index, contract.ENV_RESET), env_params)
             env_carry, env_step, obs_of = (env_state, obs0), self.episode_step, lambda c: c[1]
 
         def round_body(carry, xs):
-            env_carry, theta, opt_state = carry
-            u_block, a_block, key_block, round_draws = xs
-            layers = update.flat.layers(theta)
+            env_carry, live = carry
+            explore_block, key_block, round_draws, round_keys, round_numbers = xs
 
             def step_body(env_carry, x):
-                u, random_action, key = x
+                explore_x, key = x
                 obs = obs_of(env_carry)
-                q = dqn.q_values(layers, obs, cfg.activation, last_transposed=True)
-                action = dqn.epsilon_greedy(q, eps, u, random_action)
+                action = learner.act(live, obs, explore_x, schedule)
                 env_carry, out = env_step(env_carry, action, key, env_params)
                 return env_carry, (self.stored(obs), action, out)
 
-            env_carry, out = jax.lax.scan(step_body, env_carry, (u_block, a_block, key_block))
+            env_carry, out = jax.lax.scan(step_body, env_carry, (explore_block, key_block))
             if not learn:
-                return (env_carry, theta, opt_state), (out, jnp.float32(jnp.nan), jnp.float32(jnp.nan))
+                return (env_carry, live), (out, jnp.float32(jnp.nan), jnp.float32(jnp.nan))
 
-            def one(c, index):
-                theta, opt_state, loss, q = update.step(*c, tables, buf, target_params, index)
-                return (theta, opt_state), (loss, q)
+            def one(live, x):
+                live, loss, q = learner.update(live, tables, buf, *x)
+                return live, (loss, q)
 
-            (theta, opt_state), (loss, q) = jax.lax.scan(one, (theta, opt_state), round_draws)
-            return (env_carry, theta, opt_state), (out, jnp.mean(loss), jnp.mean(q))
+            live, (loss, q) = jax.lax.scan(one, live, (round_draws, round_keys, round_numbers))
+            return (env_carry, live), (out, jnp.mean(loss), jnp.mean(q))
 
-        flat, learner = update.flat, state.learner
-        carry = (env_carry, flat.pack(learner.params), flat.pack_state(learner.opt_state))
-        (env_carry, theta, opt_state), (out, loss, q) = jax.lax.scan(
-            round_body, carry, (uniform, random_actions, env_keys, draws))
-        return flat.unpack(theta, learner.params), flat.unpack_state(opt_state, learner.opt_state), env_carry, out, loss, q
+        (env_carry, live), (out, loss, q) = jax.lax.scan(
+            round_body, (env_carry, live), (explore, env_keys, draws, update_keys, numbers))
+        return live, env_carry, out, loss, q
 
     def close_episode(self, state: RunState, run: RunParams, env_carry, out):
         """An episode slot's targets and replay entry, and its metrics."""
@@ -330,26 +348,23 @@ class _Program:
 
     def episode(self, state: RunState, run: RunParams, index):
         cfg = self.spec.agent
-        eps = dqn.epsilon(cfg, index, self.spec.n_episodes)
+        schedule = self.learner.schedule(index, self.spec.n_episodes)
         learning = index >= cfg.learning_starts_episodes
         env_params = self.episode_env(run, index)
         # ``learning`` depends only on the unbatched slot index, so under vmap this cond
         # stays a branch: slots before learning starts skip the updates.
-        params, opt_state, env_carry, out, loss, q = jax.lax.cond(
+        live, env_carry, out, loss, q = jax.lax.cond(
             learning,
-            lambda: self.play(state, run, env_params, index, eps, True),
-            lambda: self.play(state, run, env_params, index, eps, False),
+            lambda: self.play(state, run, env_params, index, schedule, True),
+            lambda: self.play(state, run, env_params, index, schedule, False),
         )
         close = self.close_segment if self.spec.segments else self.close_episode
         state, metrics = close(state, run, env_carry, out)
-        learner = state.learner.replace(params=params, opt_state=opt_state)
-        sync = (index + 1) % cfg.target_period_episodes == 0
-        learner = learner.replace(
-            target_params=jax.lax.cond(sync, lambda: learner.params, lambda: learner.target_params))
+        learner = self.learner.end(state.learner, live, index)
         metrics.update({
             "loss": jnp.where(learning, loss.mean(), jnp.nan),
             "q_mean": jnp.where(learning, q.mean(), jnp.nan),
-            "epsilon": eps,
+            **schedule,
         })
         return state.replace(learner=learner), metrics
 
