@@ -27,12 +27,14 @@ hydra:
 
       Config groups (group=option):
         env            the environment: structural (a structure under an earthquake, delays in s; the
-                       default) or gymnax (any discrete gymnax env: env.id=CartPole-v1, Acrobot-v1,
-                       MountainCar-v0, ...; delays in env steps; env.noop_action acts while the line fills)
-        agent          the learner (DQN) and its target methods: paper (one-step and filtered side by
+                       default; env.action=continuous for TD3 and SAC) or gymnax (any gymnax env with a
+                       discrete or Box action space: env.id=CartPole-v1, Acrobot-v1, Pendulum-v1,
+                       MountainCarContinuous-v0, ...; delays in env steps; env.noop_action acts while the
+                       line fills)
+        agent          the learner and its target methods. DQN: paper (one-step and filtered side by
                        side), dqn, nstep, delay_shifted, filtered, delay_aware (observes the commands in
                        flight), delay_predicted (the Smith predictor's state), safe (abstains where it
-                       cannot help), delay_curve
+                       cannot help), delay_curve. Continuous actions: td3, sac
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
         grid           the vmapped axes: grid.seeds, grid.delays

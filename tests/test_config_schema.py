@@ -10,6 +10,8 @@ from omegaconf import OmegaConf
 
 from jaxrl_delay.envs import structural as env
 from jaxrl_delay.learn import dqn
+from jaxrl_delay.learn.sac import SACConfig
+from jaxrl_delay.learn.td3 import TD3Config
 from jaxrl_delay.run import config
 from jaxrl_delay.run.tracking import TrackingConfig
 
@@ -18,7 +20,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # Fields that differ on purpose, and why.
 # The agent group's label, its targets, what it observes, and its abstention (applied after training).
 # The env group's id (env=structural runs StructuralControl-v0).
-SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "id"}
+# The learner's name, and TD3's and SAC's own fields (checked against their classes below).
+CONTINUOUS_ONLY = {"learner", "tau", "policy_delay", "exploration_noise", "target_noise", "noise_clip",
+                   "init_temperature", "learn_temperature", "target_entropy"}
+SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "id"} | CONTINUOUS_ONLY
 LIBRARY_ONLY = {"observe_pending", "observe_predicted"}  # set through agent.observe
 DIFFERENT_DEFAULT = {"d_max_steps"}  # null in the schema: sized to the grid's longest delay
 
@@ -45,6 +50,17 @@ def test_schema_has_the_library_fields_and_defaults(schema, library):
     assert set(dl) - set(ds) <= LIBRARY_ONLY
     differ = {k for k in set(ds) & set(dl) if plain(ds[k]) != plain(dl[k])}
     assert differ <= DIFFERENT_DEFAULT, {k: (ds[k], dl[k]) for k in differ}
+
+
+@pytest.mark.parametrize("library", [TD3Config, SACConfig])
+def test_the_agent_schema_has_every_continuous_learner_field(library):
+    """Every TD3/SAC field is an agent key; those DQN does not have carry the learner's default
+    (agent=td3 and agent=sac set the shared ones to their own values)."""
+    ds, dl = defaults(config.AgentConf), defaults(library)
+    assert set(dl) <= set(ds)
+    own = set(dl) - set(defaults(dqn.DQNConfig))
+    assert own and own <= CONTINUOUS_ONLY
+    assert {k: plain(ds[k]) for k in own} == {k: plain(dl[k]) for k in own}
 
 
 def test_a_new_library_field_reaches_the_schema_with_its_default():
@@ -84,8 +100,23 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
 }
 
 
+CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig}  # group file -> its learner's config
+
+
 def test_every_agent_group_is_listed_here():
-    assert {p.stem for p in (ROOT / "conf" / "agent").glob("*.yaml")} == set(AGENTS)
+    assert {p.stem for p in (ROOT / "conf" / "agent").glob("*.yaml")} == set(AGENTS) | set(CONTINUOUS_AGENTS)
+
+
+@pytest.mark.parametrize("agent", sorted(CONTINUOUS_AGENTS))
+def test_agent_td3_and_sac_run_their_learner_on_continuous_envs(hydra_compose, agent):
+    cfg = OmegaConf.to_object(hydra_compose([f"agent={agent}", "env.action=continuous"]))
+    assert cfg.agent.name == agent and str(cfg.agent.learner) == agent and list(cfg.agent.methods) == ["one_step"]
+    env_config, learner_config, _ = config.validate(cfg)
+    assert env_config.action == "continuous" and type(learner_config) is CONTINUOUS_AGENTS[agent]
+    assert learner_config.hidden == (256, 256) and learner_config.train_every == 1
+    from jaxrl_delay.run import gymnax_experiment
+
+    gymnax_experiment.validate(OmegaConf.to_object(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}"])))
 
 
 @pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))])

@@ -131,7 +131,7 @@ def test_other_classic_control_envs_train(tmp_path, env_id, noop):
 
 @pytest.mark.parametrize("change, key", [
     (["env.id=CartPole-v9"], "env.id"),
-    (["env.id=Pendulum-v1"], "env.id"),
+    (["env.id=Pendulum-v1"], "agent.learner"),  # a Box env needs td3 or sac
     (["grid.delays=[0,500]"], "grid.delays"),
     (["grid.delays=[-1]"], "grid.delays"),
     (["grid.delays=[1.5]"], "grid.delays"),

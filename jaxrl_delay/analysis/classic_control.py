@@ -70,7 +70,7 @@ def load(folder: Path) -> dict[str, dict]:
         if results.get("kind") != "gymnax":
             continue
         frame = read(path)
-        frame = frame[frame.learner == "dqn"].copy()
+        frame = frame[frame.learner != ""].copy()
         frame["learner_label"] = [learner_of(a, o, m) for a, o, m in zip(frame.agent, frame.observe, frame.method)]
         env = results["env"]
         study = found.setdefault(env, {"frames": [], "curves": {}, "env_steps": results["env_steps"],

@@ -32,11 +32,22 @@ PAPER = {
 METHOD_NAMES = {
     "clairvoyant": "clairvoyant bound (record known in advance)",
     "causal": "causal bound (tuned LQR, exact predictor)",
+    "causal_continuous": "causal bound, continuous force (tuned LQR, exact predictor, clipped)",
     "one_step": "one-step DQN (paper: original)",
     "n_step": "n-step DQN",
     "delay_shifted": "delay-shifted n-step DQN",
     "filtered": "filtered DQN (paper: enhanced)",
 }
+
+
+def method_labels(learner: str = "dqn") -> dict:
+    """The display names of the methods for ``learner`` (``dqn``: the paper's names; ``td3``, ``sac``:
+    the same targets on that learner, without the paper's labels, which are DQN's)."""
+    if learner in ("", "dqn"):
+        return METHOD_NAMES
+    name = learner.upper()
+    return {**METHOD_NAMES, "one_step": f"one-step {name}", "n_step": f"n-step {name}",
+            "delay_shifted": f"delay-shifted n-step {name}", "filtered": f"filtered {name}"}
 
 # (label, metric key, display scale, unit)
 QUANTITIES = (
@@ -46,7 +57,7 @@ QUANTITIES = (
 )
 
 
-MODEL_BASED = ("lqr", "lqr_no_predictor", "clairvoyant", "causal")
+MODEL_BASED = ("lqr", "lqr_no_predictor", "clairvoyant", "causal", "causal_continuous")
 
 
 def is_model_based(method: str) -> bool:
@@ -65,7 +76,7 @@ def evaluations_from_table(frame, runs: list[dict]) -> dict:
     out: dict = {}
     for record, rows in frame.groupby("record", sort=False):
         block = out.setdefault(record, {"protocol": rows.protocol.iloc[0]})
-        learned = rows[rows.learner == "dqn"]
+        learned = rows[rows.learner != ""]
         for (policy, metric), sel in learned.groupby(["policy", "metric"], sort=False):
             values = [None] * len(runs)
             for method, delay, seed, value in zip(sel.method, sel.delay, sel.seed, sel.value):
@@ -74,12 +85,12 @@ def evaluations_from_table(frame, runs: list[dict]) -> dict:
                 block["best_episode"] = values
             elif metric != "margin":  # the chosen margins stay in results.json's calibration block
                 block.setdefault(POLICY_BLOCKS[policy], {})[metric] = values
-        for method, delay, metric, value in zip(*(rows[rows.learner != "dqn"][c] for c in
+        for method, delay, metric, value in zip(*(rows[rows.learner == ""][c] for c in
                                                    ("method", "delay", "metric", "value"))):
             key, value = str(float(delay)), float(value)
             if method == "uncontrolled":
                 block.setdefault("uncontrolled", {})[metric] = value
-            elif method in ("clairvoyant", "causal"):
+            elif method in ("clairvoyant", "causal", "causal_continuous"):
                 bound = block.setdefault("bounds", {}).setdefault(key, {})
                 if metric == "uncontrolled_peak_displacement":
                     bound[metric] = value
@@ -160,7 +171,9 @@ def results_rows(results: dict) -> list[dict]:
                                 row["best_selected_on"] = block["best_selected_on"]
                     if key == "displacement":
                         row.update(between_bounds(block, delay, row))
-                    paper = PAPER.get((method, float(delay))) if block["protocol"] == "in_sample" else None
+                    # The paper's numbers are its DQN's: beside DQN rows only.
+                    paper = PAPER.get((method, float(delay))) \
+                        if block["protocol"] == "in_sample" and results.get("learner", "dqn") == "dqn" else None
                     if paper:
                         pu, pc, pi = paper[key]
                         row.update(paper_uncontrolled=pu, paper_controlled=pc, paper_improvement=pi)
@@ -173,7 +186,9 @@ def bound_rows(record: str, block: dict, delay, label: str, scale: float, unit: 
     b = block["bounds"][str(delay)]
     u = b["uncontrolled_peak_displacement"]
     rows = []
-    for name in ("clairvoyant", "causal"):
+    for name in ("clairvoyant", "causal", "causal_continuous"):
+        if name not in b:  # a run folder written before the continuous causal bound
+            continue
         c = b[name]["peak_displacement"]
         impr = 100 * (1 - c / u)
         rows.append(dict(record=record, protocol=block["protocol"], method=name, delay_s=delay, quantity=label,
@@ -333,7 +348,7 @@ def table_lines(header: list[str], rows) -> list[str]:
             *("| " + " | ".join(str(c) for c in row) + " |" for row in rows), ""]
 
 
-def markdown_table(rows: list[dict]) -> str:
+def markdown_table(rows: list[dict], labels: dict = METHOD_NAMES) -> str:
     buf = io.StringIO()
     records = list(dict.fromkeys((r["record"], r["protocol"]) for r in rows))
     for record, protocol in records:
@@ -357,7 +372,7 @@ def markdown_table(rows: list[dict]) -> str:
             chance = _fmt(r.get("chance"), r.get("chance_low"), r.get("chance_high"), 1) if "chance" in r else ""
             between = between_cell(r)
             buf.write(
-                f"| {r['delay_s']:g} | {METHOD_NAMES.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
+                f"| {r['delay_s']:g} | {labels.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
                 f"| {r['uncontrolled']:.3g} | {_fmt(r['controlled'], r['controlled_low'], r['controlled_high'], 3)} "
                 f"| {_fmt(r['improvement'], r['improvement_low'], r['improvement_high'], 1)} "
                 + (f"| {_fmt(r.get('calibrated'), r.get('calibrated_low'), r.get('calibrated_high'), 1)} "
@@ -394,7 +409,7 @@ def _run_delay(run: dict):
 
 
 def figure_bands(path: Path, runs: list[dict], values, x, *, unit: str, xlabel: str, ylabel: str,
-                 width: float = 4.5) -> None:
+                 width: float = 4.5, labels: dict = METHOD_NAMES) -> None:
     """``values`` (runs, points) against ``x``: per method the mean over seeds and its 2.5-97.5 %
     band, one panel per delay."""
     plt = _plt()
@@ -408,7 +423,7 @@ def figure_bands(path: Path, runs: list[dict], values, x, *, unit: str, xlabel: 
             curve = values[idx]
             mean = curve.mean(axis=0)
             lo, hi = np.percentile(curve, [2.5, 97.5], axis=0) if len(idx) > 1 else (mean, mean)
-            ax.plot(x, mean, label=METHOD_NAMES.get(method, method))
+            ax.plot(x, mean, label=labels.get(method, method))
             ax.fill_between(x, lo, hi, alpha=0.2)
         ax.set_title(f"delay {delay:g} {unit}")
         ax.set_xlabel(xlabel)
@@ -427,7 +442,7 @@ def figure_training_reward(path: Path, runs: list[dict], history: dict) -> None:
                  ylabel="average reward per step")
 
 
-def figure_responses(path: Path, time, uncontrolled, controlled: dict) -> None:
+def figure_responses(path: Path, time, uncontrolled, controlled: dict, labels: dict = METHOD_NAMES) -> None:
     """Uncontrolled vs controlled roof displacement per method and delay (paper Fig. 5).
 
     ``controlled`` maps (method, delay) to a displacement history [m].
@@ -444,7 +459,7 @@ def figure_responses(path: Path, time, uncontrolled, controlled: dict) -> None:
             ax.plot(time, 100 * uncontrolled, color="0.6", lw=0.8, label="uncontrolled")
             if (method, delay) in controlled:
                 ax.plot(time, 100 * controlled[(method, delay)], lw=0.8, label="controlled")
-            ax.set_title(f"{METHOD_NAMES.get(method, method)}, delay {delay:g} s", fontsize=9)
+            ax.set_title(f"{labels.get(method, method)}, delay {delay:g} s", fontsize=9)
             ax.grid(alpha=0.3)
             if j == 0:
                 ax.set_ylabel("roof displacement [cm]")
@@ -500,7 +515,7 @@ def write_report(out_dir: Path, results: dict) -> dict:
              "there). 'between bounds' places each learner's improvement on that scale: 0 = the causal bound, "
              "1 = the clairvoyant bound; below 0 is worse than a causal controller can do, and a positive in-sample "
              "number under delay is memory of the record, not control.\n")
-    md.write(markdown_table(rows))
+    md.write(markdown_table(rows, method_labels(results.get("learner", "dqn"))))
     if paired:
         md.write("\n## Paired comparisons (final policy, peak displacement reduction, paired by seed)\n\n")
         for p in paired:
@@ -522,7 +537,8 @@ def write_figures(out_dir: Path, results: dict) -> None:
     if results.get("kind", "structural") != "structural":
         with np.load(out_dir / FIGURE_DATA) as data:
             figure_learning_curves(out_dir / "fig_learning_curves.png", runs, data["eval_env_steps"],
-                                   data["eval_return"], results["delay_unit"])
+                                   data["eval_return"], results["delay_unit"],
+                                   method_labels(results.get("learner", "dqn")))
         if results["filters"]:
             figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()}, None)
         return
@@ -536,7 +552,8 @@ def write_figures(out_dir: Path, results: dict) -> None:
                 idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
                 peaks = np.abs(disp[idx]).max(axis=1)
                 controlled[(method, delay)] = disp[idx[int(np.argsort(peaks)[len(idx) // 2])]]
-        figure_responses(out_dir / "fig_responses.png", data["time"], data["uncontrolled_displacement"], controlled)
+        figure_responses(out_dir / "fig_responses.png", data["time"], data["uncontrolled_displacement"], controlled,
+                         method_labels(results.get("learner", "dqn")))
     if results["filters"]:
         figure_filters(out_dir / "fig_filters.png", {float(d): f for d, f in results["filters"].items()},
                        results["control_dt"])
@@ -548,7 +565,7 @@ def write_figures(out_dir: Path, results: dict) -> None:
 def returns_summary(frame) -> list[dict]:
     """Per (delay, method): the final, best-of-training and chance-level greedy returns, each a mean
     over seeds with its 95 % bootstrap interval (``frame``: a run's results.csv, for one observation)."""
-    learned = frame[(frame.metric == "return") & (frame.learner == "dqn")]
+    learned = frame[(frame.metric == "return") & (frame.learner != "")]
     rows = []
     for delay in dict.fromkeys(learned.delay):
         for method in dict.fromkeys(learned.method):
@@ -564,7 +581,7 @@ def returns_summary(frame) -> list[dict]:
 
 def returns_paired(frame, baseline: str = "one_step") -> list[dict]:
     """Each method's final return against ``baseline``'s at the same delay, paired by seed."""
-    final = frame[(frame.metric == "return") & (frame.policy == "final") & (frame.learner == "dqn")]
+    final = frame[(frame.metric == "return") & (frame.policy == "final") & (frame.learner != "")]
     out = []
     for delay in dict.fromkeys(final.delay):
         at = final[final.delay == delay]
@@ -596,7 +613,7 @@ def write_returns_report(out_dir: Path, results: dict) -> dict:
     rows, paired = returns_summary(frame), returns_paired(frame)
     if paired:
         write_csv(out_dir / "paired.csv", paired)
-    unit = results["delay_unit"]
+    unit, labels = results["delay_unit"], method_labels(results.get("learner", "dqn"))
     lines = [f"# Results: {results['name']}", "",
              f"Env `{results['env']}` under action delays (in env {unit}), agent `{results['agent']}` observing "
              f"`{results['observe']}`, {results['n_seeds']} seeds, {results['env_steps']:,} env steps per run. "
@@ -606,7 +623,7 @@ def write_returns_report(out_dir: Path, results: dict) -> dict:
              "the same selection over as many different untrained networks. Every run plays the same evaluation "
              "episodes (common random numbers).", ""]
     lines += table_lines([f"delay [{unit}]", "method", "final return", "best of training", "chance level"],
-                         [[f"{r['delay']:g}", METHOD_NAMES.get(r["method"], r["method"]), _cell(r.get("final")),
+                         [[f"{r['delay']:g}", labels.get(r["method"], r["method"]), _cell(r.get("final")),
                            _cell(r.get("best")), _cell(r.get("chance"))] for r in rows])
     if paired:
         lines += ["## Paired comparisons (final return, paired by seed)", ""]
@@ -618,7 +635,8 @@ def write_returns_report(out_dir: Path, results: dict) -> dict:
     return {"rows": rows, "paired": paired}
 
 
-def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return, unit: str) -> None:
+def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return, unit: str,
+                           labels: dict = METHOD_NAMES) -> None:
     """Greedy return at each evaluation point, mean and 95 % band over seeds, one panel per delay."""
     figure_bands(path, runs, eval_return, env_steps, unit=unit, xlabel="env steps", ylabel="greedy return",
-                 width=4.2)
+                 width=4.2, labels=labels)

@@ -13,8 +13,10 @@ library's dataclasses (:func:`schema_of`): same fields, same defaults, with Hydr
 back. Each config group writes only its own node, so ``agent=X`` runs learner X.
 
 The ``env`` group picks the environment: ``env=structural`` (the default: the structure, the
-``structure`` and ``ground_motion`` groups, delays in seconds) or ``env=gymnax`` (any discrete
-gymnax env under :class:`jaxrl_delay.envs.gymnax_delay.DelayedAction`, delays in its own steps).
+``structure`` and ``ground_motion`` groups, delays in seconds) or ``env=gymnax`` (any discrete or
+Box gymnax env under :class:`jaxrl_delay.envs.gymnax_delay.DelayedAction`, delays in its own steps).
+``agent.learner`` picks DQN (discrete actions) or TD3 / SAC (continuous: ``env.action=continuous``
+for the structural env, or a Box gymnax env).
 Both run through the same stages (:mod:`jaxrl_delay.run.runner`).
 
 Choices that change array shapes (structure size, episode length, network widths, what the
@@ -42,6 +44,8 @@ from omegaconf import MISSING, OmegaConf
 
 from ..envs.structural import EnvConfig
 from ..learn.dqn import DQNConfig
+from ..learn.sac import SACConfig
+from ..learn.td3 import TD3Config
 from .tracking import TrackingConfig
 
 METHODS = ("one_step", "n_step", "delay_shifted", "filtered")
@@ -65,6 +69,9 @@ FilterBootstrap = _choice("FilterBootstrap", "after_cut geometric")
 FilterInterpolation = _choice("FilterInterpolation", "geometric linear")
 TargetScaling = _choice("TargetScaling", "none sum")
 FilterSource = _choice("FilterSource", "shifted measured")
+LearnerName = _choice("LearnerName", "dqn td3 sac")  # DQN: discrete actions | TD3, SAC: continuous
+
+LEARNER_CONFIGS = {"dqn": DQNConfig, "td3": TD3Config, "sac": SACConfig}
 
 OBSERVATIONS = {"paper": {}, "pending": {"observe_pending": True}, "predicted": {"observe_predicted": True}}
 
@@ -146,7 +153,8 @@ class GymnaxFilterConf:
 
 @dataclass
 class GymnaxEnvConf:
-    """env=gymnax: any discrete-action gymnax env under ``DelayedAction``; delays in its own steps.
+    """env=gymnax: any gymnax env with a discrete (DQN) or Box (TD3, SAC) action space under
+    ``DelayedAction``; delays in its own steps.
 
     Training plays segments of ``segment_steps`` env steps in which episodes end and restart, so
     the budget (``train.env_steps``) is exact. Evaluation plays ``eval_episodes`` greedy episodes per
@@ -156,15 +164,30 @@ class GymnaxEnvConf:
     id: str = "CartPole-v1"
     # Acts while the delay line fills: one action, or a list acting in turn (CartPole has no noop: ten
     # pushes to one side topple the pole before a 10-step delay lets any chosen action act).
-    noop_action: Any = field(default_factory=lambda: [0, 1])
+    # null: the zero action of a Box env; [0, 1] (alternating) for a discrete env.
+    noop_action: Any = None
     segment_steps: int = 500
     eval_episodes: int = 10
     final_eval_episodes: int = 100
     filter: GymnaxFilterConf = field(default_factory=GymnaxFilterConf)
 
 
+def _continuous_fields():
+    """TD3's and SAC's own fields (not DQN's), with their defaults: the agent node carries every
+    learner's fields; the one ``agent.learner`` names reads its own and ignores the rest."""
+    hints = {**typing.get_type_hints(TD3Config), **typing.get_type_hints(SACConfig)}
+    dqn_fields = {f.name for f in dataclasses.fields(DQNConfig)}
+    seen = {}
+    for cls in (TD3Config, SACConfig):
+        for f in dataclasses.fields(cls):
+            if f.name not in dqn_fields and f.name not in seen:
+                seen[f.name] = (f.name, _hydra_type(hints[f.name]), f.default)
+    return tuple(seen.values())
+
+
 AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     ("name", str, "dqn"),  # the agent group's label
+    ("learner", LearnerName, LearnerName.dqn),  # which learner trains: dqn | td3 | sac
     ("methods", List[str], ("one_step",)),  # target methods trained side by side (see METHODS)
     # paper: the env's observation | pending: plus the commands in flight | predicted: plus the Smith
     # predictor's state (structural env only)
@@ -174,7 +197,7 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     # by the mean peak-displacement improvement on `validation_motions` synthetic draws (never a scored record).
     ("abstain_margins", List[float], ()),
     ("validation_motions", int, 5),
-))
+) + _continuous_fields())
 TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
 
@@ -341,6 +364,8 @@ def validate_agent(agent):
         require(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
                "each margin must be finite and non-negative (never acting is always a candidate)")
     require(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
+    require(str(agent.learner) == "dqn" or not agent.abstain_margins, "agent.abstain_margins",
+            list(agent.abstain_margins), f"abstention compares Q-values of discrete actions; {agent.learner} has none")
 
 
 def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
@@ -389,8 +414,15 @@ def budget_slots(cfg: Config, slot_steps: int) -> int:
     return steps // slot_steps
 
 
-def agent_config(cfg: Config) -> DQNConfig:
-    return library_config(DQNConfig, cfg.agent, hidden=tuple(int(h) for h in cfg.agent.hidden))
+def agent_config(cfg: Config):
+    """The learner's config (:class:`DQNConfig`, :class:`TD3Config` or :class:`SACConfig`), as
+    ``agent.learner`` names it."""
+    return library_config(LEARNER_CONFIGS[str(cfg.agent.learner)], cfg.agent,
+                          hidden=tuple(int(h) for h in cfg.agent.hidden))
+
+
+def is_continuous_learner(cfg: Config) -> bool:
+    return str(cfg.agent.learner) != "dqn"
 
 
 def _env_config(cfg: Config) -> EnvConfig:
@@ -418,11 +450,14 @@ def validate_common(cfg: Config):
 
 def validate(cfg: Config):
     """Refuse impossible values of a structural config, naming the key. Returns the validated host
-    objects ``(EnvConfig, DQNConfig, TrackingConfig)``."""
+    objects ``(EnvConfig, the learner's config, TrackingConfig)``."""
     require(cfg.env.id == STRUCTURAL_ENV_ID, "env.id", cfg.env.id, f"env=structural runs {STRUCTURAL_ENV_ID}")
     validate_grid(cfg.grid, cfg.env)
     agent, tracking = validate_common(cfg)
     env_config = _env_config(cfg)
+    wanted = "continuous" if is_continuous_learner(cfg) else "discrete"
+    require(env_config.action == wanted, "env.action", env_config.action,
+            f"agent.learner={cfg.agent.learner} needs env.action={wanted}")
     if env_config.episode_steps % agent.train_every:
         raise ConfigError(
             f"agent.train_every: must divide env.episode_steps ({env_config.episode_steps}), got {agent.train_every}"

@@ -1,6 +1,7 @@
 """Greedy rollouts of trained policies, the uncontrolled reference and response metrics.
 
-Evaluation never explores: the action is argmax Q. Metrics are those of structural
+Evaluation never explores: the action is the learner's greedy one (``greedy(params, obs)``: argmax Q
+for DQN, the deterministic actor for TD3 and SAC). Metrics are those of structural
 control: the peak and RMS of the monitored floor's displacement [m], velocity [m/s] and
 acceleration [m/s^2] (absolute and relative), and the peak actuator force [N]. The
 uncontrolled metrics are the reference that callers express reductions against.
@@ -47,11 +48,12 @@ def _rollout(env: Env, policy, params: EnvParams):
     return rewards, info
 
 
-def make_greedy_rollout(env: Env, network: QNetwork):
-    """rollout(q_params, env_params) -> (rewards (T,), info histories (T, ...)) for ONE run."""
+def make_greedy_rollout(env: Env, greedy):
+    """rollout(learner_params, env_params) -> (rewards (T,), info histories (T, ...)) for ONE run;
+    ``greedy(learner_params, obs)`` is the learner's greedy action."""
 
-    def rollout(q_params, params: EnvParams):
-        return _rollout(env, lambda obs: jnp.argmax(network.apply(q_params, obs)), params)
+    def rollout(learner_params, params: EnvParams):
+        return _rollout(env, lambda obs: greedy(learner_params, obs), params)
 
     return rollout
 
@@ -72,14 +74,17 @@ def make_abstaining_evaluator(env: Env, network: QNetwork, default_action: int):
 
 
 def uncontrolled_rollout(env: Env, params: EnvParams):
-    """The structure with the actuator switched off (every force level zero)."""
-    silent = params.replace(force_levels=jnp.zeros_like(params.force_levels))
-    return _rollout(env, lambda obs: jnp.zeros((), jnp.int32), silent)
+    """The structure with the actuator switched off (every force level, or the force cap, zero)."""
+    silent = params.replace(force_levels=jnp.zeros_like(params.force_levels),
+                            force_max=jnp.zeros_like(params.force_max))
+    action = jnp.zeros((env.action_dim,), jnp.float32) if env.action_dim else jnp.zeros((), jnp.int32)
+    return _rollout(env, lambda obs: action, silent)
 
 
-def make_evaluator(env: Env, network: QNetwork):
-    """jit(vmap) functions over runs: metrics of greedy policies, and full histories."""
-    rollout = make_greedy_rollout(env, network)
+def make_evaluator(env: Env, greedy):
+    """jit(vmap) functions over runs: metrics of greedy policies (``greedy(learner_params, obs)``),
+    and full histories."""
+    rollout = make_greedy_rollout(env, greedy)
 
     def metrics_one(q_params, params):
         rewards, info = rollout(q_params, params)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from typing import Any
 from pathlib import Path
 
 import jax
@@ -18,7 +19,6 @@ import jax.numpy as jnp
 from ..envs.response_filter import FilterWeights, build_filter
 from ..envs.structural import Env, EnvConfig, EnvParams, make_env, make_params
 from ..learn import targets
-from ..learn.dqn import DQNConfig
 from ..learn.trainer import RunParams, TrainSpec
 from ..physics.ground_motion import (
     GroundMotion,
@@ -165,7 +165,7 @@ class Experiment:
     structure: Structure
     motion: GroundMotion
     env_config: EnvConfig
-    agent: DQNConfig
+    agent: Any  # the learner's config (DQNConfig, TD3Config, SACConfig)
     tracking: TrackingConfig
     env: Env
     runs: list[Run]
@@ -201,10 +201,11 @@ class Experiment:
                 f"{self.structure.damping_ratios[0]:.3f}); motion '{self.motion.name}'; {self.n_slots} episodes of "
                 f"{self.env.episode_steps} steps; filter length L_max = {self.l_max}")
 
-    def make_evaluators(self, network):
+    def make_evaluators(self, greedy):
         """``(during, final)``: ``fn(params, env_batch, index) -> metrics (runs,)`` of the greedy
-        policies on a record (deterministic: ``index``, the evaluation's number, is not needed)."""
-        metrics_fn, _ = make_evaluator(self.env, network)
+        policies (``greedy(params, obs)``, the learner's) on a record (deterministic: ``index``, the
+        evaluation's number, is not needed)."""
+        metrics_fn, _ = make_evaluator(self.env, greedy)
         fn = lambda params, env, index=None: metrics_fn(params, env)  # noqa: E731
         return fn, fn
 

@@ -1,10 +1,12 @@
-"""``env=gymnax``: the run grid on any discrete-action gymnax env with action delays.
+"""``env=gymnax``: the run grid on any gymnax env with action delays, discrete (DQN) or Box (TD3, SAC).
 
 The env is ``jd.DelayedAction(gymnax.make(env.id), d_max=max(grid.delays), noop_action)``: the
 action chosen at t acts at t + delay; until then the noops act in turn (``env.noop_action``: one
-action or a list; the default ``[0, 1]`` alternates CartPole's pushes, since CartPole has no noop).
-``agent.observe=pending`` appends the actions in flight, one-hot (the augmented state, the standard
-delay-aware baseline). Training plays segments of ``env.segment_steps`` env steps with episodes
+action or a list; the default, null, is the zero action of a Box env and ``[0, 1]`` for a discrete
+env, which alternates CartPole's pushes, since CartPole has no noop). ``agent.observe=pending``
+appends the actions in flight (the augmented state, the standard delay-aware baseline): one-hot for
+a discrete env, scaled by the box's bound for a Box env. A Box env's learner acts in [-1, 1] and the
+env's :class:`GymnaxTask` maps that onto the box. Training plays segments of ``env.segment_steps`` env steps with episodes
 restarting inside them (:class:`jaxrl_delay.learn.trainer.TrainSpec`), so the budget is exact in
 env steps whatever the episodes' lengths.
 
@@ -31,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..envs.response_filter import FilterWeights
-from ..learn import dqn
+from ..envs.contract import action_dim_of
 from ..learn.trainer import RunParams, TrainSpec
 from ..envs.gymnax_envs import GymnaxTask
 from .config import (Config, ConfigError, FilterSource, budget_slots, require, validate_common,
@@ -43,9 +45,22 @@ EVAL_SEED = 2023  # the evaluation keys' root (shared by every run and method)
 EVAL_KEYS = ("return",)
 
 
+DISCRETE_NOOPS = [0, 1]  # env.noop_action=null on a discrete env: alternate actions 0 and 1 (CartPole's pushes)
+
+
 def noop_actions(noop_action) -> list:
-    """``env.noop_action`` as the list of noops that act in turn (one action: a list of one)."""
+    """``env.noop_action`` of a discrete env as the list of noops that act in turn (one action: a
+    list of one; null: :data:`DISCRETE_NOOPS`)."""
+    if noop_action is None:
+        return list(DISCRETE_NOOPS)
     return list(noop_action) if isinstance(noop_action, (list, tuple)) else [noop_action]
+
+
+def box_noop(noop_action, space) -> np.ndarray:
+    """``env.noop_action`` of a Box env, in the env's units (null: the zero action)."""
+    if noop_action is None:
+        return np.zeros(space.shape, np.float32)
+    return np.asarray(noop_action, np.float32).reshape(space.shape)
 
 
 def eval_key(index: int | None):
@@ -59,7 +74,7 @@ class GymnaxExperiment:
     """Everything one gymnax program trains and evaluates (built by :func:`build`)."""
 
     cfg: Config
-    agent: dqn.DQNConfig
+    agent: object  # the learner's config (DQNConfig for a discrete env, TD3Config or SACConfig for a Box env)
     tracking: TrackingConfig
     inner: object  # the gymnax env
     inner_params: object
@@ -94,33 +109,35 @@ class GymnaxExperiment:
         return TrainSpec(env=self.task, agent=self.agent, n_episodes=self.n_slots, segment_steps=self.slot_steps)
 
     def describe(self) -> str:
-        return (f"env {self.env_id} (episode limit {self.task.episode_steps} steps, {self.task.n_actions} actions, "
+        dim = action_dim_of(self.task)
+        actions = f"{dim}-d actions in a box" if dim else f"{self.task.n_actions} actions"
+        return (f"env {self.env_id} (episode limit {self.task.episode_steps} steps, {actions}, "
                 f"{self.task.observation_size} inputs); {self.n_slots} segments of {self.slot_steps} env steps; "
                 f"delays in env steps; target length L_max = {self.l_max}")
 
-    def make_evaluators(self, network: dqn.QNetwork):
+    def make_evaluators(self, greedy):
         """``(during, final)``: ``fn(params, env_batch, index) -> {"return": (runs,)}``, the mean greedy
-        return over ``env.eval_episodes`` (``final_eval_episodes``) episodes on the keys of evaluation
-        ``index`` (:func:`eval_key`); every run plays the same keys."""
-        during = make_return_evaluator(self.task, network.activation, self.cfg.env.eval_episodes)
-        final = make_return_evaluator(self.task, network.activation, self.cfg.env.final_eval_episodes)
+        return (``greedy(params, obs)``, the learner's) over ``env.eval_episodes`` (``final_eval_episodes``)
+        episodes on the keys of evaluation ``index`` (:func:`eval_key`); every run plays the same keys."""
+        during = make_return_evaluator(self.task, greedy, self.cfg.env.eval_episodes)
+        final = make_return_evaluator(self.task, greedy, self.cfg.env.final_eval_episodes)
         # The mean over episodes on the host, in NumPy: one summation order whatever XLA fuses.
         return (lambda params, env, index: {"return": np.asarray(during(params, env, eval_key(index))).mean(axis=1)},
                 lambda params, env, index=None: {"return": np.asarray(final(params, env, eval_key(None))).mean(axis=1)})
 
 
-def make_return_evaluator(task, activation: str, episodes: int):
-    """``evaluate(params, run_env_params, key) -> (runs, episodes)`` greedy returns; every run plays
-    the same ``episodes`` keys (one jitted program over the runs)."""
+def make_return_evaluator(task, greedy, episodes: int):
+    """``evaluate(params, run_env_params, key) -> (runs, episodes)`` greedy returns
+    (``greedy(params, obs)``); every run plays the same ``episodes`` keys (one jitted program over the runs)."""
     steps = task.episode_steps
 
-    def episode(layers, env_params, key):
+    def episode(params, env_params, key):
         k_reset, k_steps = jax.random.split(key)
         obs, state = task.reset(k_reset, env_params)
 
         def body(carry, k):
             state, obs, alive, total = carry
-            action = jnp.argmax(dqn.q_values(layers, obs, activation))
+            action = greedy(params, obs)
             obs, state, reward, terminated, truncated, _ = task.step(k, state, action, env_params)
             total = total + jnp.where(alive, reward, 0.0)
             return (state, obs, alive & ~(terminated | truncated), total), None
@@ -129,8 +146,7 @@ def make_return_evaluator(task, activation: str, episodes: int):
         return jax.lax.scan(body, carry, jax.random.split(k_steps, steps))[0][3]
 
     def run(params, env_params, key):
-        layers = dqn.dense_layers(params)
-        return jax.vmap(lambda k: episode(layers, env_params, k))(jax.random.split(key, episodes))
+        return jax.vmap(lambda k: episode(params, env_params, k))(jax.random.split(key, episodes))
 
     return jax.jit(jax.vmap(run, in_axes=(0, 0, None)))
 
@@ -139,6 +155,12 @@ def delayed(env_conf, inner, d_max: int, augment: bool):
     """``jd.DelayedAction`` of the env, its noops acting in turn while the line fills."""
     from ..envs.gymnax_delay import DelayedAction
 
+    from gymnax.environments import spaces
+
+    space = inner.action_space(inner.default_params)
+    if isinstance(space, spaces.Box):
+        return DelayedAction(inner, d_max, noop_action=jnp.asarray(box_noop(env_conf.noop_action, space)),
+                             augment=augment)
     return DelayedAction(inner, d_max, noop_action=jnp.asarray(noop_actions(env_conf.noop_action), jnp.int32),
                          augment=augment, noop_cycle=True)
 
@@ -154,11 +176,18 @@ def validate_env(cfg: Config):
     require(e.id in gymnax.registered_envs, "env.id", e.id, "must be a registered gymnax env")
     inner, params = gymnax.make(e.id)
     space = inner.action_space(params)
-    require(isinstance(space, spaces.Discrete), "env.id", e.id, "needs a Discrete action space (agent=dqn)")
-    n, limit = int(space.n), int(params.max_steps_in_episode)
-    noops = noop_actions(e.noop_action)
-    require(len(noops) >= 1 and all(isinstance(a, int) and 0 <= a < n for a in noops), "env.noop_action",
-          e.noop_action, f"must be an action in [0, {n}) or a list of them")
+    box = isinstance(space, spaces.Box)
+    require(box or isinstance(space, spaces.Discrete), "env.id", e.id,
+            f"needs a Discrete or a Box action space, has {type(space).__name__}")
+    learner = str(cfg.agent.learner)
+    require(box == (learner != "dqn"), "agent.learner", learner,
+            f"{e.id} has a {'Box' if box else 'Discrete'} action space: use "
+            f"{'agent=td3 or agent=sac' if box else 'a DQN agent (agent=dqn, ...)'}")
+    limit = int(params.max_steps_in_episode)
+    if box:
+        _validate_box(cfg, space)
+    else:
+        _validate_discrete(cfg, int(space.n))
     validate_gymnax_grid(cfg.grid, limit)
     require(cfg.agent.observe in ("paper", "pending"), "agent.observe", str(cfg.agent.observe),
           "a gymnax env observes paper (the delayed observation) or pending (plus the actions in flight)")
@@ -168,15 +197,37 @@ def validate_env(cfg: Config):
           cfg.agent.train_every, f"must divide env.segment_steps ({seg})")
     require(e.eval_episodes >= 1, "env.eval_episodes", e.eval_episodes, "must be at least 1")
     require(e.final_eval_episodes >= 1, "env.final_eval_episodes", e.final_eval_episodes, "must be at least 1")
+    require(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
+    require(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
+          "abstention is validated on synthetic motions: env=structural only")
+    return inner, params
+
+
+def _validate_discrete(cfg: Config, n: int):
+    e = cfg.env
+    noops = noop_actions(e.noop_action)
+    require(len(noops) >= 1 and all(isinstance(a, int) and 0 <= a < n for a in noops), "env.noop_action",
+            e.noop_action, f"must be an action in [0, {n}) or a list of them")
     f = e.filter
     for key in ("horizon", "n_states", "spacing"):
         require(getattr(f, key) >= 1, f"env.filter.{key}", getattr(f, key), "must be at least 1")
     for key in ("perturbed_action", "first_action"):
         require(0 <= getattr(f, key) < n, f"env.filter.{key}", getattr(f, key), f"must be an action in [0, {n})")
-    require(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
-    require(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
-          "abstention is validated on synthetic motions: env=structural only")
-    return inner, params
+
+
+def _validate_box(cfg: Config, space):
+    e = cfg.env
+    try:
+        noop = box_noop(e.noop_action, space)
+    except (TypeError, ValueError):
+        raise ConfigError(f"env.noop_action: must be null (the zero action) or {space.shape} numbers, "
+                          f"got {e.noop_action!r}") from None
+    low, high = np.broadcast_to(space.low, space.shape), np.broadcast_to(space.high, space.shape)
+    require(bool(np.all((noop >= low) & (noop <= high))), "env.noop_action", e.noop_action,
+            f"must lie in the action box [{low.tolist()}, {high.tolist()}]")
+    require("filtered" not in cfg.agent.methods, "agent.methods", list(cfg.agent.methods),
+            "the measured reward response filter perturbs a discrete action; a Box env trains "
+            "one_step, n_step or delay_shifted")
 
 
 def measure_filters(cfg: Config, wrapped, inner_params) -> dict:

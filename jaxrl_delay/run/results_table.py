@@ -8,10 +8,10 @@ column         meaning
 =============  ==========================================================================================
 ``env``        the env's id: ``StructuralControl-v0`` or a gymnax id such as ``CartPole-v1``
 ``agent``      the agent group's name (``agent=...``), e.g. ``paper``, ``delay_aware``
-``learner``    the learning algorithm: ``dqn``; empty for a model-based row
+``learner``    the learning algorithm: ``dqn``, ``td3`` or ``sac``; empty for a model-based row
 ``observe``    what the learner observes: ``paper``, ``pending`` (plus the commands in flight) or ``predicted``
 ``method``     the target (``one_step``, ``n_step``, ``delay_shifted``, ``filtered``), or a reference row:
-               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal``
+               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal`` (force levels), ``causal_continuous`` (clipped force)
 ``delay``      the action delay, in ``delay_unit``
 ``delay_unit`` ``s`` (structural env) or ``steps`` (gymnax env)
 ``seed``       the run's seed; empty for reference rows
@@ -42,6 +42,7 @@ COLUMNS = ("env", "agent", "learner", "observe", "method", "delay", "delay_unit"
            "policy", "metric", "value")
 POLICIES = {"final": "final", "best": "best", "chance": "chance", "calibrated": "abstaining"}
 REFERENCE_METHODS = ("lqr", "lqr_no_predictor")
+BOUNDS = ("clairvoyant", "causal", "causal_continuous")  # causal: force levels; causal_continuous: clipped force
 
 
 def rows(results: dict) -> list[dict]:
@@ -51,6 +52,7 @@ def rows(results: dict) -> list[dict]:
             for r in results["runs"]]
     common = {"env": results.get("env", "StructuralControl-v0"), "agent": results["agent"],
               "observe": results["observe"]}
+    learner = results.get("learner", "dqn")  # a run folder written before TD3 and SAC trained DQN
     unit = runs[0]["delay_unit"]
     delays = list(dict.fromkeys(r["delay"] for r in runs))
     out = []
@@ -64,18 +66,18 @@ def rows(results: dict) -> list[dict]:
         for key, policy in POLICIES.items():
             for metric, values in block.get(key, {}).items():
                 for run, value in zip(runs, values):
-                    out.append(dict(common, learner="dqn", method=run["method"], delay=run["delay"], delay_unit=unit,
+                    out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
                                     seed=run["seed"], record=record, protocol=protocol, policy=policy, metric=metric,
                                     value=float(value)))
         if "best_episode" in block:
             for run, slot in zip(runs, block["best_episode"]):
-                out.append(dict(common, learner="dqn", method=run["method"], delay=run["delay"], delay_unit=unit,
+                out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
                                 seed=run["seed"], record=record, protocol=protocol, policy="best",
                                 metric="selected_at_slot", value=float(slot)))
         if "calibration" in block:
             candidates = [math.inf if c is None else c for c in block["calibration"]["candidates"]]
             for run, chosen in zip(runs, block["calibration"]["chosen"]):
-                out.append(dict(common, learner="dqn", method=run["method"], delay=run["delay"], delay_unit=unit,
+                out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
                                 seed=run["seed"], record=record, protocol=protocol, policy="abstaining",
                                 metric="margin", value=float(candidates[chosen])))
         for delay in delays:
@@ -86,7 +88,9 @@ def rows(results: dict) -> list[dict]:
                     reference(method, delay, record, protocol, metric, value)
             bounds = block.get("bounds", {}).get(str(delay))
             if bounds:
-                for method in ("clairvoyant", "causal"):
+                for method in BOUNDS:
+                    if method not in bounds:  # a run folder written before the continuous causal bound
+                        continue
                     for metric, value in bounds[method].items():
                         if isinstance(value, (int, float)):
                             reference(method, delay, record, protocol, metric, value)

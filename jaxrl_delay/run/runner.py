@@ -172,11 +172,14 @@ def prepare(cfg, out_dir) -> Prepared:
     write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
     run_params, _ = pad_runs(exp.run_params, padded_run_count(len(exp.runs), len(devices)))
     init, chunk = make_batched(exp.train_spec, devices)
-    metrics_fn, final_metrics_fn = exp.make_evaluators(exp.train_spec.network)
+    greedy = exp.train_spec.learner.greedy
+    metrics_fn, final_metrics_fn = exp.make_evaluators(greedy)
     histories_fn = abstaining_fn = None
     if exp.kind == "structural":
-        histories_fn = evaluate.make_evaluator(exp.env, exp.train_spec.network)[1]
-        abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, exp.train_spec.network, zero_force_action(exp))
+        histories_fn = evaluate.make_evaluator(exp.env, greedy)[1]
+        if cfg.agent.abstain_margins:
+            abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, exp.train_spec.network,
+                                                               zero_force_action(exp))
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
                     final_metrics_fn, histories_fn, abstaining_fn)
 
@@ -326,11 +329,10 @@ def default_callbacks(tracker, log=print) -> list:
 
 def _untrained_params(exp: Experiment, seeds, k: int):
     """k freshly initialised networks per run, keyed apart from the training init."""
-    network = exp.train_spec.network
-    dummy = jnp.zeros((exp.env.observation_size,), jnp.float32)
+    learner, obs_size = exp.train_spec.learner, exp.env.observation_size
 
     def init(seed, j):
-        return network.init(jax.random.fold_in(run_key(seed, 0, 99), j), dummy)
+        return learner.init_params(jax.random.fold_in(run_key(seed, 0, 99), j), obs_size)
 
     return jax.jit(jax.vmap(jax.vmap(init, in_axes=(None, 0)), in_axes=(0, None)))(seeds, jnp.arange(k))
 
@@ -469,32 +471,45 @@ def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
     The clairvoyant bound knows the record in advance (the best force plan for it, zero before
     the delay, within the cap). The causal bound is the LQR with the exact predictor, its weight
     tuned per delay on the training record (never below doing nothing there) and scored with
-    that weight on every record.
+    that weight on every record; ``causal`` commands the nearest force level, ``causal_continuous``
+    the LQR force clipped to the cap (:data:`CAUSAL_BOUNDS`).
     """
     cfg = exp.env_config
     force_max = float(np.abs(cfg.levels).max())
     kw = dict(control_dt=cfg.control_dt, episode_steps=cfg.episode_steps, interpolation=cfg.ground_interpolation)
     motions = {record_names[0]: exp.motion, **exp.eval_motions}
     out = {record: {} for record in record_names}
+    levels_cfg = dataclasses.replace(cfg, action="discrete")  # the bounds' own rollouts index force levels
     for d in exp.env_params:
-        tuned = causal_bound(exp.structure, exp.motion, delay_s=d, env_config=cfg)
+        tuned = {name: causal_bound(exp.structure, exp.motion, delay_s=d, env_config=levels_cfg, force=force)
+                 for name, force in CAUSAL_BOUNDS.items()}
         for record, motion in motions.items():
             plan = clairvoyant_bound(exp.structure, motion, delay_s=d, force_max=force_max, **kw)
-            causal = tuned if motion is exp.motion else score_lqr(exp.structure, motion, delay_s=d,
-                                                                  r_weight=tuned.r_weight, env_config=cfg)
             out[record][str(d)] = {
                 "uncontrolled_peak_displacement": plan.uncontrolled_peak,
                 "clairvoyant": {"peak_displacement": plan.peak_displacement, "gap": plan.gap,
                                 "pre_arrival_peak": plan.pre_arrival_peak},
-                "causal": {"peak_displacement": causal.peak_displacement, "peak_force": causal.peak_force,
-                           "r_weight": tuned.r_weight, "tuned_on": record_names[0]},
             }
+            for name, force in CAUSAL_BOUNDS.items():
+                bound = tuned[name]
+                causal = bound if motion is exp.motion else score_lqr(
+                    exp.structure, motion, delay_s=d, r_weight=bound.r_weight, env_config=levels_cfg, force=force)
+                out[record][str(d)][name] = {"peak_displacement": causal.peak_displacement,
+                                             "peak_force": causal.peak_force, "r_weight": bound.r_weight,
+                                             "tuned_on": record_names[0]}
     return out
+
+
+# The causal bound's two force models: the env's discrete levels (nearest level to the LQR force) and a
+# continuous force clipped to the cap (what a continuous learner commands).
+CAUSAL_BOUNDS = {"causal": "levels", "causal_continuous": "continuous"}
 
 
 def lqr_rows(prep: Prepared, records: dict) -> dict:
     exp = prep.exp
-    controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=prep.cfg.eval.lqr_r_weight)
+    # The LQR commands what the env's actions can: a force level (discrete) or a clipped force (continuous).
+    force = "continuous" if exp.env.action_dim else "levels"
+    controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=prep.cfg.eval.lqr_r_weight, force=force)
     out = {}
     for record, (_, _, per_delay) in records.items():
         for key, predictor in (("lqr", True), ("lqr_no_predictor", False)):
@@ -518,7 +533,8 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
     results = {
         "name": cfg.name, "env": exp.env_id, "kind": exp.kind, "delay_unit": exp.delay_unit,
         "episodes": exp.n_slots, "slot_steps": exp.slot_steps, "env_steps": exp.n_slots * exp.slot_steps,
-        "n_seeds": len(cfg.grid.seeds), "agent": cfg.agent.name, "observe": str(cfg.agent.observe),
+        "n_seeds": len(cfg.grid.seeds), "agent": cfg.agent.name, "learner": str(cfg.agent.learner),
+        "observe": str(cfg.agent.observe),
         "best_selected_on": next(iter(evaluations)),
         "eval_slots": np.asarray(training.history["eval_episode"]).astype(int).tolist(),
         "runs": [r.to_json() for r in exp.runs],

@@ -1,0 +1,74 @@
+"""TD3 and SAC through the one stack: the structural env with continuous force, gymnax Box envs
+under delay, the results table, the continuous causal bound, and the configs that are refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from test_runner_stages import make_cfg
+
+from jaxrl_delay.run import runner
+from jaxrl_delay.run.config import ConfigError
+from jaxrl_delay.run.results_table import read
+
+SMALL = ["agent.hidden=[16,16]", "agent.batch_size=32", "agent.buffer_transitions=1000", "figures=false"]
+# The structural env in a few seconds: 100-step episodes, one seed, one delay.
+STRUCTURAL = ["experiment=smoke", "env.action=continuous", "env.episode_steps=100", "grid.seeds=[0]",
+              "grid.delays=[0.1]", "train.episodes=2", "train.chunk_episodes=1", "eval.every_episodes=1", *SMALL]
+
+
+def run(overrides, out_dir):
+    return runner.run_experiment(make_cfg(overrides), out_dir, log=lambda *_: None)
+
+
+@pytest.mark.parametrize("agent", ["td3", "sac"])
+def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
+    results = run([*STRUCTURAL, f"agent={agent}"], tmp_path)
+    assert results["learner"] == agent
+    table = read(tmp_path / "results.csv")
+    learned = table[table.learner == agent]
+    assert set(learned.policy) == {"final", "best", "chance"} and np.all(np.isfinite(learned.value))
+    force = learned[(learned.policy == "final") & (learned.metric == "peak_force")].value
+    assert len(force) == 1 and 0 <= force.iloc[0] <= 10e3 * (1 + 1e-6)  # within the cap [N]
+    # Both causal bounds, each named, beside the clairvoyant one; the LQR commands a clipped force.
+    bounds = set(table[table.learner == ""].method)
+    assert {"causal", "causal_continuous", "clairvoyant", "lqr", "uncontrolled"} <= bounds
+    lqr_force = table[(table.method == "lqr") & (table.metric == "peak_force")].value.iloc[0]
+    assert 0 < lqr_force <= 10e3 * (1 + 1e-6)
+
+
+def test_pendulum_trains_under_delay_with_sac(tmp_path):
+    overrides = ["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "grid.delays=[0,2]", "grid.seeds=[0]",
+                 "train.env_steps=400", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",
+                 "env.eval_episodes=2", "env.final_eval_episodes=2", *SMALL]
+    results = run(overrides, tmp_path)
+    table = read(tmp_path / "results.csv")
+    final = table[(table.policy == "final") & (table.metric == "return")]
+    assert sorted(final.delay) == [0, 2] and set(final.learner) == {"sac"}
+    # A Pendulum episode (200 steps) returns between about -16.3 per step and 0.
+    assert np.all((final.value <= 0) & (final.value >= -16.3 * 200))
+    assert results["delay_unit"] == "steps"
+
+
+def test_the_augmented_state_of_a_box_env_holds_the_actions_in_flight():
+    exp = runner.build_experiment(make_cfg(["env=gymnax", "env.id=MountainCarContinuous-v0", "agent=td3",
+                                            "agent.observe=pending", "grid.delays=[0,4]", "train.env_steps=1000",
+                                            *SMALL]))
+    assert exp.task.action_dim == 1 and exp.task.observation_size == 2 + 4
+
+
+@pytest.mark.parametrize("change, key", [
+    (["experiment=smoke", "agent=td3"], "env.action"),  # the structural env is discrete unless told
+    (["experiment=smoke", "agent=dqn", "env.action=continuous"], "env.action"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=dqn"], "agent.learner"),
+    (["env=gymnax", "env.id=CartPole-v1", "agent=sac"], "agent.learner"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "agent.methods=[filtered]"], "agent.methods"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "env.noop_action=[5.0]"], "env.noop_action"),
+    (["experiment=smoke", "agent=sac", "env.action=continuous", "agent.abstain_margins=[0.1]"],
+     "agent.abstain_margins"),
+    (["experiment=smoke", "agent=td3", "env.action=continuous", "agent.tau=0"], "agent.tau"),
+])
+def test_impossible_continuous_configs_are_refused_naming_the_key(change, key):
+    with pytest.raises((ConfigError, ValueError), match=key.replace(".", r"\.")):
+        runner.build_experiment(make_cfg(change))
