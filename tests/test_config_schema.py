@@ -98,9 +98,11 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
     "shifted": (["one_step", "delay_shifted"], "paper"),
     "delay_aware_wide": (["one_step"], "pending"),
 }
+# Continuous learners run on continuous envs only (tested below).
 
 
-CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig}  # group file -> its learner's config
+CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": config.BPQLConfig,
+                     "sac_augmented": config.SACConfig}  # group file -> its learner's config
 
 
 def test_every_agent_group_is_listed_here():
@@ -108,9 +110,10 @@ def test_every_agent_group_is_listed_here():
 
 
 @pytest.mark.parametrize("agent", sorted(CONTINUOUS_AGENTS))
-def test_agent_td3_and_sac_run_their_learner_on_continuous_envs(hydra_compose, agent):
+def test_continuous_agents_run_their_learner_on_continuous_envs(hydra_compose, agent):
     cfg = OmegaConf.to_object(hydra_compose([f"agent={agent}", "env.action=continuous"]))
-    assert cfg.agent.name == agent and str(cfg.agent.learner) == agent and list(cfg.agent.methods) == ["one_step"]
+    assert cfg.agent.name == agent and str(cfg.agent.learner) == agent.split("_")[0]
+    assert list(cfg.agent.methods) == (["delay_shifted"] if agent == "bpql" else ["one_step"])
     env_config, learner_config, _ = config.validate(cfg)
     assert env_config.action == "continuous" and type(learner_config) is CONTINUOUS_AGENTS[agent]
     assert learner_config.hidden == (256, 256) and learner_config.train_every == 1
@@ -119,7 +122,11 @@ def test_agent_td3_and_sac_run_their_learner_on_continuous_envs(hydra_compose, a
     gymnax_experiment.validate(OmegaConf.to_object(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}"])))
 
 
-@pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))])
+CONTINUOUS_EXPERIMENTS = {"pendulum_delay"}  # Box envs: a DQN agent is refused there (tested in test_continuous_runs)
+
+
+@pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml")
+                                                      if p.stem not in CONTINUOUS_EXPERIMENTS)])
 @pytest.mark.parametrize("agent", sorted(AGENTS))
 def test_agent_x_runs_learner_x_under_every_experiment(hydra_compose, agent, experiment):
     from jaxrl_delay.run.experiment import build_structure  # noqa: F401  (import check only)
@@ -150,3 +157,12 @@ def test_each_group_writes_only_its_own_node():
     for group in ("agent", "grid", "structure", "ground_motion", "env"):
         for path in (ROOT / "conf" / group).glob("*.yaml"):
             assert "@package _global_" not in path.read_text(), path
+
+
+def test_the_pendulum_study_runs_one_job_per_continuous_learner(hydra_compose):
+    cfg = OmegaConf.to_object(hydra_compose(["experiment=pendulum_delay"]))
+    assert cfg.env.id == "Pendulum-v1" and list(cfg.grid.delays) == [0, 1, 2, 4, 8] and len(cfg.grid.seeds) == 10
+    from jaxrl_delay.run import gymnax_experiment
+
+    for agent in ("sac", "sac_augmented", "bpql"):
+        gymnax_experiment.validate(OmegaConf.to_object(hydra_compose(["experiment=pendulum_delay", f"agent={agent}"])))

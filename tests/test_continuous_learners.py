@@ -292,3 +292,69 @@ def test_config_refusals_name_the_field():
         TD3Config(policy_delay=0)
     with pytest.raises(ValueError, match="agent.init_temperature"):
         SACConfig(init_temperature=-1.0)
+
+
+# --------------------------------------------------------------------------- BPQL
+
+
+def uncut_replay(steps: int, offset: int, seed: int = 3, segment: bool = False):
+    """Two slots whose every bootstrap row is the uncut window's (time t + offset), observations that
+    carry their row number in entry 0."""
+    rng = np.random.default_rng(seed)
+    rows = replay.slot_rows(steps, segment)
+    buf = replay.init(2, steps, OBS, action_shape=(ACT,), action_dtype=jnp.float32, segments=segment)
+    for e in range(2):
+        obs = rng.normal(size=(rows, OBS))
+        obs[:, 0] = e * rows + np.arange(rows)
+        t = np.arange(steps)
+        boot = t + offset + (steps - 1 if segment else 0)
+        boot = np.where(t + offset <= steps, boot, -1)  # a window past the slot's end is cut
+        buf = replay.add_episode(buf, jnp.asarray(obs, jnp.float32),
+                                 jnp.asarray(rng.uniform(-1, 1, size=(steps, ACT)), jnp.float32),
+                                 jnp.asarray(rng.normal(size=steps), jnp.float32),
+                                 jnp.asarray(np.maximum(boot, 0), jnp.int32),
+                                 jnp.asarray(rng.uniform(0, 1, size=steps), jnp.float32))
+    return buf
+
+
+@pytest.mark.parametrize("segment", [False, True])
+def test_bpql_reads_the_acted_state_and_the_bootstrap_actor_state(segment):
+    """For delay d = 2 and a 1-step shifted target (k = 3): the critic sees s_(t+2), bootstraps at
+    s_(t+3) with the actor at x_(t+1); windows the slot's end cuts are left out."""
+    from jaxrl_delay.learn.bpql import BPQLConfig, BPQLLearner
+
+    steps, d, k = 8, 2, 3
+    buf = uncut_replay(steps, k, segment=segment)
+    learner = BPQLLearner(BPQLConfig(hidden=(8,)), ACT, delay_free_size=1, delay_of=lambda p: p)
+    index = jnp.arange(2 * steps, dtype=jnp.int32)
+    x_now, s_acted, s_boot, x_boot, valid = jax.jit(learner.rows)(buf, index, d, k)
+    rows = replay.slot_rows(steps, segment)
+    e, t = np.arange(2 * steps) // steps, np.arange(2 * steps) % steps
+    np.testing.assert_array_equal(valid, t + k <= steps)
+    ok = np.asarray(valid)
+    start = e * rows
+    np.testing.assert_array_equal(np.asarray(x_now)[:, 0], start + t)
+    np.testing.assert_array_equal(np.asarray(s_acted)[ok, 0], (start + t + d)[ok])
+    after = steps - 1 if segment else 0  # a segment's bootstrap states are its next-observation rows
+    np.testing.assert_array_equal(np.asarray(s_boot)[ok, 0], (start + t + k + after)[ok])
+    np.testing.assert_array_equal(np.asarray(x_boot)[ok, 0], (start + t + k - d + after)[ok])
+    assert s_acted.shape[1] == 1 and x_now.shape[1] == OBS
+
+
+def test_bpql_without_delay_is_sac():
+    """At delay 0 with a one-step target and the whole observation as the delay-free state, BPQL's
+    update is SAC's."""
+    from jaxrl_delay.learn.bpql import BPQLConfig, BPQLLearner
+
+    cfg = dict(hidden=(16, 16), learning_rate=1e-2, batch_size=16, tau=0.1, init_temperature=0.3)
+    sac = SACLearner(SACConfig(**cfg), ACT)
+    bpql = BPQLLearner(BPQLConfig(**cfg), ACT, delay_free_size=OBS, delay_of=lambda p: p)
+    state = perturbed(sac, sac.init(jax.random.PRNGKey(1), OBS), jax.random.PRNGKey(6))
+    buf = uncut_replay(T, 1)
+    index = jnp.asarray(np.random.default_rng(0).integers(0, 2 * T, size=16), jnp.int32)
+    key = jax.random.PRNGKey(4)
+    want, want_loss, _ = jax.jit(sac.update)(state, None, buf, index, key, jnp.int32(0))
+    got, loss, _ = jax.jit(bpql.update)(state, (jnp.int32(0), jnp.int32(1)), buf, index, key, jnp.int32(0))
+    np.testing.assert_allclose(loss, want_loss, rtol=1e-5)
+    assert_trees_close(got.params, want.params, rtol=1e-5, atol=1e-6)
+    assert_trees_close(got.target_params, want.target_params, rtol=1e-5, atol=1e-6)

@@ -38,14 +38,15 @@ def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
     assert 0 < lqr_force <= 10e3 * (1 + 1e-6)
 
 
-def test_pendulum_trains_under_delay_with_sac(tmp_path):
-    overrides = ["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "grid.delays=[0,2]", "grid.seeds=[0]",
+@pytest.mark.parametrize("agent", ["sac", "bpql"])
+def test_pendulum_trains_under_delay(agent, tmp_path):
+    overrides = ["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}", "grid.delays=[0,2]", "grid.seeds=[0]",
                  "train.env_steps=400", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",
                  "env.eval_episodes=2", "env.final_eval_episodes=2", *SMALL]
     results = run(overrides, tmp_path)
     table = read(tmp_path / "results.csv")
     final = table[(table.policy == "final") & (table.metric == "return")]
-    assert sorted(final.delay) == [0, 2] and set(final.learner) == {"sac"}
+    assert sorted(final.delay) == [0, 2] and set(final.learner) == {agent}
     # A Pendulum episode (200 steps) returns between about -16.3 per step and 0.
     assert np.all((final.value <= 0) & (final.value >= -16.3 * 200))
     assert results["delay_unit"] == "steps"
@@ -68,6 +69,8 @@ def test_the_augmented_state_of_a_box_env_holds_the_actions_in_flight():
     (["experiment=smoke", "agent=sac", "env.action=continuous", "agent.abstain_margins=[0.1]"],
      "agent.abstain_margins"),
     (["experiment=smoke", "agent=td3", "env.action=continuous", "agent.tau=0"], "agent.tau"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "agent.observe=paper"], "agent.observe"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "agent.methods=[one_step]"], "agent.methods"),
 ])
 def test_impossible_continuous_configs_are_refused_naming_the_key(change, key):
     with pytest.raises((ConfigError, ValueError), match=key.replace(".", r"\.")):

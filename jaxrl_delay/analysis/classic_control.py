@@ -37,20 +37,25 @@ from ..run.results_table import RESULTS_CSV, read
 from .report import holm_by
 
 NAMES = {"one_step": "one-step", "n_step": "n-step", "delay_shifted": "delay-shifted", "filtered": "filtered",
-         "delay_aware": "augmented state (40-40)", "delay_aware_wide": "augmented state (120-84)"}
+         "delay_aware": "augmented state (40-40)", "delay_aware_wide": "augmented state (120-84)",
+         "sac": "SAC", "sac_augmented": "SAC, augmented state", "bpql": "BPQL (SAC)", "td3": "TD3",
+         "td3_augmented": "TD3, augmented state"}
 COLORS = {"one_step": "tab:blue", "n_step": "tab:purple", "delay_shifted": "tab:red", "filtered": "tab:orange",
-          "delay_aware": "tab:green", "delay_aware_wide": "tab:olive"}  # one colour per learner in every panel
+          "delay_aware": "tab:green", "delay_aware_wide": "tab:olive", "sac": "tab:blue", "sac_augmented": "tab:green",
+          "bpql": "tab:red", "td3": "tab:purple", "td3_augmented": "tab:olive"}  # one colour per learner in every panel
 # Each question is asked of both augmented states (the paper's 40-40 network and one sized for its inputs),
 # so that a conclusion against the augmented state holds against the stronger of the two.
 PAIRS = [("filtered", "one_step"), ("filtered", "delay_shifted"), ("filtered", "delay_aware"),
          ("filtered", "delay_aware_wide"), ("delay_shifted", "one_step"), ("delay_shifted", "delay_aware"),
          ("delay_shifted", "delay_aware_wide"), ("delay_aware", "one_step"), ("delay_aware_wide", "one_step"),
-         ("delay_aware_wide", "delay_aware"), ("n_step", "one_step")]
+         ("delay_aware_wide", "delay_aware"), ("n_step", "one_step"),
+         ("bpql", "sac"), ("bpql", "sac_augmented"), ("sac_augmented", "sac"), ("td3_augmented", "td3")]
 
 
-def learner_of(agent: str, observe: str, method: str) -> str:
-    """A run's learner: its method on the plain observation, its agent where it observes more."""
-    return method if observe == "paper" else agent
+def learner_of(agent: str, observe: str, method: str, learner: str = "dqn") -> str:
+    """A run's learner: a DQN's method on the plain observation, else its agent (a DQN that observes
+    more, or a continuous learner: ``sac``, ``sac_augmented``, ``bpql``, ...)."""
+    return method if observe == "paper" and learner in ("dqn", "") else agent
 
 
 def load(folder: Path) -> dict[str, dict]:
@@ -71,7 +76,8 @@ def load(folder: Path) -> dict[str, dict]:
             continue
         frame = read(path)
         frame = frame[frame.learner != ""].copy()
-        frame["learner_label"] = [learner_of(a, o, m) for a, o, m in zip(frame.agent, frame.observe, frame.method)]
+        frame["learner_label"] = [learner_of(a, o, m, n) for a, o, m, n in
+                                  zip(frame.agent, frame.observe, frame.method, frame.learner)]
         env = results["env"]
         study = found.setdefault(env, {"frames": [], "curves": {}, "env_steps": results["env_steps"],
                                        "eval_slots": results["eval_slots"], "speeds": []})
@@ -85,7 +91,7 @@ def load(folder: Path) -> dict[str, dict]:
         with np.load(path.parent / "figure_data.npz") as data:
             steps, returns = data["eval_env_steps"], data["eval_return"]
         for i, run in enumerate(results["runs"]):
-            label = learner_of(results["agent"], results["observe"], run["method"])
+            label = learner_of(results["agent"], results["observe"], run["method"], results.get("learner", "dqn"))
             study["curves"][(label, run["delay"], run["seed"])] = (steps, returns[i])
         study["frames"].append(frame)
         study["speeds"].append((results["agent"], len(results["runs"]), results["timings"]["env_steps_per_s"]))

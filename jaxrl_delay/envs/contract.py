@@ -169,3 +169,16 @@ def _is_whole(value) -> bool:
 def _positive_whole(name: str, value, hint: str = "") -> None:
     if not _is_whole(value) or value < 1:
         raise ValueError(f"env.{name}: must be a positive whole number, got {value!r}{hint}")
+
+
+@runtime_checkable
+class HasDelayFreeState(Protocol):
+    """An env whose observation starts with its own delay-free state, followed by the actions in
+    flight: what a learner that separates the two (BPQL's critic) needs."""
+
+    @property
+    def delay_free_size(self) -> int:
+        """How many leading observation entries hold the delay-free state."""
+
+    def delay_of(self, params):
+        """The run's delay in env steps (traced)."""

@@ -149,6 +149,20 @@ class GymnaxTask:
         obs, _ = jax.eval_shape(self.env.reset_env, jax.random.PRNGKey(0), self.params)
         return int(sum(x.size for x in jax.tree.leaves(obs)))
 
+    @property
+    def delay_free_size(self) -> int:
+        """The observation's leading entries that hold the inner env's own observation, without the
+        actions in flight a ``DelayedAction(augment=True)`` appends (:class:`HasDelayFreeState`)."""
+        inner = getattr(self.env, "env", None)
+        if inner is None or not getattr(self.env, "augment", False):
+            return self.observation_size
+        obs, _ = jax.eval_shape(inner.reset_env, jax.random.PRNGKey(0), _first_inner(self.params))
+        return int(sum(x.size for x in jax.tree.leaves(obs)))
+
+    def delay_of(self, params):
+        """The run's delay [env steps] (traced; 0 for an env without a delay wrapper)."""
+        return getattr(params, "delay", jnp.zeros((), jnp.int32))
+
     def reset(self, key, params):
         obs, state = self.env.reset_env(key, params)
         return _flat(obs), state
@@ -203,3 +217,8 @@ def _inner_params(params):
     while hasattr(params, "inner"):
         params = params.inner
     return params
+
+
+def _first_inner(params):
+    """The params one wrapper down (a delay wrapper's ``inner``)."""
+    return getattr(params, "inner", params)

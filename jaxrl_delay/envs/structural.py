@@ -226,6 +226,16 @@ class Env:
         return 6 + (self.d_max_steps if self.observe_pending else 0) + (2 if self.observe_predicted else 0)
 
     @property
+    def delay_free_size(self) -> int:
+        """The observation's leading entries that hold the structure's own state, without the
+        commands in flight (the optional hook of :class:`jaxrl_delay.envs.contract.HasDelayFreeState`)."""
+        return 6
+
+    def delay_of(self, params: EnvParams):
+        """The run's delay [control steps] (traced)."""
+        return params.delay
+
+    @property
     def command_window(self) -> tuple[int, int] | None:
         """``(offset, width)`` of the commands in flight in the observation (``observe_pending``),
         else None: the optional hook of :class:`jaxrl_delay.envs.contract.HasCommandWindow`.

@@ -15,7 +15,7 @@ A learner is a static, hashable object (a jit static: shapes and hyperparameters
 pytree with at least ``params`` (what :meth:`Learner.greedy` needs: evaluation and checkpoints
 read it). Per slot (an episode, or a segment of env steps) the trainer calls::
 
-    live, tables = learner.begin(state, buf, window_values, learn)     # once, before the slot
+    live, tables = learner.begin(state, buf, window_values, run, learn)     # once, before the slot
     explore = learner.explore_inputs(key_of, slot, n_slots, shape)      # the slot's exploration draws
     schedule = learner.schedule(slot, n_slots)                          # scalars, logged as metrics
     action = learner.act(live, obs, x, schedule)                        # every env step (x: one draw)
@@ -65,8 +65,9 @@ class Learner(Protocol):
     def act(self, live, obs, explore, schedule: dict):
         """The exploring action at ``obs`` (one env step)."""
 
-    def begin(self, state, buf, window_values, learn: bool) -> tuple[Any, Any]:
-        """``(live, tables)`` for a slot; ``learn`` (static) says whether it will update."""
+    def begin(self, state, buf, window_values, run, learn: bool) -> tuple[Any, Any]:
+        """``(live, tables)`` for a slot; ``run``: the run's params (its env params for this slot,
+        its target spec, its seed); ``learn`` (static) says whether it will update."""
 
     def update(self, live, tables, buf, index, key, number) -> tuple[Any, Any, Any]:
         """One gradient update on the sampled transitions: ``(live, loss, mean Q)``."""

@@ -49,7 +49,7 @@ class DQNLearner:
         q = dqn.q_values(self.update_rule.flat.layers(theta), obs, self.config.activation, last_transposed=True)
         return dqn.epsilon_greedy(q, schedule["epsilon"], uniform, random_action)
 
-    def begin(self, state: dqn.LearnerState, buf, window_values, learn: bool):
+    def begin(self, state: dqn.LearnerState, buf, window_values, run, learn: bool):
         flat = self.update_rule.flat
         live = (flat.pack(state.params), flat.pack_state(state.opt_state))
         if not learn:

@@ -1,4 +1,4 @@
-"""The learner a config names: DQN (discrete actions), TD3 and SAC (continuous actions).
+"""The learner a config names: DQN (discrete actions), TD3, SAC and BPQL (continuous actions).
 
 Each follows :class:`jaxrl_delay.learn.contract.Learner`; which one runs is the type of the
 agent's config, so the trainer and the targets never branch on it.
@@ -6,15 +6,16 @@ agent's config, so the trainer and the targets never branch on it.
 
 from __future__ import annotations
 
-from ..envs.contract import action_dim_of
+from ..envs.contract import HasDelayFreeState, action_dim_of
+from .bpql import BPQLConfig, BPQLLearner
 from .contract import Learner
 from .dqn import DQNConfig
 from .dqn_learner import DQNLearner
 from .sac import SACConfig, SACLearner
 from .td3 import TD3Config, TD3Learner
 
-CONTINUOUS = {TD3Config: TD3Learner, SACConfig: SACLearner}
-NAMES = {DQNConfig: "dqn", TD3Config: "td3", SACConfig: "sac"}
+CONTINUOUS = {TD3Config: TD3Learner, SACConfig: SACLearner, BPQLConfig: BPQLLearner}
+NAMES = {DQNConfig: "dqn", TD3Config: "td3", SACConfig: "sac", BPQLConfig: "bpql"}
 
 
 def name_of(config) -> str:
@@ -41,4 +42,17 @@ def make_learner(spec) -> Learner:
     if spec.command_window is not None:
         raise ValueError("env: a command window rebuilds discrete commands from their indices; "
                          f"{name_of(config)} stores whole observations (store_commands=False)")
+    if type(config) is BPQLConfig:
+        return _bpql(config, env, dim)
     return kind(config, dim)
+
+
+def _bpql(config: BPQLConfig, env, dim: int) -> BPQLLearner:
+    if not isinstance(env, HasDelayFreeState):
+        raise ValueError(f"agent: bpql's critic learns on the delay-free state; {type(env).__name__} does not say "
+                         "which observation entries hold it (delay_free_size, delay_of)")
+    size = int(env.delay_free_size)
+    if not 0 < size < env.observation_size:
+        raise ValueError(f"agent.observe: bpql's actor acts on the augmented state (the actions in flight appended: "
+                         f"agent.observe=pending); the observation holds only the delay-free state ({size} entries)")
+    return BPQLLearner(config, dim, delay_free_size=size, delay_of=env.delay_of)

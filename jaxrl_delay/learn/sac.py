@@ -101,7 +101,7 @@ class SACLearner:
         action, _ = squashed_sample(*self.actor.apply(live.params["actor"], obs), noise)
         return jnp.where(schedule["random_actions"] > 0, uniform, action)
 
-    def begin(self, state, buf, window_values, learn: bool):
+    def begin(self, state, buf, window_values, run, learn: bool):
         return state, None
 
     def bootstrap_value(self, params, target_params, obs, key):

@@ -91,7 +91,7 @@ class TD3Learner:
                           -1.0, 1.0)
         return jnp.where(schedule["random_actions"] > 0, uniform, action)
 
-    def begin(self, state, buf, window_values, learn: bool):
+    def begin(self, state, buf, window_values, run, learn: bool):
         return state, None
 
     def bootstrap_value(self, target_params, obs, key):

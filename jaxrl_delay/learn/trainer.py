@@ -274,7 +274,7 @@ class _Program:
         else:
             draws = update_keys = numbers = jnp.zeros((rounds, 0), jnp.int32)
             window_values = None
-        live, tables = learner.begin(state.learner, buf, window_values, learn)
+        live, tables = learner.begin(state.learner, buf, window_values, run.replace(env=env_params), learn)
         if spec.segments:
             env_carry, env_step, obs_of = state.carry, self.segment_step, lambda c: c.obs
         else:

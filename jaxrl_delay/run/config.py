@@ -43,6 +43,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
 from ..envs.structural import EnvConfig
+from ..learn.bpql import BPQLConfig
 from ..learn.dqn import DQNConfig
 from ..learn.sac import SACConfig
 from ..learn.td3 import TD3Config
@@ -69,9 +70,9 @@ FilterBootstrap = _choice("FilterBootstrap", "after_cut geometric")
 FilterInterpolation = _choice("FilterInterpolation", "geometric linear")
 TargetScaling = _choice("TargetScaling", "none sum")
 FilterSource = _choice("FilterSource", "shifted measured")
-LearnerName = _choice("LearnerName", "dqn td3 sac")  # DQN: discrete actions | TD3, SAC: continuous
+LearnerName = _choice("LearnerName", "dqn td3 sac bpql")  # DQN: discrete actions | TD3, SAC, BPQL: continuous
 
-LEARNER_CONFIGS = {"dqn": DQNConfig, "td3": TD3Config, "sac": SACConfig}
+LEARNER_CONFIGS = {"dqn": DQNConfig, "td3": TD3Config, "sac": SACConfig, "bpql": BPQLConfig}
 
 OBSERVATIONS = {"paper": {}, "pending": {"observe_pending": True}, "predicted": {"observe_predicted": True}}
 
@@ -364,6 +365,11 @@ def validate_agent(agent):
         require(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
                "each margin must be finite and non-negative (never acting is always a candidate)")
     require(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
+    if str(agent.learner) == "bpql":
+        require(methods == ["delay_shifted"], "agent.methods", methods,
+                "bpql's critic learns Q(s_(t+d), a_t) from the delay-shifted target: [delay_shifted]")
+        require(agent.observe == "pending", "agent.observe", str(agent.observe),
+                "bpql's actor acts on the augmented state: pending")
     require(str(agent.learner) == "dqn" or not agent.abstain_margins, "agent.abstain_margins",
             list(agent.abstain_margins), f"abstention compares Q-values of discrete actions; {agent.learner} has none")
 
