@@ -75,3 +75,29 @@ def test_the_augmented_state_of_a_box_env_holds_the_actions_in_flight():
 def test_impossible_continuous_configs_are_refused_naming_the_key(change, key):
     with pytest.raises((ConfigError, ValueError), match=key.replace(".", r"\.")):
         runner.build_experiment(make_cfg(change))
+
+
+class Interrupted(Exception):
+    pass
+
+
+@pytest.mark.slow
+def test_an_interrupted_sac_run_resumes_to_identical_numbers(tmp_path):
+    """A continuous learner's state (actor, twin critics, targets, temperature, their optimisers)
+    goes through the checkpoint: stopped after the first chunk and rerun, it ends with the numbers
+    of an uninterrupted run."""
+    base = ["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "grid.delays=[2]", "grid.seeds=[0]",
+            "train.env_steps=600", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",
+            "env.eval_episodes=2", "env.final_eval_episodes=2", *SMALL]
+    reference = run(base, tmp_path / "reference")
+
+    def stop_after_two(prep, training, chunk):
+        if training.chunks_done == 2:
+            raise Interrupted
+
+    with pytest.raises(Interrupted):
+        runner.run_experiment(make_cfg(base), tmp_path / "run", log=lambda *_: None,
+                              callbacks=[runner.evaluate_greedy, runner.save_checkpoint, stop_after_two])
+    resumed = runner.run_experiment(make_cfg(base), tmp_path / "run", log=lambda *_: None)
+    for policy in ("final", "best", "chance"):
+        assert resumed["evaluations"]["eval_episodes"][policy] == reference["evaluations"]["eval_episodes"][policy]
