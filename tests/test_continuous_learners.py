@@ -358,3 +358,15 @@ def test_bpql_without_delay_is_sac():
     np.testing.assert_allclose(loss, want_loss, rtol=1e-5)
     assert_trees_close(got.params, want.params, rtol=1e-5, atol=1e-6)
     assert_trees_close(got.target_params, want.target_params, rtol=1e-5, atol=1e-6)
+
+
+def test_abstaining_acts_only_where_the_critic_prefers_the_action_by_the_margin():
+    from jaxrl_delay.learn.actor_critic import abstaining_action
+
+    action = jnp.array([[0.5], [-0.3], [0.9]])
+    q_action, q_zero = jnp.array([-1.0, -2.0, -0.9]), jnp.array([-1.2, -1.9, -1.0])
+    got = abstaining_action(action, q_action, q_zero, 0.0)
+    np.testing.assert_allclose(got, [[0.5], [0.0], [0.9]])  # the second is worse than zero force
+    got = abstaining_action(action, q_action, q_zero, 0.15)  # advantage must exceed 0.15 |Q(0)|
+    np.testing.assert_array_equal(got, [[0.5], [0.0], [0.0]])
+    np.testing.assert_array_equal(abstaining_action(action, q_action, q_zero, jnp.inf), np.zeros((3, 1)))

@@ -38,6 +38,21 @@ def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
     assert 0 < lqr_force <= 10e3 * (1 + 1e-6)
 
 
+def test_an_abstaining_td3_is_calibrated_on_validation_motions(tmp_path):
+    """With agent.abstain_margins, a continuous learner's final policy acts only where its critic
+    prefers the actor's force to zero by the validated margin; the table's abstaining rows say so."""
+    results = run([*STRUCTURAL, "agent=td3", "agent.abstain_margins=[0.0,0.5]", "agent.validation_motions=1",
+                   "eval.bounds=false"], tmp_path)
+    table = read(tmp_path / "results.csv")
+    abstaining = table[table.policy == "abstaining"]
+    margin = abstaining[abstaining.metric == "margin"].value.iloc[0]
+    assert margin in (0.0, 0.5, float("inf"))
+    fraction = abstaining[abstaining.metric == "acting_fraction"].value.iloc[0]
+    assert 0.0 <= fraction <= 1.0 and (fraction == 0.0) == (margin == float("inf"))
+    calibration = results["evaluations"][next(iter(results["evaluations"]))]["calibration"]
+    assert calibration["candidates"][0] is None  # never acting is always a candidate
+
+
 @pytest.mark.parametrize("agent", ["sac", "bpql"])
 def test_pendulum_trains_under_delay(agent, tmp_path):
     overrides = ["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}", "grid.delays=[0,2]", "grid.seeds=[0]",
@@ -66,8 +81,6 @@ def test_the_augmented_state_of_a_box_env_holds_the_actions_in_flight():
     (["env=gymnax", "env.id=CartPole-v1", "agent=sac"], "agent.learner"),
     (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "agent.methods=[filtered]"], "agent.methods"),
     (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "env.noop_action=[5.0]"], "env.noop_action"),
-    (["experiment=smoke", "agent=sac", "env.action=continuous", "agent.abstain_margins=[0.1]"],
-     "agent.abstain_margins"),
     (["experiment=smoke", "agent=td3", "env.action=continuous", "agent.tau=0"], "agent.tau"),
     (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "agent.observe=paper"], "agent.observe"),
     (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "agent.methods=[one_step]"], "agent.methods"),

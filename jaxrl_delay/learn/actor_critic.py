@@ -184,3 +184,25 @@ def gradient_step(loss_fn, params, opt_state, optimizer):
 def uniform_actions(key, shape, action_dim: int):
     """Uniform random actions in [-1, 1]^action_dim, leading axes ``shape`` (the warm-up's)."""
     return jax.random.uniform(key, tuple(shape) + (action_dim,), minval=-1.0, maxval=1.0)
+
+
+def abstaining_action(action, q_action, q_zero, margin):
+    """The greedy ``action``, unless its critic's advantage over the zero action is at most
+    ``margin * |Q(zero)|``: then zero (no force). ``margin`` 0 acts wherever the critic prefers the
+    action, ``inf`` never acts (as DQN's :func:`jaxrl_delay.learn.dqn.abstaining_greedy`)."""
+    acts = q_action - q_zero > margin * jnp.abs(q_zero)
+    return jnp.where(acts[..., None], action, jnp.zeros_like(action))  # one decision per action vector
+
+
+class AbstainingMixin:
+    """``abstaining(params, obs, margin)`` for an actor-critic learner with ``greedy`` and ``q_value``."""
+
+    def q_value(self, params, obs, action):
+        """The smaller twin critic's value of ``action`` at ``obs``."""
+        q1, q2 = self.critic.apply(params["critic"], obs, action)
+        return jnp.minimum(q1, q2)
+
+    def abstaining(self, params, obs, margin):
+        action = self.greedy(params, obs)
+        return abstaining_action(action, self.q_value(params, obs, action),
+                                 self.q_value(params, obs, jnp.zeros_like(action)), margin)

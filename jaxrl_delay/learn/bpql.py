@@ -54,6 +54,11 @@ class BPQLLearner(SACLearner):
                 "critic": self.critic.init(critic_key, jnp.zeros((self.delay_free_size,), jnp.float32), action),
                 "log_temperature": jnp.log(jnp.float32(self.config.init_temperature))}
 
+    def q_value(self, params, obs, action):
+        """The beta critic's value, on the observation's delay-free state."""
+        q1, q2 = self.critic.apply(params["critic"], obs[..., :self.delay_free_size], action)
+        return jnp.minimum(q1, q2)
+
     def begin(self, state, buf, window_values, run, learn: bool):
         return state, (self.delay_of(run.env), run.target.bootstrap_offset)
 

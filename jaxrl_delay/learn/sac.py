@@ -25,6 +25,7 @@ import optax
 
 from . import contract
 from .actor_critic import (
+    AbstainingMixin,
     ActorCriticConfig,
     ActorCriticState,
     GaussianActor,
@@ -54,7 +55,7 @@ class SACConfig(ActorCriticConfig):
 
 
 @dataclasses.dataclass(frozen=True)
-class SACLearner:
+class SACLearner(AbstainingMixin):
     config: SACConfig
     action_dim: int
 

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 
 from . import contract
 from .actor_critic import (
+    AbstainingMixin,
     ActorCriticConfig,
     ActorCriticState,
     DeterministicActor,
@@ -52,7 +53,7 @@ class TD3Config(ActorCriticConfig):
 
 
 @dataclasses.dataclass(frozen=True)
-class TD3Learner:
+class TD3Learner(AbstainingMixin):
     config: TD3Config
     action_dim: int
 

@@ -194,7 +194,8 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     # predictor's state (structural env only)
     ("observe", Observe, Observe.paper),
     # Abstention (empty: off): after training, each run's final policy acts only where its advantage over
-    # the zero force exceeds margin * |Q(zero force)|, with the margin chosen from this list, or "never act",
+    # the zero force exceeds margin * |Q(zero force)| (DQN: its best action's; TD3, SAC, BPQL: the actor's
+    # action by the critic), with the margin chosen from this list, or "never act",
     # by the mean peak-displacement improvement on `validation_motions` synthetic draws (never a scored record).
     ("abstain_margins", List[float], ()),
     ("validation_motions", int, 5),
@@ -370,8 +371,6 @@ def validate_agent(agent):
                 "bpql's critic learns Q(s_(t+d), a_t) from the delay-shifted target: [delay_shifted]")
         require(agent.observe == "pending", "agent.observe", str(agent.observe),
                 "bpql's actor acts on the augmented state: pending")
-    require(str(agent.learner) == "dqn" or not agent.abstain_margins, "agent.abstain_margins",
-            list(agent.abstain_margins), f"abstention compares Q-values of discrete actions; {agent.learner} has none")
 
 
 def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:

@@ -58,12 +58,19 @@ def make_greedy_rollout(env: Env, greedy):
     return rollout
 
 
-def make_abstaining_evaluator(env: Env, network: QNetwork, default_action: int):
-    """jit(vmap) ``metrics(q_params, margin, env_params)`` over runs, for the abstaining greedy
-    policy (:func:`jaxrl_delay.learn.dqn.abstaining_greedy`): each run has its own margin."""
+def dqn_abstaining(network: QNetwork, default_action: int):
+    """DQN's abstaining greedy policy ``(q_params, obs, margin) -> action``
+    (:func:`jaxrl_delay.learn.dqn.abstaining_greedy`; ``default_action``: the zero force)."""
+    return lambda q_params, obs, margin: abstaining_greedy(network.apply(q_params, obs), margin, default_action)
 
-    def metrics_one(q_params, margin, params):
-        policy = lambda obs: abstaining_greedy(network.apply(q_params, obs), margin, default_action)  # noqa: E731
+
+def make_abstaining_evaluator(env: Env, abstaining):
+    """jit(vmap) ``metrics(learner_params, margin, env_params)`` over runs, for an abstaining greedy
+    policy ``abstaining(learner_params, obs, margin) -> action`` (:func:`dqn_abstaining`, or a
+    continuous learner's ``abstaining``): each run has its own margin."""
+
+    def metrics_one(learner_params, margin, params):
+        policy = lambda obs: abstaining(learner_params, obs, margin)  # noqa: E731
         rewards, info = _rollout(env, policy, params)
         m = history_metrics(info, params.monitored)
         m["mean_reward"] = rewards.mean()

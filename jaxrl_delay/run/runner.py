@@ -178,8 +178,10 @@ def prepare(cfg, out_dir) -> Prepared:
     if exp.kind == "structural":
         histories_fn = evaluate.make_evaluator(exp.env, greedy)[1]
         if cfg.agent.abstain_margins:
-            abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, exp.train_spec.network,
-                                                               zero_force_action(exp))
+            learner = exp.train_spec.learner
+            abstaining = getattr(learner, "abstaining", None) or evaluate.dqn_abstaining(
+                exp.train_spec.network, zero_force_action(exp))
+            abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, abstaining)
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
                     final_metrics_fn, histories_fn, abstaining_fn)
 
