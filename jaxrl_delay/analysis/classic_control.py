@@ -52,6 +52,9 @@ PAIRS = [("filtered", "one_step"), ("filtered", "delay_shifted"), ("filtered", "
          ("bpql", "sac"), ("bpql", "sac_augmented"), ("sac_augmented", "sac"), ("td3_augmented", "td3")]
 
 
+PLAIN = ("one_step", "sac", "td3")  # the plain learners on the delayed observation, by env kind
+
+
 def learner_of(agent: str, observe: str, method: str, learner: str = "dqn") -> str:
     """A run's learner: a DQN's method on the plain observation, else its agent (a DQN that observes
     more, or a continuous learner: ``sac``, ``sac_augmented``, ``bpql``, ...)."""
@@ -170,12 +173,13 @@ def verdict(pairs: list[dict], a: str, b: str) -> str:
 
 
 def delay_free_lines(rows: list[dict]) -> list[str]:
-    """Against the delay-free learner: at each delay, the best final return beside one-step at delay 0."""
-    free = next((r for r in rows if r["delay"] == 0 and r["learner"] == "one_step"), None)
+    """Against the delay-free learner: at each delay, the best final return beside the plain learner
+    (one-step DQN, or SAC, or TD3) at delay 0."""
+    free = next((r for plain in PLAIN for r in rows if r["delay"] == 0 and r["learner"] == plain), None)
     if free is None:
         return []
-    out = [f"Against the delay-free learner (one-step at delay 0: {free['final'].format(1)}), the best final "
-           "return at each delay:", ""]
+    out = [f"Against the delay-free learner ({name(free['learner'])} at delay 0: {free['final'].format(1)}), the "
+           "best final return at each delay:", ""]
     for delay in sorted({r["delay"] for r in rows} - {0}):
         best = max((r for r in rows if r["delay"] == delay), key=lambda r: r["final"].mean)
         out.append(f"- delay {delay:g}: {name(best['learner'])} {best['final'].format(1)}, "

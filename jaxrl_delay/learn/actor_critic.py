@@ -20,7 +20,8 @@ import optax
 from flax import struct
 
 from . import replay
-from .dqn import ACTIVATIONS
+from . import contract
+from .dqn import ACTIVATIONS, check_learner_fields
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,24 +49,15 @@ class ActorCriticConfig:
     max_grad_norm: float = math.inf
 
     def __post_init__(self):
+        check_learner_fields(self)
+
         def bad(field, value, why):
             raise ValueError(f"agent.{field}: {why}, got {value!r}")
 
-        if not self.hidden or any(int(h) != h or h < 1 for h in self.hidden):
-            bad("hidden", self.hidden, "needs positive whole layer widths")
-        if self.activation not in ACTIVATIONS:
-            bad("activation", self.activation, f"must be one of {sorted(ACTIVATIONS)}")
-        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
-            bad("learning_rate", self.learning_rate, "must be positive")
-        if not 0 <= self.gamma <= 1:
-            bad("gamma", self.gamma, "must be in [0, 1]")
         if not 0 < self.tau <= 1:
             bad("tau", self.tau, "must be in (0, 1]")
-        for field in ("batch_size", "train_every", "buffer_transitions", "learning_starts_episodes"):
-            if getattr(self, field) < 1:
-                bad(field, getattr(self, field), "must be at least 1")
-        if self.updates_per_step < 0:
-            bad("updates_per_step", self.updates_per_step, "must be non-negative")
+        if self.learning_starts_episodes < 1:
+            bad("learning_starts_episodes", self.learning_starts_episodes, "must be at least 1")
         if not self.max_grad_norm > 0:
             bad("max_grad_norm", self.max_grad_norm, "must be positive (inf: no clipping)")
 
@@ -194,8 +186,31 @@ def abstaining_action(action, q_action, q_zero, margin):
     return jnp.where(acts[..., None], action, jnp.zeros_like(action))  # one decision per action vector
 
 
-class AbstainingMixin:
-    """``abstaining(params, obs, margin)`` for an actor-critic learner with ``greedy`` and ``q_value``."""
+class ActorCriticLearner:
+    """What TD3's and SAC's learners share under the contract (they set ``config``, ``action_dim``,
+    ``actor`` and ``greedy``): twin critics, Adam, exploration draws (acting noise and the warm-up's
+    uniform actions), the warm-up schedule, a whole-state ``live``, and abstention."""
+
+    @property
+    def critic(self) -> TwinCritic:
+        return TwinCritic(self.config.hidden, self.config.activation)
+
+    @property
+    def optimizer(self):
+        return make_optimizer(self.config)
+
+    def explore_inputs(self, key_of, slot, n_slots: int, shape: tuple):
+        noise = jax.random.normal(key_of(contract.EXPLORE_ACTION), tuple(shape) + (self.action_dim,))
+        return noise, uniform_actions(key_of(contract.EXPLORE_UNIFORM), shape, self.action_dim)
+
+    def schedule(self, slot, n_slots: int) -> dict:
+        return {"random_actions": (slot < self.config.learning_starts_episodes).astype(jnp.float32)}
+
+    def begin(self, state, buf, window_values, run, learn: bool):
+        return state, None
+
+    def end(self, state, live, slot):
+        return live
 
     def q_value(self, params, obs, action):
         """The smaller twin critic's value of ``action`` at ``obs``."""

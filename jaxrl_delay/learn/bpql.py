@@ -28,10 +28,9 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
-import optax
 
 from . import replay
-from .actor_critic import ActorCriticState, gradient_step, polyak, squashed_sample
+from .actor_critic import ActorCriticState, gradient_step, squashed_sample
 from .sac import SACConfig, SACLearner
 
 
@@ -96,24 +95,5 @@ class BPQLLearner(SACLearner):
 
         critic, critic_opt, loss, q = gradient_step(critic_loss, params["critic"], opt_state["critic"],
                                                     self.optimizer)
-        noise = jax.random.normal(actor_key, actions.shape)
-
-        def actor_loss(actor):
-            action, log_prob = squashed_sample(*self.actor.apply(actor, x_now), noise)
-            q1, q2 = self.critic.apply(critic, s_acted, action)
-            return mean_of(alpha * log_prob - jnp.minimum(q1, q2)), log_prob
-
-        actor, actor_opt, _, log_prob = gradient_step(actor_loss, params["actor"], opt_state["actor"],
-                                                      self.optimizer)
-        log_temperature, temperature_opt = params["log_temperature"], opt_state["log_temperature"]
-        if self.config.learn_temperature:
-            gap = jax.lax.stop_gradient(log_prob + self.target_entropy)
-            log_temperature, temperature_opt, _, _ = gradient_step(
-                lambda t: (-mean_of(t * gap), None), log_temperature, temperature_opt,
-                optax.adam(self.config.learning_rate))
-        params = {"actor": actor, "critic": critic, "log_temperature": log_temperature}
-        live = ActorCriticState(
-            params=params,
-            target_params={"critic": polyak(live.target_params["critic"], critic, self.config.tau)},
-            opt_state={"actor": actor_opt, "critic": critic_opt, "log_temperature": temperature_opt})
+        live = self.actor_and_temperature_step(live, critic, critic_opt, x_now, s_acted, actor_key, mean=mean_of)
         return live, loss, q

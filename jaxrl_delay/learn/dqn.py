@@ -55,26 +55,17 @@ class DQNConfig:
     max_grad_norm: float = 10.0
 
     def __post_init__(self):
+        check_learner_fields(self)
+
         def bad(field, value, why):
             raise ValueError(f"agent.{field}: {why}, got {value!r}")
 
-        if not self.hidden or any(int(h) != h or h < 1 for h in self.hidden):
-            bad("hidden", self.hidden, "needs positive whole layer widths")
-        if self.activation not in ACTIVATIONS:
-            bad("activation", self.activation, f"must be one of {sorted(ACTIVATIONS)}")
-        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
-            bad("learning_rate", self.learning_rate, "must be positive")
         if self.optimizer not in ("adam", "sgd", "rmsprop"):
             bad("optimizer", self.optimizer, "must be adam, sgd or rmsprop")
         if self.loss not in ("huber", "squared"):
             bad("loss", self.loss, "must be 'huber' or 'squared'")
-        if not 0 <= self.gamma <= 1:
-            bad("gamma", self.gamma, "must be in [0, 1]")
-        for field in ("batch_size", "train_every", "target_period_episodes", "buffer_transitions"):
-            if getattr(self, field) < 1:
-                bad(field, getattr(self, field), "must be at least 1")
-        if self.updates_per_step < 0:
-            bad("updates_per_step", self.updates_per_step, "must be non-negative")
+        if self.target_period_episodes < 1:
+            bad("target_period_episodes", self.target_period_episodes, "must be at least 1")
         if self.learning_starts_episodes < 1:
             bad("learning_starts_episodes", self.learning_starts_episodes,
                 "must be at least 1 (targets exist only for finished episodes)")
@@ -88,6 +79,27 @@ class DQNConfig:
 
 
 ACTIVATIONS = {"relu": nn.relu, "tanh": nn.tanh, "elu": nn.elu}
+
+
+def check_learner_fields(config) -> None:
+    """Refuse impossible values of the fields every learner's config has (the network, the step
+    size, the discount and the loop the trainer reads), naming the field."""
+    def bad(field, value, why):
+        raise ValueError(f"agent.{field}: {why}, got {value!r}")
+
+    if not config.hidden or any(int(h) != h or h < 1 for h in config.hidden):
+        bad("hidden", config.hidden, "needs positive whole layer widths")
+    if config.activation not in ACTIVATIONS:
+        bad("activation", config.activation, f"must be one of {sorted(ACTIVATIONS)}")
+    if not (math.isfinite(config.learning_rate) and config.learning_rate > 0):
+        bad("learning_rate", config.learning_rate, "must be positive")
+    if not 0 <= config.gamma <= 1:
+        bad("gamma", config.gamma, "must be in [0, 1]")
+    for field in ("batch_size", "train_every", "buffer_transitions"):
+        if getattr(config, field) < 1:
+            bad(field, getattr(config, field), "must be at least 1")
+    if config.updates_per_step < 0:
+        bad("updates_per_step", config.updates_per_step, "must be non-negative")
 
 
 class QNetwork(nn.Module):

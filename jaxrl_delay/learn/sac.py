@@ -23,19 +23,15 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from . import contract
 from .actor_critic import (
-    AbstainingMixin,
     ActorCriticConfig,
+    ActorCriticLearner,
     ActorCriticState,
     GaussianActor,
-    TwinCritic,
     gradient_step,
-    make_optimizer,
     polyak,
     read_batch,
     squashed_sample,
-    uniform_actions,
 )
 
 
@@ -55,21 +51,13 @@ class SACConfig(ActorCriticConfig):
 
 
 @dataclasses.dataclass(frozen=True)
-class SACLearner(AbstainingMixin):
+class SACLearner(ActorCriticLearner):
     config: SACConfig
     action_dim: int
 
     @property
     def actor(self) -> GaussianActor:
         return GaussianActor(self.config.hidden, self.action_dim, self.config.activation)
-
-    @property
-    def critic(self) -> TwinCritic:
-        return TwinCritic(self.config.hidden, self.config.activation)
-
-    @property
-    def optimizer(self):
-        return make_optimizer(self.config)
 
     @property
     def target_entropy(self) -> float:
@@ -90,20 +78,10 @@ class SACLearner(AbstainingMixin):
                                            "log_temperature": optax.adam(self.config.learning_rate).init(
                                                params["log_temperature"])})
 
-    def explore_inputs(self, key_of, slot, n_slots: int, shape: tuple):
-        noise = jax.random.normal(key_of(contract.EXPLORE_ACTION), tuple(shape) + (self.action_dim,))
-        return noise, uniform_actions(key_of(contract.EXPLORE_UNIFORM), shape, self.action_dim)
-
-    def schedule(self, slot, n_slots: int) -> dict:
-        return {"random_actions": (slot < self.config.learning_starts_episodes).astype(jnp.float32)}
-
     def act(self, live: ActorCriticState, obs, explore, schedule: dict):
         noise, uniform = explore
         action, _ = squashed_sample(*self.actor.apply(live.params["actor"], obs), noise)
         return jnp.where(schedule["random_actions"] > 0, uniform, action)
-
-    def begin(self, state, buf, window_values, run, learn: bool):
-        return state, None
 
     def bootstrap_value(self, params, target_params, obs, key):
         """The soft value ``min_i Q_target_i(obs, a') - alpha log pi(a'|obs)`` (module docstring)."""
@@ -125,13 +103,22 @@ class SACLearner(AbstainingMixin):
 
         critic, critic_opt, loss, q = gradient_step(critic_loss, params["critic"], opt_state["critic"],
                                                     self.optimizer)
+        live = self.actor_and_temperature_step(live, critic, critic_opt, batch.obs, batch.obs, actor_key)
+        return live, loss, q
+
+    def actor_and_temperature_step(self, live: ActorCriticState, critic, critic_opt, actor_obs, critic_obs, key,
+                                   mean=jnp.mean) -> ActorCriticState:
+        """After the critic's step: the actor's step on ``alpha log pi(a|actor_obs) - min Q(critic_obs, a)``
+        under the new critic, the temperature's step towards the target entropy, and the critic
+        targets' Polyak step. ``mean``: how a batch's losses are averaged (BPQL masks some out)."""
+        params, opt_state = live.params, live.opt_state
         alpha = jnp.exp(params["log_temperature"])
-        noise = jax.random.normal(actor_key, batch.actions.shape)
+        noise = jax.random.normal(key, (actor_obs.shape[0], self.action_dim))
 
         def actor_loss(actor):
-            action, log_prob = squashed_sample(*self.actor.apply(actor, batch.obs), noise)
-            q1, q2 = self.critic.apply(critic, batch.obs, action)
-            return jnp.mean(alpha * log_prob - jnp.minimum(q1, q2)), log_prob
+            action, log_prob = squashed_sample(*self.actor.apply(actor, actor_obs), noise)
+            q1, q2 = self.critic.apply(critic, critic_obs, action)
+            return mean(alpha * log_prob - jnp.minimum(q1, q2)), log_prob
 
         actor, actor_opt, _, log_prob = gradient_step(actor_loss, params["actor"], opt_state["actor"],
                                                       self.optimizer)
@@ -139,17 +126,12 @@ class SACLearner(AbstainingMixin):
         if self.config.learn_temperature:
             gap = jax.lax.stop_gradient(log_prob + self.target_entropy)
             log_temperature, temperature_opt, _, _ = gradient_step(
-                lambda t: (-jnp.mean(t * gap), None), log_temperature, temperature_opt,
+                lambda t: (-mean(t * gap), None), log_temperature, temperature_opt,
                 optax.adam(self.config.learning_rate))
-        params = {"actor": actor, "critic": critic, "log_temperature": log_temperature}
-        live = ActorCriticState(
-            params=params,
+        return ActorCriticState(
+            params={"actor": actor, "critic": critic, "log_temperature": log_temperature},
             target_params={"critic": polyak(live.target_params["critic"], critic, self.config.tau)},
             opt_state={"actor": actor_opt, "critic": critic_opt, "log_temperature": temperature_opt})
-        return live, loss, q
-
-    def end(self, state, live, slot):
-        return live
 
     def greedy(self, params, obs):
         mean, _ = self.actor.apply(params["actor"], obs)

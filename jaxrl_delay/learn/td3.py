@@ -17,18 +17,14 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from . import contract
 from .actor_critic import (
-    AbstainingMixin,
     ActorCriticConfig,
+    ActorCriticLearner,
     ActorCriticState,
     DeterministicActor,
-    TwinCritic,
     gradient_step,
-    make_optimizer,
     polyak,
     read_batch,
-    uniform_actions,
 )
 
 
@@ -53,21 +49,13 @@ class TD3Config(ActorCriticConfig):
 
 
 @dataclasses.dataclass(frozen=True)
-class TD3Learner(AbstainingMixin):
+class TD3Learner(ActorCriticLearner):
     config: TD3Config
     action_dim: int
 
     @property
     def actor(self) -> DeterministicActor:
         return DeterministicActor(self.config.hidden, self.action_dim, self.config.activation)
-
-    @property
-    def critic(self) -> TwinCritic:
-        return TwinCritic(self.config.hidden, self.config.activation)
-
-    @property
-    def optimizer(self):
-        return make_optimizer(self.config)
 
     def init_params(self, key, obs_size: int) -> dict:
         actor_key, critic_key = jax.random.split(key)
@@ -79,21 +67,11 @@ class TD3Learner(AbstainingMixin):
         return ActorCriticState(params=params, target_params=params,
                                 opt_state={k: self.optimizer.init(v) for k, v in params.items()})
 
-    def explore_inputs(self, key_of, slot, n_slots: int, shape: tuple):
-        noise = jax.random.normal(key_of(contract.EXPLORE_ACTION), tuple(shape) + (self.action_dim,))
-        return noise, uniform_actions(key_of(contract.EXPLORE_UNIFORM), shape, self.action_dim)
-
-    def schedule(self, slot, n_slots: int) -> dict:
-        return {"random_actions": (slot < self.config.learning_starts_episodes).astype(jnp.float32)}
-
     def act(self, live: ActorCriticState, obs, explore, schedule: dict):
         noise, uniform = explore
         action = jnp.clip(self.actor.apply(live.params["actor"], obs) + self.config.exploration_noise * noise,
                           -1.0, 1.0)
         return jnp.where(schedule["random_actions"] > 0, uniform, action)
-
-    def begin(self, state, buf, window_values, run, learn: bool):
-        return state, None
 
     def bootstrap_value(self, target_params, obs, key):
         """``min_i Q_target_i(obs, smoothed target action)`` (the module docstring's V)."""
@@ -135,9 +113,6 @@ class TD3Learner(AbstainingMixin):
         params = {**live.params, "actor": actor}
         return live.replace(params=params, opt_state={**live.opt_state, "actor": actor_opt},
                             target_params=polyak(live.target_params, params, self.config.tau))
-
-    def end(self, state, live, slot):
-        return live
 
     def greedy(self, params, obs):
         return self.actor.apply(params["actor"], obs)
