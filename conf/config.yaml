@@ -34,13 +34,15 @@ hydra:
         agent          the learner and its target methods. DQN: paper (one-step and filtered side by
                        side), dqn, nstep, delay_shifted, filtered, delay_aware (observes the commands in
                        flight), delay_predicted (the Smith predictor's state), safe (abstains where it
-                       cannot help), delay_curve. Continuous actions: td3, sac
+                       cannot help), delay_curve. Continuous actions: td3, sac, sac_augmented
+                       (observes the actions in flight), bpql (its critic on the delay-free state)
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
         grid           the vmapped axes: grid.seeds, grid.delays
         experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
                        delay_curve_held_out, classic_control; with -m, a whole study:
-                       classic_control_cartpole, classic_control_acrobot (one job per learner)
+                       classic_control_cartpole, classic_control_acrobot, pendulum_delay (one job
+                       per learner)
       Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
       held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
       scaling), tracking (TensorBoard, W&B).

@@ -1,0 +1,2 @@
+- agent=bpql
+- experiment=pendulum_delay

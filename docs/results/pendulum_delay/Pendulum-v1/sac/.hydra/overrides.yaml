@@ -1,0 +1,2 @@
+- agent=sac
+- experiment=pendulum_delay

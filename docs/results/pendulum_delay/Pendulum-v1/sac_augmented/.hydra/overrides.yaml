@@ -1,0 +1,2 @@
+- agent=sac_augmented
+- experiment=pendulum_delay
