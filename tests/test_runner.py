@@ -56,7 +56,7 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     for policy in ("final", "best", "chance"):
         assert (peaks[(peaks.learner == "dqn") & (peaks.policy == policy)].shape[0]) == runs, policy
     reference = set(peaks[peaks.learner != "dqn"].method)
-    assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "causal"}
+    assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "causal", "causal_continuous"}
     assert peaks[peaks.method == "uncontrolled"].shape[0] == 3  # one per delay (the same structure)
     # The reports read the table: pivoted back, it holds every number of results.json, exactly.
     from jaxrl_delay.analysis.report import load_run
@@ -67,13 +67,15 @@ def test_smoke_experiment_writes_every_output(tmp_path):
             assert from_table[record][key] == block[key], (record, key)
         for delay, bound in block["bounds"].items():
             assert from_table[record]["bounds"][delay]["clairvoyant"] == bound["clairvoyant"]
-            causal = {k: v for k, v in bound["causal"].items() if k != "tuned_on"}  # a name, not a number
-            assert from_table[record]["bounds"][delay]["causal"] == causal
+            for name in ("causal", "causal_continuous"):  # force levels; a clipped continuous force
+                causal = {k: v for k, v in bound[name].items() if k != "tuned_on"}  # a name, not a number
+                assert from_table[record]["bounds"][delay][name] == causal
     results = json.loads((out / "results.json").read_text())
     for delay, b in next(iter(results["evaluations"].values()))["bounds"].items():
         # No causal controller beats the record known in advance; the tuned one never does harm.
-        assert b["clairvoyant"]["peak_displacement"] <= b["causal"]["peak_displacement"] + 1e-12, delay
-        assert b["causal"]["peak_displacement"] <= b["uncontrolled_peak_displacement"] * (1 + 1e-9), delay
+        for name in ("causal", "causal_continuous"):
+            assert b["clairvoyant"]["peak_displacement"] <= b[name]["peak_displacement"] + 1e-12, delay
+            assert b[name]["peak_displacement"] <= b["uncontrolled_peak_displacement"] * (1 + 1e-9), delay
     md = (out / "results.md").read_text()
     for needle in ("Peak Dis.", "Peak Vel.", "Peak Acc.", "one-step DQN", "filtered DQN", "lqr", "chance level",
                    "best of training", "4.39 / 2.36 / 46.1", "Paired comparisons", "clairvoyant bound",
