@@ -10,6 +10,7 @@ from omegaconf import OmegaConf
 
 from jaxrl_delay.envs import structural as env
 from jaxrl_delay.learn import dqn
+from jaxrl_delay.learn.bpql import BPQLConfig
 from jaxrl_delay.learn.sac import SACConfig
 from jaxrl_delay.learn.td3 import TD3Config
 from jaxrl_delay.run import config
@@ -101,7 +102,7 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
 # Continuous learners run on continuous envs only (tested below).
 
 
-CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": config.BPQLConfig,
+CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": BPQLConfig,
                      "sac_augmented": config.SACConfig}  # group file -> its learner's config
 
 

@@ -212,9 +212,20 @@ class ActorCriticLearner:
     def end(self, state, live, slot):
         return live
 
+    def critic_input(self, obs):
+        """What the critics see of an observation: all of it (BPQL's: its delay-free state)."""
+        return obs
+
+    def init_networks(self, key, obs_size: int) -> dict:
+        """Fresh ``{"actor", "critic"}`` params for observations of ``obs_size`` entries."""
+        actor_key, critic_key = jax.random.split(key)
+        obs, action = jnp.zeros((obs_size,), jnp.float32), jnp.zeros((self.action_dim,), jnp.float32)
+        return {"actor": self.actor.init(actor_key, obs),
+                "critic": self.critic.init(critic_key, self.critic_input(obs), action)}
+
     def q_value(self, params, obs, action):
         """The smaller twin critic's value of ``action`` at ``obs``."""
-        q1, q2 = self.critic.apply(params["critic"], obs, action)
+        q1, q2 = self.critic.apply(params["critic"], self.critic_input(obs), action)
         return jnp.minimum(q1, q2)
 
     def abstaining(self, params, obs, margin):

@@ -46,17 +46,9 @@ class BPQLLearner(SACLearner):
     delay_free_size: int = 0  # leading observation entries that hold the delay-free state
     delay_of: Callable = None  # the env's ``delay_of(params)``: the run's delay in env steps
 
-    def init_params(self, key, obs_size: int) -> dict:
-        actor_key, critic_key = jax.random.split(key)
-        action = jnp.zeros((self.action_dim,), jnp.float32)
-        return {"actor": self.actor.init(actor_key, jnp.zeros((obs_size,), jnp.float32)),
-                "critic": self.critic.init(critic_key, jnp.zeros((self.delay_free_size,), jnp.float32), action),
-                "log_temperature": jnp.log(jnp.float32(self.config.init_temperature))}
-
-    def q_value(self, params, obs, action):
-        """The beta critic's value, on the observation's delay-free state."""
-        q1, q2 = self.critic.apply(params["critic"], obs[..., :self.delay_free_size], action)
-        return jnp.minimum(q1, q2)
+    def critic_input(self, obs):
+        """The beta critic sees the observation's delay-free state only."""
+        return obs[..., :self.delay_free_size]
 
     def begin(self, state, buf, window_values, run, learn: bool):
         return state, (self.delay_of(run.env), run.target.bootstrap_offset)
@@ -68,9 +60,9 @@ class BPQLLearner(SACLearner):
         uncut_boot = t + offset + (steps - 1 if slot_rows == 2 * steps else 0)  # a segment's next-obs half
         boot_rows = replay.bootstrap_rows(buf, index)
         valid = (buf.bootstrap_index.reshape(-1)[index] == uncut_boot) & (t + delay < steps) & (offset > delay)
-        obs, k = replay.flat_obs(buf), self.delay_free_size
+        obs = replay.flat_obs(buf)
         acted = obs[replay.obs_index(buf, jnp.where(valid, index + delay, index))]
-        return (obs[replay.obs_index(buf, index)], acted[:, :k], obs[boot_rows][:, :k],
+        return (obs[replay.obs_index(buf, index)], self.critic_input(acted), self.critic_input(obs[boot_rows]),
                 obs[jnp.where(valid, boot_rows - delay, boot_rows)], valid)
 
     def update(self, live: ActorCriticState, tables, buf, index, key, number):

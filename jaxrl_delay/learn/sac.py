@@ -65,9 +65,7 @@ class SACLearner(ActorCriticLearner):
         return -float(self.action_dim) if target is None else float(target)
 
     def init_params(self, key, obs_size: int) -> dict:
-        actor_key, critic_key = jax.random.split(key)
-        obs, action = jnp.zeros((obs_size,), jnp.float32), jnp.zeros((self.action_dim,), jnp.float32)
-        return {"actor": self.actor.init(actor_key, obs), "critic": self.critic.init(critic_key, obs, action),
+        return {**self.init_networks(key, obs_size),
                 "log_temperature": jnp.log(jnp.float32(self.config.init_temperature))}
 
     def init(self, key, obs_size: int) -> ActorCriticState:

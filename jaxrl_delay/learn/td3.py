@@ -58,9 +58,7 @@ class TD3Learner(ActorCriticLearner):
         return DeterministicActor(self.config.hidden, self.action_dim, self.config.activation)
 
     def init_params(self, key, obs_size: int) -> dict:
-        actor_key, critic_key = jax.random.split(key)
-        obs, action = jnp.zeros((obs_size,), jnp.float32), jnp.zeros((self.action_dim,), jnp.float32)
-        return {"actor": self.actor.init(actor_key, obs), "critic": self.critic.init(critic_key, obs, action)}
+        return self.init_networks(key, obs_size)
 
     def init(self, key, obs_size: int) -> ActorCriticState:
         params = self.init_params(key, obs_size)

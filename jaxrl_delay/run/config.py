@@ -43,8 +43,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
 from ..envs.structural import EnvConfig
-from ..learn.bpql import BPQLConfig
 from ..learn.dqn import DQNConfig
+from ..learn.learners import NAMES as LEARNER_NAMES
 from ..learn.sac import SACConfig
 from ..learn.td3 import TD3Config
 from .tracking import TrackingConfig
@@ -70,9 +70,9 @@ FilterBootstrap = _choice("FilterBootstrap", "after_cut geometric")
 FilterInterpolation = _choice("FilterInterpolation", "geometric linear")
 TargetScaling = _choice("TargetScaling", "none sum")
 FilterSource = _choice("FilterSource", "shifted measured")
-LearnerName = _choice("LearnerName", "dqn td3 sac bpql")  # DQN: discrete actions | TD3, SAC, BPQL: continuous
-
-LEARNER_CONFIGS = {"dqn": DQNConfig, "td3": TD3Config, "sac": SACConfig, "bpql": BPQLConfig}
+# The learner each agent.learner names (the one table: jaxrl_delay.learn.learners.NAMES).
+LEARNER_CONFIGS = {name: config for config, name in LEARNER_NAMES.items()}
+LearnerName = _choice("LearnerName", " ".join(LEARNER_CONFIGS))  # DQN: discrete actions | TD3, SAC, BPQL: continuous
 
 OBSERVATIONS = {"paper": {}, "pending": {"observe_pending": True}, "predicted": {"observe_predicted": True}}
 
