@@ -103,7 +103,9 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
 
 
 CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": BPQLConfig,
-                     "sac_augmented": config.SACConfig}  # group file -> its learner's config
+                     "sac_augmented": config.SACConfig, "sac_predicted": config.SACConfig,
+                     "td3_predicted": config.TD3Config, "sac_safe": config.SACConfig,
+                     "td3_safe": config.TD3Config}  # group file -> its learner's config
 
 
 def test_every_agent_group_is_listed_here():
@@ -120,10 +122,16 @@ def test_continuous_agents_run_their_learner_on_continuous_envs(hydra_compose, a
     assert learner_config.hidden == (256, 256) and learner_config.train_every == 1
     from jaxrl_delay.run import gymnax_experiment
 
-    gymnax_experiment.validate(OmegaConf.to_object(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}"])))
+    pendulum = OmegaConf.to_object(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}"]))
+    if str(cfg.agent.observe) == "predicted":  # the Smith predictor's state needs the structure's model
+        with pytest.raises(config.ConfigError, match="agent.observe"):
+            gymnax_experiment.validate(pendulum)
+    else:
+        gymnax_experiment.validate(pendulum)
 
 
-CONTINUOUS_EXPERIMENTS = {"pendulum_delay"}  # Box envs: a DQN agent is refused there (tested in test_continuous_runs)
+# Continuous envs (a Box env, or env.action=continuous): a DQN agent is refused there (tested in test_continuous_runs).
+CONTINUOUS_EXPERIMENTS = {"pendulum_delay", "continuous_curve", "continuous_curve_held_out"}
 
 
 @pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml")
