@@ -1,0 +1,474 @@
+"""Benchmark buildings, checked against independent computations (eigh, hand-built matrices,
+closed-form modal responses, scipy.signal)."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.io
+import scipy.linalg
+import scipy.signal
+
+from jaxrl_delay.physics.buildings import (
+    BENCHMARK_BUILDINGS,
+    Building,
+    StateSpaceModel,
+    benchmark_building,
+    benchmark_fit_residuals,
+    building_from_matrices,
+    devices_matrix,
+    fit_story_stiffness,
+    rayleigh_coefficients,
+)
+from jaxrl_delay.physics.structure import discretise, shear_building
+
+# Ohtori et al. (2004): first three natural frequencies [Hz] and floor masses [kg].
+PUBLISHED = {
+    "ohtori_3story": ([0.99, 3.06, 5.83], [9.57e5, 9.57e5, 1.04e6]),
+    "ohtori_9story": ([0.443, 1.18, 2.05], [1.01e6] + [9.89e5] * 7 + [1.07e6]),
+    "ohtori_20story": ([0.261, 0.753, 1.30], [1.13e6] + [1.10e6] * 18 + [1.17e6]),
+}
+
+
+def eigen(building):
+    """Circular frequencies [rad/s] and mass-normalised modes, computed here with eigh."""
+    w2, modes = scipy.linalg.eigh(building.stiffness, building.mass)
+    return np.sqrt(w2), modes
+
+
+def story_values(matrix):
+    """Per-story values of a shear-building tridiagonal matrix: k_i = -K[i-1, i], k_1 from the diagonal."""
+    n = matrix.shape[0]
+    above = np.array([-matrix[i - 1, i] for i in range(1, n)])
+    return np.concatenate([[matrix[0, 0] - (above[0] if n > 1 else 0.0)], above])
+
+
+def chain_matrix(values):
+    """Hand-assembled shear-building matrix of per-story springs (or dampers)."""
+    n = len(values)
+    out = np.zeros((n, n))
+    for i, v in enumerate(values):
+        out[i, i] += v
+        if i > 0:
+            out[i - 1, i - 1] += v
+            out[i - 1, i] -= v
+            out[i, i - 1] -= v
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Presets and the fit
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", sorted(PUBLISHED))
+def test_ohtori_presets_reproduce_published_frequencies(name):
+    targets, masses = PUBLISHED[name]
+    building = benchmark_building(name)
+    np.testing.assert_array_equal(building.mass, np.diag(masses))
+    # A shear building: K is rebuilt exactly from its own story stiffnesses.
+    np.testing.assert_allclose(building.stiffness, chain_matrix(story_values(building.stiffness)), rtol=1e-12)
+    omega, _ = eigen(building)
+    f_hz = omega[:3] / (2 * np.pi)
+    assert np.max(np.abs(f_hz / targets - 1)) < 0.01
+    np.testing.assert_allclose(building.natural_frequencies_hz[:3], f_hz, rtol=1e-12)
+
+
+def test_fit_residuals_below_one_percent_and_profiles_are_physical():
+    residuals = benchmark_fit_residuals()
+    assert sorted(residuals) == sorted(PUBLISHED)
+    for name, residual in residuals.items():
+        targets, _ = PUBLISHED[name]
+        building = benchmark_building(name)
+        omega, _ = eigen(building)
+        independent = np.max(np.abs(omega[:3] / (2 * np.pi) / targets - 1))
+        # The reported residual is the one recomputed here (max relative frequency error).
+        assert residual < 0.01
+        assert residual == pytest.approx(independent, abs=1e-12)
+        k = story_values(building.stiffness)
+        assert np.all(k > 0)
+        # Non-increasing with height above the first story (the fit's constraint and, for the
+        # 3-story's direct solve, what it finds); the first story is the softest.
+        assert np.all(np.diff(k[1:]) <= 0), (name, k)
+        assert k[0] < k[1], (name, k)
+
+
+def test_fit_recovers_a_profile_of_its_own_family():
+    # A 10-story whose stiffness follows the parametrisation: a soft first story, log-linear above.
+    masses = np.full(10, 5.0e5)
+    k_true = np.concatenate([[1.0e8], 4.0e8 * np.exp(-0.6 * np.linspace(0, 1, 9))])
+    f_true = np.sqrt(scipy.linalg.eigh(chain_matrix(k_true), np.diag(masses), eigvals_only=True)) / (2 * np.pi)
+    k_fit, residual = fit_story_stiffness(masses, f_true[:3])
+    assert residual < 1e-9
+    np.testing.assert_allclose(k_fit, k_true, rtol=1e-6)
+    again, residual_again = fit_story_stiffness(masses, f_true[:3])
+    np.testing.assert_array_equal(again, k_fit)  # deterministic
+    assert residual_again == residual
+
+
+def test_fit_keeps_stiffness_non_increasing_above_the_first_story():
+    # Frequencies of a building stiffening with height: only a rising profile fits them exactly,
+    # so the bounded fit has to settle for a non-increasing one and report a non-zero residual.
+    masses = np.full(8, 5.0e5)
+    k_rising = 2.0e8 * np.exp(1.5 * np.linspace(0, 1, 8))
+    f_true = np.sqrt(scipy.linalg.eigh(chain_matrix(k_rising), np.diag(masses), eigvals_only=True)) / (2 * np.pi)
+    k_fit, residual = fit_story_stiffness(masses, f_true[:3])
+    assert np.all(np.diff(k_fit[1:]) <= 1e-9 * k_fit[1])
+    f_fit = np.sqrt(scipy.linalg.eigh(chain_matrix(k_fit), np.diag(masses), eigvals_only=True)) / (2 * np.pi)
+    assert residual == pytest.approx(np.max(np.abs(f_fit[:3] / f_true[:3] - 1)), abs=1e-15)
+    assert residual > 1e-3
+
+
+def test_fit_direct_and_uniform_cases():
+    # n == m: every frequency of a 2-story matched; m == 1: a uniform stiffness.
+    masses = [2.0e5, 1.0e5]
+    k_true = [3.0e7, 1.0e7]
+    f_true = np.sqrt(scipy.linalg.eigh(chain_matrix(k_true), np.diag(masses), eigvals_only=True)) / (2 * np.pi)
+    k_fit, residual = fit_story_stiffness(masses, f_true)
+    assert residual < 1e-7
+    f_fit = np.sqrt(scipy.linalg.eigh(chain_matrix(k_fit), np.diag(masses), eigvals_only=True)) / (2 * np.pi)
+    np.testing.assert_allclose(f_fit, f_true, rtol=1e-7)
+    assert residual == pytest.approx(np.max(np.abs(f_fit / f_true - 1)), abs=1e-15)
+    k_uniform, residual = fit_story_stiffness([1.0e5] * 4, [1.5])
+    assert residual < 1e-10
+    np.testing.assert_allclose(k_uniform, k_uniform[0], rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "masses, targets, match",
+    [
+        ([1e5, 1e5], [1.0, 2.0, 3.0], "3 targets"),
+        ([1e5, 1e5, 1e5], [2.0, 1.0], "strictly increasing"),
+        ([1e5, -1e5], [1.0], "floor_masses"),
+    ],
+)
+def test_fit_refuses_impossible_requests(masses, targets, match):
+    with pytest.raises(ValueError, match=match):
+        fit_story_stiffness(masses, targets)
+
+
+def test_rayleigh_coefficients_solve_the_two_mode_equations():
+    wi, wj, zeta = 6.0, 19.0, 0.02
+    a0, a1 = rayleigh_coefficients(wi, wj, zeta)
+    # zeta(w) = a0 / (2 w) + a1 w / 2 at both frequencies, solved here as a linear system.
+    want = np.linalg.solve([[1 / (2 * wi), wi / 2], [1 / (2 * wj), wj / 2]], [zeta, zeta])
+    np.testing.assert_allclose([a0, a1], want, rtol=1e-12)
+    with pytest.raises(ValueError, match="omega_j.*-1.0"):
+        rayleigh_coefficients(1.0, -1.0, 0.02)
+
+
+@pytest.mark.parametrize("name", sorted(PUBLISHED))
+def test_rayleigh_damping_is_two_percent_in_modes_1_and_2(name):
+    building = benchmark_building(name)
+    omega, modes = eigen(building)
+    modal = modes.T @ building.damping @ modes
+    # Classical damping: the undamped modes diagonalise C.
+    assert np.max(np.abs(modal - np.diag(np.diag(modal)))) < 1e-9 * np.max(np.abs(modal))
+    zeta = np.diag(modal) / (2 * omega)
+    np.testing.assert_allclose(zeta[:2], 0.02, rtol=1e-10)
+    assert np.all(zeta[2:] > 0.02)  # Rayleigh damps the higher modes more
+    np.testing.assert_allclose(building.damping_ratios, zeta, rtol=1e-10)
+    # Same C as shear_building's own Rayleigh option.
+    reference = shear_building(np.diag(building.mass), story_values(building.stiffness), damping_ratio=0.02)
+    np.testing.assert_allclose(building.damping, reference.damping, rtol=1e-9, atol=1e-9 * np.abs(reference.damping).max())
+
+
+def test_eight_story_frequency_and_damping_match_the_published_values():
+    m, k, c = 345.6e3, 3.444e8, 2.937e6
+    building = benchmark_building("eight_story")
+    np.testing.assert_array_equal(building.mass, np.eye(8) * m)
+    np.testing.assert_allclose(building.stiffness, chain_matrix([k] * 8), rtol=1e-15)
+    np.testing.assert_allclose(building.damping, chain_matrix([c] * 8), rtol=1e-15)
+    # Closed form of a uniform fixed-free chain: w1 = 2 sqrt(k/m) sin(pi / (2 (2n + 1))); with
+    # C = (c/k) K, zeta1 = (c/k) w1 / 2. They give f1 = 0.92714 Hz (+0.015 % from 0.927) and
+    # zeta1 = 2.484 % (-0.64 % from 2.5 %).
+    w1 = 2 * math.sqrt(k / m) * math.sin(math.pi / (2 * (2 * 8 + 1)))
+    f1, zeta1 = w1 / (2 * math.pi), (c / k) * w1 / 2
+    assert building.natural_frequencies_hz[0] == pytest.approx(f1, rel=1e-12)
+    assert building.damping_ratios[0] == pytest.approx(zeta1, rel=1e-12)
+    assert f1 == pytest.approx(0.927, rel=0.01)
+    assert zeta1 == pytest.approx(0.025, rel=0.01)
+    np.testing.assert_array_equal(building.devices, devices_matrix(8, [1, 1, 1, 0, 0, 0, 0, 0]))
+    np.testing.assert_array_equal(building.story_heights, 3.0)
+
+
+def test_presets_story_heights_weight_and_force_caps():
+    assert BENCHMARK_BUILDINGS == ("ohtori_3story", "ohtori_9story", "ohtori_20story", "eight_story")
+    np.testing.assert_array_equal(benchmark_building("ohtori_3story").story_heights, [3.96] * 3)
+    for name, n in (("ohtori_9story", 9), ("ohtori_20story", 20)):
+        building = benchmark_building(name)
+        np.testing.assert_array_equal(building.story_heights, [5.49] + [3.96] * (n - 1))
+        assert building.weight == pytest.approx(9.80665 * sum(PUBLISHED[name][1]), rel=1e-14)
+        np.testing.assert_array_equal(building.force_caps, 1.0e6)
+    custom = benchmark_building("ohtori_3story", devices_per_story=[0, 2, 0], force_cap=[1e5, 2e5])
+    assert custom.n_devices == 2
+    np.testing.assert_array_equal(custom.force_caps, [1e5, 2e5])
+    with pytest.raises(ValueError, match=r"building.force_caps.*3"):
+        benchmark_building("ohtori_3story", force_cap=[1e5, 2e5])
+    with pytest.raises(ValueError, match="building.name.*'ohtori_5story'"):
+        benchmark_building("ohtori_5story")
+
+
+# --------------------------------------------------------------------------------------
+# Devices
+# --------------------------------------------------------------------------------------
+
+
+def test_devices_apply_equal_and_opposite_forces():
+    d = devices_matrix(4, [1, 0, 2, 1])
+    want = np.array(
+        [
+            [1, 0, 0, 0],
+            [0, -1, -1, 0],
+            [0, 1, 1, -1],
+            [0, 0, 0, 1],
+        ],
+        dtype=float,
+    )
+    np.testing.assert_array_equal(d, want)
+    # Devices above the first story push two floors equally and oppositely: no net floor force.
+    np.testing.assert_array_equal(d[:, 1:].sum(axis=0), 0.0)
+
+
+def test_twenty_story_devices_layout_and_strokes():
+    building = benchmark_building("ohtori_20story")
+    d = building.devices
+    assert building.n_devices == 25 and d.shape == (20, 25)
+    story_of_device = np.argmax(d == 1.0, axis=0)  # the floor each device pushes up (story index)
+    counts = np.bincount(story_of_device, minlength=20)
+    np.testing.assert_array_equal(counts, [4, 2, 2] + [1] * 17)
+    u = np.random.default_rng(0).normal(size=20)
+    lower = np.where(story_of_device > 0, u[story_of_device - 1], 0.0)
+    np.testing.assert_allclose(d.T @ u, u[story_of_device] - lower, rtol=1e-15)
+    # Drift matrix: d_1 = u_1, d_i = u_i - u_{i-1}.
+    np.testing.assert_allclose(building.interstory_drift_matrix() @ u, np.diff(u, prepend=0.0), rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "n, counts, match",
+    [
+        (3, [1, 1], r"one count per story \(3\), got 2"),
+        (3, [1, -1, 1], r"story 2 .* -1"),
+        (3, [1, 1.5, 1], r"story 2 .* 1.5"),
+        (0, [], "building.n_floors"),
+    ],
+)
+def test_devices_matrix_refuses_bad_counts(n, counts, match):
+    with pytest.raises(ValueError, match=match):
+        devices_matrix(n, counts)
+
+
+# --------------------------------------------------------------------------------------
+# State space
+# --------------------------------------------------------------------------------------
+
+
+def two_story():
+    m1, m2, k1, k2, c1, c2 = 2.0e5, 1.5e5, 4.0e7, 3.0e7, 1.0e5, 8.0e4
+    building = Building(
+        mass=np.diag([m1, m2]),
+        stiffness=[[k1 + k2, -k2], [-k2, k2]],
+        damping=[[c1 + c2, -c2], [-c2, c2]],
+        influence=[1.0, 1.0],
+        devices=devices_matrix(2, [1, 1]),
+        force_caps=[1e5, 1e5],
+        story_heights=[3.0, 3.0],
+        name="two_story",
+    )
+    return building, (m1, m2, k1, k2, c1, c2)
+
+
+def test_state_space_matches_hand_built_two_story():
+    building, (m1, m2, k1, k2, c1, c2) = two_story()
+    a, b, e = building.state_space()
+    # Rows of M u'' = -K u - C u' + D f - M r ag, written out by hand.
+    want_a = np.array(
+        [
+            [0, 0, 1, 0],
+            [0, 0, 0, 1],
+            [-(k1 + k2) / m1, k2 / m1, -(c1 + c2) / m1, c2 / m1],
+            [k2 / m2, -k2 / m2, c2 / m2, -c2 / m2],
+        ]
+    )
+    want_b = np.array([[0, 0], [0, 0], [1 / m1, -1 / m1], [0, 1 / m2]])
+    np.testing.assert_allclose(a, want_a, rtol=1e-14)
+    np.testing.assert_allclose(b, want_b, rtol=1e-14)
+    np.testing.assert_array_equal(e, [0, 0, -1, -1])
+
+
+@pytest.mark.parametrize("device", [0, 1])
+def test_device_force_step_matches_modal_solution_and_lsim(device):
+    building = benchmark_building("ohtori_3story")
+    force = 5.0e5  # N, held from t = 0
+    t = np.linspace(0.0, 4.0, 2001)
+    # Modal closed form: each mode is a damped oscillator under a constant modal force.
+    omega, modes = eigen(building)
+    zeta = np.diag(modes.T @ building.damping @ modes) / (2 * omega)
+    modal_force = modes.T @ building.devices[:, device] * force
+    wd = omega * np.sqrt(1 - zeta**2)
+    tt = t[:, None]
+    q = modal_force / omega**2 * (
+        1 - np.exp(-zeta * omega * tt) * (np.cos(wd * tt) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * tt))
+    )
+    u_modal = q @ modes.T
+    a, b, _ = building.state_space()
+    n = building.n_floors
+    system = scipy.signal.StateSpace(a, b[:, [device]], np.hstack([np.eye(n), np.zeros((n, n))]), np.zeros((n, 1)))
+    _, u_lsim, _ = scipy.signal.lsim(system, np.full(t.size, force), t)
+    scale = np.abs(u_modal).max()
+    assert np.abs(u_lsim - u_modal).max() < 1e-8 * scale
+    # The static limit is K^-1 D f.
+    static = np.linalg.solve(building.stiffness, building.devices[:, device] * force)
+    np.testing.assert_allclose(modes @ (modal_force / omega**2), static, rtol=1e-10, atol=1e-12 * np.abs(static).max())
+    # ... and the state space's equilibrium, x = -A^-1 B f, has the same displacements.
+    np.testing.assert_allclose(-np.linalg.solve(a, b[:, device] * force)[:n], static, rtol=1e-9, atol=1e-12 * np.abs(static).max())
+
+
+def test_structure_shares_the_matrices_and_discretises():
+    building = benchmark_building("ohtori_9story")
+    structure = building.structure()
+    np.testing.assert_array_equal(structure.mass, building.mass)
+    np.testing.assert_array_equal(structure.stiffness, building.stiffness)
+    np.testing.assert_array_equal(structure.damping, building.damping)
+    np.testing.assert_array_equal(structure.actuator, building.devices[:, 0])
+    assert structure.monitored == 8
+    a, b, e = building.state_space()
+    a_s, b_f, b_g = structure.continuous_state_space()
+    np.testing.assert_allclose(a_s, a, rtol=1e-12, atol=1e-12 * np.abs(a).max())
+    np.testing.assert_allclose(b_f, b[:, 0], rtol=1e-12)
+    np.testing.assert_array_equal(b_g, e)
+    assert discretise(structure, 0.01).phi.shape == (18, 18)
+    tilted = Building(**{**vars(building), "influence": np.full(9, 0.5)})
+    with pytest.raises(ValueError, match="building.influence"):
+        tilted.structure()
+
+
+def test_state_space_model_frequencies_from_eigenvalues():
+    building = benchmark_building("ohtori_3story")
+    a, b, e = building.state_space()
+    model = StateSpaceModel(A=a, B=b, E=e, C=np.eye(6), D=np.zeros((6, 3)))
+    # For classical damping |lambda| of each complex pair is the undamped frequency.
+    omega, _ = eigen(building)
+    np.testing.assert_allclose(model.natural_frequencies_hz, omega / (2 * np.pi), rtol=1e-9)
+    with pytest.raises(ValueError, match=r"state_space.D: expected shape \(6, 3\)"):
+        StateSpaceModel(A=a, B=b, E=e, C=np.eye(6), D=np.zeros((6, 2)))
+
+
+def test_state_space_model_from_file(tmp_path):
+    a, b, e = benchmark_building("ohtori_3story").state_space()
+    arrays = {"A": a, "B": b, "E": e, "C": np.eye(6)[:3], "D": np.zeros((3, 3))}
+    np.savez(tmp_path / "model.npz", **arrays)
+    scipy.io.savemat(tmp_path / "model.mat", arrays)
+    for path in (tmp_path / "model.npz", tmp_path / "model.mat"):
+        model = StateSpaceModel.from_file(path)
+        np.testing.assert_array_equal(model.A, a)
+        np.testing.assert_array_equal(model.B, b)
+    np.savez(tmp_path / "short.npz", **{k: v for k, v in arrays.items() if k != "E"})
+    with pytest.raises(ValueError, match=r"short.npz: missing key 'E'"):
+        StateSpaceModel.from_file(tmp_path / "short.npz")
+    np.savez(tmp_path / "bad.npz", **{**arrays, "B": b[:4]})
+    with pytest.raises(ValueError, match=r"bad.npz: state_space.B: expected shape \(6, p\), got \(4, 3\)"):
+        StateSpaceModel.from_file(tmp_path / "bad.npz")
+
+
+# --------------------------------------------------------------------------------------
+# Users' own matrices
+# --------------------------------------------------------------------------------------
+
+
+def write_all_formats(tmp_path, m, k, c):
+    np.savez(tmp_path / "building.npz", M=m, K=k, C=c)
+    scipy.io.savemat(tmp_path / "building.mat", {"M": m, "K": k, "C": c})
+    texts = []
+    for key, value in (("M", m), ("K", k), ("C", c)):
+        np.savetxt(tmp_path / f"{key}.txt", value, fmt="%.18e")
+        texts.append(tmp_path / f"{key}.txt")
+    np.savetxt(tmp_path / "K.csv", k, fmt="%.18e", delimiter=",")
+    return tmp_path / "building.npz", tmp_path / "building.mat", texts
+
+
+def test_building_from_matrices_round_trips(tmp_path):
+    original = benchmark_building("ohtori_3story")
+    npz, mat, texts = write_all_formats(tmp_path, original.mass, original.stiffness, original.damping)
+    csv_texts = [texts[0], tmp_path / "K.csv", texts[2]]
+    arrays = {"M": original.mass, "K": original.stiffness, "C": original.damping}
+    for source in (npz, str(mat), texts, csv_texts, arrays):
+        building = building_from_matrices(
+            source, devices_per_story=[1, 1, 1], story_heights=[3.96] * 3, name="mine"
+        )
+        np.testing.assert_array_equal(building.mass, original.mass)
+        np.testing.assert_array_equal(building.stiffness, original.stiffness)
+        np.testing.assert_array_equal(building.damping, original.damping)
+        np.testing.assert_array_equal(building.devices, original.devices)
+        np.testing.assert_array_equal(building.influence, 1.0)
+        np.testing.assert_allclose(building.natural_frequencies_hz, original.natural_frequencies_hz, rtol=1e-14)
+    explicit = building_from_matrices(
+        npz, devices=np.array([[1.0], [0.0], [0.0]]), influence=[1, 1, 1], force_caps=[2e5], story_heights=[3, 3, 3]
+    )
+    assert explicit.n_devices == 1 and explicit.force_caps.tolist() == [2e5]
+
+
+def test_building_from_matrices_names_file_key_and_value(tmp_path):
+    good = benchmark_building("ohtori_3story")
+    m, k, c = good.mass, good.stiffness, good.damping
+    options = dict(devices_per_story=[1, 1, 1], story_heights=[3.96] * 3)
+
+    np.savez(tmp_path / "no_c.npz", M=m, K=k)
+    with pytest.raises(ValueError, match=r"no_c.npz: missing key 'C'"):
+        building_from_matrices(tmp_path / "no_c.npz", **options)
+    scipy.io.savemat(tmp_path / "no_k.mat", {"M": m, "C": c})
+    with pytest.raises(ValueError, match=r"no_k.mat: missing key 'K'"):
+        building_from_matrices(tmp_path / "no_k.mat", **options)
+
+    np.savez(tmp_path / "shape.npz", M=m, K=k[:2, :2], C=c)
+    with pytest.raises(ValueError, match=r"shape.npz\['K'\] \(building.stiffness\): expected shape \(3, 3\), got \(2, 2\)"):
+        building_from_matrices(tmp_path / "shape.npz", **options)
+
+    skew = m.copy()
+    skew[0, 1] = 5.0e4
+    np.savez(tmp_path / "skew.npz", M=skew, K=k, C=c)
+    with pytest.raises(ValueError, match=r"skew.npz\['M'\] \(building.mass\): must be symmetric, got .*50000\."):
+        building_from_matrices(tmp_path / "skew.npz", **options)
+
+    negative = m.copy()
+    negative[1, 1] = -9.57e5
+    _, _, texts = write_all_formats(tmp_path, negative, k, c)
+    with pytest.raises(ValueError, match=r"M.txt \(M\) \(building.mass\): must be positive definite, got diagonal .*-957000"):
+        building_from_matrices(texts, **options)
+
+    (tmp_path / "junk.txt").write_text("1 2\nthree 4\n")
+    with pytest.raises(ValueError, match=r"junk.txt: cannot read a numeric matrix"):
+        building_from_matrices([tmp_path / "junk.txt"] * 3, **options)
+
+    with pytest.raises(ValueError, match="exactly one of devices and devices_per_story"):
+        building_from_matrices({"M": m, "K": k, "C": c}, story_heights=[3.96] * 3)
+    with pytest.raises(ValueError, match=r"building.story_heights: expected shape \(3,\)"):
+        building_from_matrices({"M": m, "K": k, "C": c}, devices_per_story=[1, 1, 1], story_heights=[3.96] * 2)
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"force_caps": [1e5, -1.0]}, r"building.force_caps: must be positive, got \[ 1.e\+05 -1.e\+00\]"),
+        ({"devices": np.zeros((2, 1))}, r"building.devices: columns \[0\] are all zero"),
+        ({"devices": np.ones((3, 1))}, r"building.devices: expected shape \(2, n_devices\)"),
+        ({"influence": [1.0, np.nan]}, r"building.influence: must be finite"),
+        ({"story_heights": [3.0, 0.0]}, r"building.story_heights: must be positive"),
+        ({"damping": -np.eye(2)}, r"building.damping: must be positive semi-definite"),
+    ],
+)
+def test_building_validation_names_field_and_value(change, match):
+    building, _ = two_story()
+    fields = {**vars(building), **change}
+    if "devices" in change:
+        fields["force_caps"] = np.full(np.shape(change["devices"])[1], 1e5)
+    with pytest.raises(ValueError, match=match):
+        Building(**fields)
+
+
+def test_building_arrays_are_read_only():
+    building = benchmark_building("eight_story")
+    with pytest.raises(ValueError):
+        building.stiffness[0, 0] = 0.0
+    with pytest.raises(ValueError):
+        building.devices[0, 0] = 0.0
