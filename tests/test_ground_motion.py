@@ -544,3 +544,95 @@ def test_load_motion_dispatch(tmp_path):
         load_motion(missing)
     with pytest.raises(FileNotFoundError, match="defaultt"):
         load_motion("defaultt")
+
+
+# --------------------------------------------------------------------------------------
+# Multi-column channel files, intensity factors
+# --------------------------------------------------------------------------------------
+
+from jaxrl_delay.physics.ground_motion import scale  # noqa: E402
+
+# FDZ-style file: '%' comment lines, two channel columns (no time column), cm/s^2
+CHANNELS = np.array([[0.0, 0.0], [-10.5, -20.4], [30.0, 19.6], [-40.2, 5.0], [12.0, -50.0]])
+
+
+def _channel_file(tmp_path: Path) -> Path:
+    text = "%Test event. First column FN, second FP.\n%Acc. in cm/sec^2 and dt=0.005 sec.\n"
+    text += "".join(f"{fn:.2E}\t\t{fp:.2E}\n" for fn, fp in CHANNELS)
+    return _write(tmp_path, text, "fdz_like.txt")
+
+
+@pytest.mark.parametrize("column", [0, 1])
+def test_read_text_channel_column(tmp_path, column):
+    p = _channel_file(tmp_path)
+    gm = read_text(p, dt=0.005, units="cm/s2", column=column)
+    assert gm.dt == 0.005 and gm.n_samples == 5
+    np.testing.assert_allclose(gm.acceleration, CHANNELS[:, column] * 0.01, rtol=1e-12)  # cm/s^2 -> m/s^2
+    assert gm.name == f"fdz_like [column {column}]"
+    assert read_text(p, dt=0.005, units="cm/s2", column=column, name="n").name == "n"
+    # load_motion passes column through, and the intensity factor after reading
+    lm = load_motion(str(p), dt=0.005, units="cm/s2", column=column, factor=1.5)
+    np.testing.assert_allclose(lm.acceleration, CHANNELS[:, column] * 0.015, rtol=1e-12)
+    assert lm.name == f"fdz_like [column {column}] x1.5"
+
+
+def test_read_text_channel_column_errors(tmp_path):
+    p = _channel_file(tmp_path)
+    with pytest.raises(RecordFormatError) as exc:
+        read_text(p, dt=0.005, units="cm/s2", column=2)
+    msg = str(exc.value)
+    assert str(p) in msg and "line 3" in msg and "column=2" in msg and "2 column(s)" in msg
+    for bad in (-1, 1.0, True, "0"):
+        with pytest.raises(ValueError, match=rf"column={bad!r}") as exc:
+            read_text(p, dt=0.005, column=bad)
+        assert str(p) in str(exc.value)
+    with pytest.raises(RecordFormatError, match="needs dt") as exc:
+        read_text(p, column=0)
+    assert str(p) in str(exc.value)
+    # a channel file read without column is still taken as (time, acceleration): time decreases
+    with pytest.raises(RecordFormatError, match="time column"):
+        read_text(p, units="cm/s2")
+
+
+def test_read_text_percent_comments_without_column(tmp_path):
+    p = _write(tmp_path, "% acceleration in g\n0.1\n# another comment\n-0.2\n", "pc.txt")
+    np.testing.assert_allclose(read_text(p, dt=0.01, units="g").acceleration, np.array([0.1, -0.2]) * STANDARD_GRAVITY)
+
+
+def test_read_text_channel_column_any_width(tmp_path):
+    p = _write(tmp_path, "% three channels\n1 2 3\n4 5 6\n", "three.txt")
+    np.testing.assert_array_equal(read_text(p, dt=0.01, column=2).acceleration, [3.0, 6.0])
+    with pytest.raises(RecordFormatError, match="3 columns"):
+        read_text(p, dt=0.01)  # without column the 1-or-2 column rule still holds
+
+
+def test_scale_by_intensity_factor():
+    gm = GroundMotion(dt=0.01, acceleration=[0.5, -2.0, 1.0], name="kobe")
+    half = scale(gm, 0.5)
+    assert half.pga == 0.5 * gm.pga
+    np.testing.assert_array_equal(half.acceleration, [0.25, -1.0, 0.5])
+    assert half.dt == gm.dt and half.name == "kobe x0.5"
+    assert scale(gm, 1.0).name == "kobe x1" and scale(gm, 1.5).pga == pytest.approx(3.0)
+    for bad in (0.0, -0.5, float("nan"), float("inf"), "big"):
+        with pytest.raises(ValueError, match="factor") as exc:
+            scale(gm, bad)
+        assert repr(bad) in str(exc.value)
+    assert load_motion("default", factor=0.5).pga == pytest.approx(0.5 * default_motion().pga)
+    assert load_motion("default").name == default_motion().name  # no factor: name unchanged
+
+
+# file -> PGA of column 0 (fault-normal) and column 1 (fault-parallel) [cm/s^2], from shared/data/README.md
+FDZ_RECORDS = {
+    "FDZ_kobe_JMA_FN_FP.txt": (825.0, 619.0),
+    "FDZ_northridge_sylmar_FN_FP.txt": (858.0, 593.0),
+}
+
+
+@pytest.mark.parametrize("fname", sorted(FDZ_RECORDS))
+def test_real_fdz_records(fname):
+    path = _record(fname)
+    for column, pga_cm in enumerate(FDZ_RECORDS[fname]):
+        gm = read_text(path, dt=0.005, units="cm/s2", column=column)
+        assert gm.n_samples == 6000 and gm.dt == 0.005
+        assert gm.duration == pytest.approx(29.995)
+        assert gm.pga == pytest.approx(pga_cm * 0.01, rel=1e-12)  # m/s^2

@@ -6,7 +6,8 @@ unless a name says Hz.
 Recorded motions
 ----------------
 :func:`read_at2` reads PEER NGA ``.AT2`` files (NGA-West1/West2 layout, 4 header lines),
-:func:`read_text` reads plain one- or two-column text files. Both return a
+:func:`read_text` reads plain one- or two-column text files, or one channel of a
+multi-column file (``column=``). Both return a
 :class:`GroundMotion` whose acceleration is in m/s^2 (records in g are converted with
 :data:`STANDARD_GRAVITY`). Malformed files raise :class:`RecordFormatError`, whose message
 names the file, the field or line, and the offending value.
@@ -99,6 +100,7 @@ __all__ = [
     "read_text",
     "resample",
     "scale_to_pga",
+    "scale",
     "fit_length",
     "SyntheticMotionSpec",
     "synthetic_acceleration",
@@ -384,35 +386,71 @@ def read_at2(path) -> GroundMotion:
     return GroundMotion(dt=dt, acceleration=values * factor, name=name)
 
 
-def read_text(path, dt: float | None = None, units: str = "m/s2", name: str | None = None) -> GroundMotion:
+def read_text(
+    path,
+    dt: float | None = None,
+    units: str = "m/s2",
+    name: str | None = None,
+    column: int | None = None,
+) -> GroundMotion:
     """Read a plain-text acceleration history.
 
-    Formats: one column (acceleration; ``dt`` [s] required) or two columns (time [s],
-    acceleration). Values are separated by whitespace or commas; blank lines and lines
-    starting with ``#`` are ignored. In the two-column form ``dt`` is taken from the time
-    column, which must be increasing and uniform to 1e-6 relative; its origin is dropped
-    (the first row becomes ``t = 0``). If ``dt`` is also passed it must agree with the time
-    column to 1e-6 relative.
+    Formats, when ``column`` is not given: one column (acceleration; ``dt`` [s] required) or
+    two columns (time [s], acceleration). In the two-column form ``dt`` is taken from the
+    time column, which must be increasing and uniform to 1e-6 relative; its origin is
+    dropped (the first row becomes ``t = 0``). If ``dt`` is also passed it must agree with
+    the time column to 1e-6 relative.
+
+    With ``column=j`` every column is a channel (there is no time column, so ``dt`` [s] is
+    required) and channel ``j`` (0-based) is read; the file may have any number of columns.
+    This is the layout of e.g. the FDZ Kobe/Northridge files (fault-normal, fault-parallel).
+
+    Values are separated by whitespace or commas; blank lines and lines starting with ``#``
+    or ``%`` are comments.
 
     Args:
         path: file path.
-        dt: sample interval [s] (needed for one-column files).
+        dt: sample interval [s] (needed for one-column files and with ``column``).
         units: units of the acceleration column, one of ``"m/s2"``, ``"g"``
             (x :data:`STANDARD_GRAVITY`) or ``"cm/s2"``.
-        name: motion name; defaults to the file stem.
+        name: motion name; defaults to the file stem, with ``" [column j]"`` appended when
+            ``column`` is given.
+        column: 0-based channel to read from a multi-column file, or ``None``.
 
     Raises:
         RecordFormatError: empty file / no data, inconsistent column count, more than two
-            columns, non-numeric or non-finite value (line named), missing ``dt`` for one
-            column, non-uniform or non-increasing time column (row named).
-        ValueError: unknown ``units`` or invalid ``dt`` argument.
+            columns (without ``column``), ``column`` beyond the file's columns, non-numeric
+            or non-finite value (line named), missing ``dt`` for one column or with
+            ``column``, non-uniform or non-increasing time column (row named).
+        ValueError: unknown ``units``, invalid ``dt`` or ``column`` argument.
     """
     unit_key = str(units).strip().lower()
     if unit_key not in _UNIT_FACTORS:
         raise ValueError(f"read_text: units must be one of {sorted(_UNIT_FACTORS)}, got units={units!r}")
     dt_arg = _dt_argument(dt)
+    if column is not None:
+        if isinstance(column, bool) or not isinstance(column, (int, np.integer)) or column < 0:
+            raise ValueError(
+                f"read_text({os.fspath(path)}): column must be an integer >= 0 (0-based), got column={column!r}"
+            )
+        column = int(column)
     p, lines = _read_lines(path)
-    table, linenos = _text_table(p, lines)
+    table, linenos = _text_table(p, lines, channels_only=column is not None)
+    if column is not None:
+        if column >= table.shape[1]:
+            raise RecordFormatError(
+                f"{p}: line {linenos[0]}: column={column} is out of range, the file has "
+                f"{table.shape[1]} column(s) (0..{table.shape[1] - 1})"
+            )
+        if dt is None:
+            raise RecordFormatError(
+                f"{p}: column={column} reads a channel (no time column) and needs dt [s]; got dt=None"
+            )
+        return GroundMotion(
+            dt=dt_arg,
+            acceleration=table[:, column] * _UNIT_FACTORS[unit_key],
+            name=f"{Path(p).stem} [column {column}]" if name is None else name,
+        )
     if table.shape[1] == 1:
         if dt is None:
             raise RecordFormatError(f"{p}: one-column file needs dt [s]; got dt=None")
@@ -432,12 +470,16 @@ def _dt_argument(dt):
     return None if dt is None else _positive_float(dt, "read_text: dt [s]")
 
 
-def _text_table(p, lines):
-    """The numeric (rows, 1 or 2) table of a text record and each row's line number."""
+def _text_table(p, lines, channels_only: bool = False):
+    """The numeric (rows, columns) table of a text record and each row's line number.
+
+    Without ``channels_only`` the table must have 1 or 2 columns (acceleration, or time and
+    acceleration); with it, any number of channel columns is accepted.
+    """
     data_lines, linenos = [], []
     for i, line in enumerate(lines, start=1):
         s = line.strip()
-        if not s or s.startswith("#"):
+        if not s or s.startswith(("#", "%")):
             continue
         data_lines.append(s.replace(",", " "))
         linenos.append(i)
@@ -451,7 +493,7 @@ def _text_table(p, lines):
         raise RecordFormatError(
             f"{p}: line {linenos[j]}: {int(counts[j])} column(s), but line {linenos[0]} has {ncol}"
         )
-    if ncol not in (1, 2):
+    if ncol not in (1, 2) and not channels_only:
         raise RecordFormatError(
             f"{p}: line {linenos[0]}: {ncol} columns; expected 1 (acceleration) or 2 (time, acceleration)"
         )
@@ -540,6 +582,17 @@ def scale_to_pga(gm: GroundMotion, pga: float) -> GroundMotion:
     if current == 0.0:
         raise ValueError(f"scale_to_pga: motion {gm.name!r} is identically zero (pga=0), cannot scale")
     return GroundMotion(dt=gm.dt, acceleration=gm.acceleration * (target / current), name=gm.name)
+
+
+def scale(gm: GroundMotion, factor: float) -> GroundMotion:
+    """``gm`` times an intensity ``factor`` (finite, > 0), e.g. 0.5, 1.0, 1.5 times the record.
+
+    The benchmark runs each record at several such multiples of its recorded intensity
+    (rather than at a target PGA, see :func:`scale_to_pga`). The result is named
+    ``"<name> x<factor>"``, e.g. ``"kobe x0.5"``, so the intensity travels with the motion.
+    """
+    f = _positive_float(factor, "scale: factor")
+    return GroundMotion(dt=gm.dt, acceleration=gm.acceleration * f, name=f"{gm.name} x{f:g}")
 
 
 def fit_length(gm: GroundMotion, n_samples: int) -> GroundMotion:
@@ -748,16 +801,25 @@ def default_motion() -> GroundMotion:
     return synthetic_motion(seed=1992, spec=SyntheticMotionSpec(), name=DEFAULT_MOTION_NAME)
 
 
-def load_motion(source: str, **kw) -> GroundMotion:
-    """Load a motion by name or path.
+def load_motion(source: str, factor: float | None = None, **kw) -> GroundMotion:
+    """Load a motion by name or path, optionally times an intensity ``factor``.
 
-    * ``"default"`` -> :func:`default_motion` (no keyword arguments);
-    * a path ending in ``.AT2`` (any case) -> :func:`read_at2`;
-    * any other existing file -> :func:`read_text` with ``**kw`` (``dt``, ``units``, ``name``).
+    * ``"default"`` -> :func:`default_motion` (no reader keyword arguments);
+    * a path ending in ``.AT2`` (any case) -> :func:`read_at2` (no reader keyword arguments);
+    * any other existing file -> :func:`read_text` with ``**kw`` (``dt``, ``units``, ``name``,
+      ``column``).
+
+    ``factor`` is not a reader option: it applies to every source, as :func:`scale` after
+    reading (``None`` leaves the motion, and its name, as read).
 
     Raises:
         FileNotFoundError: ``source`` is not ``"default"`` and no such file exists.
     """
+    motion = _read_source(source, **kw)
+    return motion if factor is None else scale(motion, factor)
+
+
+def _read_source(source: str, **kw) -> GroundMotion:
     if isinstance(source, str) and source.strip() == "default":
         if kw:
             raise TypeError(f"load_motion('default') takes no keyword arguments, got {sorted(kw)}")

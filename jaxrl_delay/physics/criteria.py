@@ -1,0 +1,372 @@
+"""Evaluation criteria of the nonlinear-building benchmark, for a linear model.
+
+Reference: S. Ohtori, R. E. Christenson, B. F. Spencer Jr. & S. J. Dyke (2004), Benchmark
+control problems for seismically excited nonlinear buildings. J. Eng. Mech. 130(4), 366-385.
+
+Every structural criterion is the controlled response divided by the uncontrolled response of
+the same building to the same record at the same intensity; here the uncontrolled response is
+this project's own simulation (not the benchmark's published one). Units are SI: displacement
+[m], velocity [m/s], acceleration [m/s^2], force [N], mass [kg], story height [m].
+
+Notation, for floors ``i = 1..n`` and devices ``j = 1..n_dev``:
+
+* ``u_i(t)`` floor displacement relative to the ground, ``u_0 = 0``; ``d_i = u_i - u_{i-1}``
+  the interstory drift of story ``i``, ``h_i`` its height;
+* ``xa_i''(t)`` absolute floor acceleration; ``m_i`` floor mass; base shear
+  ``V(t) = sum_i m_i xa_i''(t)``; building weight ``W = g sum_i m_i`` (``g`` =
+  :data:`~jaxrl_delay.physics.ground_motion.STANDARD_GRAVITY`);
+* ``f_j(t)`` device force, ``y_j(t)`` device stroke (relative displacement across it),
+  ``y_j'(t)`` its rate; ``P_j(t) = |f_j(t) y_j'(t)|``;
+* peak ``max_t |q(t)|``; the normed value ``||q|| = sqrt((1/t_f) int_0^{t_f} q(t)^2 dt)``;
+* superscript ``unc``: the uncontrolled response. ``x_max`` = ``max_{t,i} |u_i^unc(t)|`` and
+  ``x'_max`` = ``max_{t,i} |u_i'^unc(t)|`` (both relative to the ground).
+
+=====  =========================================================================
+J1     ``max_{t,i} |d_i|/h_i``  /  the same, uncontrolled   (peak drift ratio)
+J2     ``max_{t,i} |xa_i''|``  /  uncontrolled               (peak floor acceleration)
+J3     ``max_t |V|``  /  uncontrolled                        (peak base shear)
+J4     ``max_i ||d_i/h_i||``  /  uncontrolled                (normed drift ratio)
+J5     ``max_i ||xa_i''||``  /  uncontrolled                 (normed floor acceleration)
+J6     ``||V||``  /  uncontrolled                            (normed base shear)
+J11    ``max_{t,j} |f_j| / W``                               (peak control force)
+J12    ``max_{t,j} |y_j| / x_max``                           (peak device stroke)
+J13    ``max_t sum_j P_j / (x'_max W)``                      (peak control power)
+J14    ``sum_j (1/t_f) int_0^{t_f} P_j dt / (x'_max W)``     (total control power)
+J15    number of control devices
+J16    number of sensors
+=====  =========================================================================
+
+Discretisation: histories are samples ``q_k = q(k dt)``, ``k = 0..T-1`` with ``T >= 2``, so
+``t_f = (T-1) dt``. Time integrals use the trapezoid rule on those samples::
+
+    int_0^{t_f} q dt ~= dt * (q_0/2 + q_1 + ... + q_{T-2} + q_{T-1}/2)
+
+and peaks are taken over the samples only (no inter-sample interpolation).
+
+Power: the benchmark defines ``P_j`` as the power the device requires. For the active
+(actuator) devices of this project that is read as the device's absolute mechanical power
+``|f_j y_j'|``, which counts power delivered to and drawn from the structure alike.
+
+Not computed: J7-J10 (ductility, dissipated energy, plastic connections, normed ductility)
+concern plastic hinges and have no meaning for the linear model used here.
+
+Consequences of the definitions: J1-J6 of the uncontrolled building scored against itself are
+exactly 1.0 (numerator and denominator come from the same function on the same data), and
+J11, J13, J14 are 0 whenever all device forces are zero. J12 is 0 for a building with no
+devices; an idle device on a moving building still has a stroke, so J12 is not 0 there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+
+import numpy as np
+
+from .ground_motion import STANDARD_GRAVITY
+
+__all__ = ["Criterion", "CRITERIA", "BuildingResponse", "criteria", "criteria_table"]
+
+
+class Criterion(typing.NamedTuple):
+    name: str
+    description: str
+
+
+CRITERIA: tuple[Criterion, ...] = (
+    Criterion("J1", "peak interstory drift ratio / uncontrolled"),
+    Criterion("J2", "peak absolute floor acceleration / uncontrolled"),
+    Criterion("J3", "peak base shear / uncontrolled"),
+    Criterion("J4", "normed (RMS) interstory drift ratio / uncontrolled"),
+    Criterion("J5", "normed (RMS) absolute floor acceleration / uncontrolled"),
+    Criterion("J6", "normed (RMS) base shear / uncontrolled"),
+    Criterion("J11", "peak control force / building weight"),
+    Criterion("J12", "peak device stroke / uncontrolled peak floor displacement"),
+    Criterion("J13", "peak total control power / (uncontrolled peak floor velocity x weight)"),
+    Criterion("J14", "time-averaged total control power / (uncontrolled peak floor velocity x weight)"),
+    Criterion("J15", "number of control devices"),
+    Criterion("J16", "number of sensors"),
+)
+
+_COUNTS = ("J15", "J16")
+
+
+# --------------------------------------------------------------------------------------
+# Response histories
+# --------------------------------------------------------------------------------------
+
+_FLOOR_FIELDS = ("displacement", "velocity", "absolute_acceleration")
+_DEVICE_FIELDS = ("device_force", "device_stroke", "device_velocity")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BuildingResponse:
+    """Response histories at uniform samples ``t_k = k dt``, ``k = 0..T-1`` (``T >= 2``).
+
+    Attributes:
+        displacement: (T, n) floor displacements relative to the ground [m].
+        velocity: (T, n) floor velocities relative to the ground [m/s].
+        absolute_acceleration: (T, n) absolute floor accelerations [m/s^2].
+        device_force: (T, n_dev) control force of each device [N]; an uncontrolled building
+            has zero forces, or ``n_dev = 0`` (arrays of shape (T, 0)).
+        device_stroke: (T, n_dev) relative displacement across each device [m].
+        device_velocity: (T, n_dev) rate of the stroke [m/s].
+        dt: sample interval [s], finite and > 0.
+
+    Arrays are stored as read-only float64 copies.
+    """
+
+    displacement: np.ndarray
+    velocity: np.ndarray
+    absolute_acceleration: np.ndarray
+    device_force: np.ndarray
+    device_stroke: np.ndarray
+    device_velocity: np.ndarray
+    dt: float
+
+    def __post_init__(self) -> None:
+        dt = _finite_positive(self.dt, "BuildingResponse.dt [s]")
+        object.__setattr__(self, "dt", dt)
+        for field in _FLOOR_FIELDS + _DEVICE_FIELDS:
+            object.__setattr__(self, field, _history(getattr(self, field), field))
+        _same_shape(self, _FLOOR_FIELDS)
+        _same_shape(self, _DEVICE_FIELDS)
+        n_samples = self.displacement.shape[0]
+        if self.device_force.shape[0] != n_samples:
+            raise ValueError(
+                f"BuildingResponse.device_force has {self.device_force.shape[0]} samples but "
+                f"displacement has {n_samples}"
+            )
+        if n_samples < 2:
+            raise ValueError(f"BuildingResponse.displacement needs at least 2 samples, got {n_samples}")
+        if self.displacement.shape[1] < 1:
+            raise ValueError("BuildingResponse.displacement needs at least 1 floor, got shape "
+                             f"{self.displacement.shape}")
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.displacement.shape[0])
+
+    @property
+    def n_floors(self) -> int:
+        return int(self.displacement.shape[1])
+
+    @property
+    def n_devices(self) -> int:
+        return int(self.device_force.shape[1])
+
+
+def _finite_positive(value, what: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise ValueError(f"{what} must be finite and > 0, got {value!r}")
+    return v
+
+
+def _history(value, field: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"BuildingResponse.{field} must be numeric, got {type(value).__name__}: {exc}") from None
+    if arr.ndim != 2:
+        raise ValueError(f"BuildingResponse.{field} must be 2-D (samples, columns), got shape {arr.shape}")
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        k, i = (int(x) for x in bad[0])
+        raise ValueError(f"BuildingResponse.{field} must be finite, got {field}[{k}, {i}]={float(arr[k, i])!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _same_shape(response: BuildingResponse, fields: tuple[str, ...]) -> None:
+    first = getattr(response, fields[0]).shape
+    for field in fields[1:]:
+        shape = getattr(response, field).shape
+        if shape != first:
+            raise ValueError(f"BuildingResponse.{field} has shape {shape} but {fields[0]} has shape {first}")
+
+
+# --------------------------------------------------------------------------------------
+# Response quantities (shared by numerator and denominator, so J of a response against
+# itself is exactly 1.0)
+# --------------------------------------------------------------------------------------
+
+
+def _peak(q: np.ndarray) -> float:
+    """``max |q|`` over all samples and columns; 0 for an empty array (no devices)."""
+    return float(np.max(np.abs(q))) if q.size else 0.0
+
+
+def _time_average(q: np.ndarray, dt: float) -> np.ndarray:
+    """``(1/t_f) int_0^{t_f} q dt`` per column by the trapezoid rule, ``t_f = (T-1) dt``."""
+    integral = dt * (0.5 * q[0] + q[1:-1].sum(axis=0) + 0.5 * q[-1])
+    return integral / ((q.shape[0] - 1) * dt)
+
+
+def _normed(q: np.ndarray, dt: float) -> np.ndarray:
+    """``||q|| = sqrt((1/t_f) int q^2 dt)`` per column."""
+    return np.sqrt(_time_average(q**2, dt))
+
+
+def _drift_ratio(r: BuildingResponse, story_heights: np.ndarray) -> np.ndarray:
+    drift = np.diff(r.displacement, axis=1, prepend=0.0)  # story 1 drifts against the ground
+    return drift / story_heights
+
+
+def _base_shear(r: BuildingResponse, floor_masses: np.ndarray) -> np.ndarray:
+    return r.absolute_acceleration @ floor_masses
+
+
+def _structural_measures(r: BuildingResponse, floor_masses, story_heights) -> dict[str, float]:
+    """The quantities J1-J6 divide, for one response."""
+    drift_ratio = _drift_ratio(r, story_heights)
+    shear = _base_shear(r, floor_masses)
+    return {
+        "J1": _peak(drift_ratio),
+        "J2": _peak(r.absolute_acceleration),
+        "J3": _peak(shear),
+        "J4": float(np.max(_normed(drift_ratio, r.dt))),
+        "J5": float(np.max(_normed(r.absolute_acceleration, r.dt))),
+        "J6": float(_normed(shear, r.dt)),
+    }
+
+
+# --------------------------------------------------------------------------------------
+# Criteria
+# --------------------------------------------------------------------------------------
+
+
+def _per_floor(value, what: str, n_floors: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (n_floors,):
+        raise ValueError(f"criteria: {what} must have shape ({n_floors},), one per floor, got shape {arr.shape}")
+    bad = np.nonzero(~(np.isfinite(arr) & (arr > 0.0)))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"criteria: {what} must be finite and > 0, got {what}[{i}]={float(arr[i])!r}")
+    return arr
+
+
+def _nonzero(value: float, what: str) -> float:
+    if value == 0.0:
+        raise ValueError(f"criteria: the uncontrolled response's {what} is zero, so it cannot "
+                         "normalise; is the uncontrolled response all zeros?")
+    return value
+
+
+def criteria(
+    controlled: BuildingResponse,
+    uncontrolled: BuildingResponse,
+    floor_masses,
+    story_heights,
+    n_sensors: int,
+) -> dict[str, float | int]:
+    """The benchmark criteria J1-J6 and J11-J16 (see the module docstring for definitions).
+
+    Args:
+        controlled: response of the controlled building.
+        uncontrolled: response of the same building to the same record and intensity with no
+            control; it sets every normaliser.
+        floor_masses: (n,) floor masses [kg], floor 1 first.
+        story_heights: (n,) story heights [m], story 1 (ground to floor 1) first.
+        n_sensors: number of sensors the controller uses (J16).
+
+    Returns:
+        ``{"J1": ..., ..., "J6": ..., "J11": ..., "J14": ...}`` as floats, and ``"J15"``
+        (number of devices of ``controlled``) and ``"J16"`` as ints, in :data:`CRITERIA` order.
+
+    Raises:
+        ValueError: the two responses differ in floors, samples or dt; masses or heights are
+            misshapen or not positive; ``n_sensors`` is not a non-negative integer; or an
+            uncontrolled normaliser is zero.
+    """
+    for label, r in (("controlled", controlled), ("uncontrolled", uncontrolled)):
+        if not isinstance(r, BuildingResponse):
+            raise TypeError(f"criteria: {label} must be a BuildingResponse, got {type(r).__name__}")
+    for what, c, u in (
+        ("floors", controlled.n_floors, uncontrolled.n_floors),
+        ("samples", controlled.n_samples, uncontrolled.n_samples),
+        ("dt [s]", controlled.dt, uncontrolled.dt),
+    ):
+        if c != u:
+            raise ValueError(f"criteria: controlled has {what}={c!r} but uncontrolled has {what}={u!r}; "
+                             "both must be the same record at the same sampling")
+    if isinstance(n_sensors, bool) or not isinstance(n_sensors, (int, np.integer)) or n_sensors < 0:
+        raise ValueError(f"criteria: n_sensors must be an integer >= 0, got n_sensors={n_sensors!r}")
+    masses = _per_floor(floor_masses, "floor_masses", controlled.n_floors)
+    heights = _per_floor(story_heights, "story_heights", controlled.n_floors)
+
+    measured = _structural_measures(controlled, masses, heights)
+    reference = _structural_measures(uncontrolled, masses, heights)
+    result: dict[str, float | int] = {
+        name: measured[name] / _nonzero(reference[name], f"denominator of {name} ({_description(name)})")
+        for name in measured
+    }
+
+    weight = STANDARD_GRAVITY * float(masses.sum())
+    peak_displacement = _nonzero(_peak(uncontrolled.displacement), "peak floor displacement (J12)")
+    peak_velocity = _nonzero(_peak(uncontrolled.velocity), "peak floor velocity (J13, J14)")
+    power = np.abs(controlled.device_force * controlled.device_velocity).sum(axis=1)  # (T,), sum over devices
+    result["J11"] = _peak(controlled.device_force) / weight
+    result["J12"] = _peak(controlled.device_stroke) / peak_displacement
+    result["J13"] = float(np.max(power)) / (peak_velocity * weight)
+    result["J14"] = float(_time_average(power, controlled.dt)) / (peak_velocity * weight)
+    result["J15"] = controlled.n_devices
+    result["J16"] = int(n_sensors)
+    return result
+
+
+def _description(name: str) -> str:
+    return dict(CRITERIA)[name]
+
+
+# --------------------------------------------------------------------------------------
+# Table
+# --------------------------------------------------------------------------------------
+
+
+def _column_label(record, intensity) -> str:
+    if isinstance(intensity, (int, float, np.integer, np.floating)) and not isinstance(intensity, bool):
+        return f"{record} x{float(intensity):g}"
+    return f"{record} {intensity}"
+
+
+def _cell(name: str, value) -> str:
+    return f"{int(value)}" if name in _COUNTS else f"{float(value):#.3g}"
+
+
+def criteria_table(rows: dict) -> list[str]:
+    """Markdown table lines, laid out as the benchmark's: one row per criterion (in
+    :data:`CRITERIA` order), one column per (record, intensity) in the order given, and a last
+    column with the maximum over all of them.
+
+    Args:
+        rows: ``{(record, intensity): criteria_dict}``, each dict as returned by
+            :func:`criteria`. A numeric intensity is labelled ``"<record> x<intensity>"``.
+
+    Values have 3 significant digits; J15 and J16 are integers.
+    """
+    if not rows:
+        raise ValueError("criteria_table: rows is empty")
+    names = [c.name for c in CRITERIA]
+    labels = []
+    for key, values in rows.items():
+        if not (isinstance(key, tuple) and len(key) == 2):
+            raise ValueError(f"criteria_table: keys must be (record, intensity) pairs, got {key!r}")
+        missing = [n for n in names if n not in values]
+        if missing:
+            raise ValueError(f"criteria_table: column {key!r} lacks {missing}")
+        labels.append(_column_label(*key))
+    lines = [
+        "| criterion | " + " | ".join(labels) + " | max over records |",
+        "|---|" + "---:|" * (len(labels) + 1),
+    ]
+    for name in names:
+        values = [column[name] for column in rows.values()]
+        cells = [_cell(name, v) for v in values] + [_cell(name, max(values))]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
