@@ -283,6 +283,9 @@ class DiscreteModel:
     ``x[k+1] = phi x[k] + gamma_f f[k] + gamma_g0 ag[k] + gamma_g1 ag[k+1]``, with f held over
     the step and ag linear between samples (``interpolation="linear"``, then
     gamma_g1 != 0) or held (``"hold"``, gamma_g1 = 0).
+
+    Shapes: phi (n_x, n_x); gamma_g0 and gamma_g1 (n_x,). gamma_f is (n_x,) from
+    :func:`discretise` (one actuator) and (n_x, n_inputs) from :func:`discretise_state_space`.
     """
 
     dt: float
@@ -293,8 +296,15 @@ class DiscreteModel:
     interpolation: str
 
 
-def discretise(structure: Structure, dt: float, interpolation: str = "linear") -> DiscreteModel:
-    """Discretise ``structure`` exactly over steps of ``dt`` seconds.
+def discretise_state_space(
+    a: np.ndarray, b: np.ndarray, e: np.ndarray, dt: float, interpolation: str = "linear"
+) -> DiscreteModel:
+    """Discretise ``x' = a x + b f + e ag`` exactly over steps of ``dt`` seconds.
+
+    ``a`` (n_x, n_x), ``b`` (n_x, n_inputs) for the held inputs f (e.g. device forces [N]),
+    ``e`` (n_x,) for the ground acceleration ag [m/s^2], linear between samples
+    (``interpolation="linear"``) or held (``"hold"``). The returned ``gamma_f`` is
+    (n_x, n_inputs).
 
     The augmented-matrix exponential gives, in one call, the state transition Phi = e^{A dt},
     the zero-order-hold input matrix G0 = int_0^dt e^{A s} ds B and the first-order-hold
@@ -306,20 +316,44 @@ def discretise(structure: Structure, dt: float, interpolation: str = "linear") -
         raise ValueError(f"dt: must be positive and finite, got {dt!r}")
     if interpolation not in ("linear", "hold"):
         raise ValueError(f"interpolation: must be 'linear' or 'hold', got {interpolation!r}")
-    a, b_f, b_g = structure.continuous_state_space()
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    e = np.asarray(e, dtype=np.float64)
     n = a.shape[0]
-    b = np.stack([b_f, b_g], axis=1)  # (n, 2)
-    m = b.shape[1]
+    if a.shape != (n, n):
+        raise ValueError(f"a: expected a square matrix, got shape {a.shape}")
+    if b.ndim != 2 or b.shape[0] != n:
+        raise ValueError(f"b: expected shape ({n}, n_inputs), got {b.shape}")
+    if e.shape != (n,):
+        raise ValueError(f"e: expected shape ({n},), got {e.shape}")
+    for label, value in (("a", a), ("b", b), ("e", e)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{label}: must be finite, got {value.tolist()}")
+    # The ground column goes last so that one actuator gives the (n, 2) input block that the
+    # single-actuator discretisation has always used, keeping its results bit for bit.
+    inputs = np.concatenate([b, e[:, None]], axis=1)
+    m = inputs.shape[1]
     big = np.zeros((n + 2 * m, n + 2 * m))
     big[:n, :n] = a * dt
-    big[:n, n : n + m] = b * dt
+    big[:n, n : n + m] = inputs * dt
     big[n : n + m, n + m :] = np.eye(m)
-    e = scipy.linalg.expm(big)
-    phi = e[:n, :n]
-    g0 = e[:n, n : n + m]
-    g1 = e[:n, n + m :]
+    exp_big = scipy.linalg.expm(big)
+    phi = exp_big[:n, :n]
+    g0 = exp_big[:n, n : n + m]
+    g1 = exp_big[:n, n + m :]
+    ground = m - 1
     if interpolation == "linear":
-        gamma_g0, gamma_g1 = g0[:, 1] - g1[:, 1], g1[:, 1]
+        gamma_g0, gamma_g1 = g0[:, ground] - g1[:, ground], g1[:, ground]
     else:
-        gamma_g0, gamma_g1 = g0[:, 1], np.zeros(n)
-    return DiscreteModel(dt, phi, g0[:, 0], gamma_g0, gamma_g1, interpolation)
+        gamma_g0, gamma_g1 = g0[:, ground], np.zeros(n)
+    return DiscreteModel(dt, phi, g0[:, :ground], gamma_g0, gamma_g1, interpolation)
+
+
+def discretise(structure: Structure, dt: float, interpolation: str = "linear") -> DiscreteModel:
+    """Discretise ``structure`` exactly over steps of ``dt`` seconds.
+
+    See :func:`discretise_state_space`; the one actuator's ``gamma_f`` is returned as (2n,).
+    """
+    a, b_f, b_g = structure.continuous_state_space()
+    model = discretise_state_space(a, b_f[:, None], b_g, dt, interpolation)
+    return dataclasses.replace(model, gamma_f=model.gamma_f[:, 0])
