@@ -35,12 +35,15 @@ hydra:
                        side), dqn, nstep, delay_shifted, filtered, delay_aware (observes the commands in
                        flight), delay_predicted (the Smith predictor's state), safe (abstains where it
                        cannot help), delay_curve. Continuous actions: td3, sac, sac_augmented
-                       (observes the actions in flight), bpql (its critic on the delay-free state)
+                       (observes the actions in flight), bpql (its critic on the delay-free state),
+                       td3_predicted, sac_predicted (the Smith predictor's state), td3_safe,
+                       sac_safe (abstain where they cannot help)
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
         grid           the vmapped axes: grid.seeds, grid.delays
         experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
-                       delay_curve_held_out, classic_control; with -m, a whole study:
+                       delay_curve_held_out, continuous_curve, continuous_curve_held_out (TD3 and
+                       SAC on a continuous force), classic_control; with -m, a whole study:
                        classic_control_cartpole, classic_control_acrobot, pendulum_delay (one job
                        per learner)
       Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
