@@ -264,7 +264,7 @@ def test_bad_delay_and_measurement_name_the_field():
 def test_benchmark_analysis_writes_the_criteria_it_computes(tmp_path, monkeypatch):
     """The analysis on a tiny case: its markdown tables and CSV carry what criteria() gives for
     runs made here."""
-    from jaxrl_delay.analysis import benchmark_lqg as bench
+    from jaxrl_delay.run import benchmark_lqg as bench
 
     building = two_story()
     motion = sines(300)
@@ -307,7 +307,7 @@ def test_benchmark_analysis_writes_the_criteria_it_computes(tmp_path, monkeypatc
 
 
 def test_benchmark_analysis_names_an_absent_records_folder(tmp_path):
-    from jaxrl_delay.analysis import benchmark_lqg as bench
+    from jaxrl_delay.run import benchmark_lqg as bench
 
     missing = tmp_path / "no_records"
     with pytest.raises(SystemExit, match=str(missing)):

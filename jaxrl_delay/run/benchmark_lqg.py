@@ -1,6 +1,6 @@
 """The LQG sample controller's evaluation criteria on the benchmark buildings.
 
-    python -m jaxrl_delay.analysis.benchmark_lqg OUT_DIR [--records DIR]
+    python -m jaxrl_delay.run.benchmark_lqg OUT_DIR [--records DIR]
 
 For each building of :func:`benchmark_cases` and each record and intensity of :data:`RECORDS`
 (read from ``--records``, default :func:`jaxrl_delay.run.config.records_dir`), simulates the
@@ -34,7 +34,7 @@ from ..physics.building_response import Sensors, n_sensors, simulate_building
 from ..physics.buildings import Building, benchmark_building
 from ..physics.criteria import CRITERIA, criteria, criteria_table
 from ..physics.ground_motion import GroundMotion, read_at2, read_text, scale
-from ..run.config import records_dir
+from .config import records_dir
 
 CONTROL_DT = 0.01  # s
 DELAYS_S = (0.01, 0.02, 0.05)
@@ -194,7 +194,7 @@ def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion])
     lines = [
         "# The LQG sample controller on the benchmark buildings",
         "",
-        "Written by `python -m jaxrl_delay.analysis.benchmark_lqg`. Criteria of Ohtori et al. (2004) "
+        "Written by `python -m jaxrl_delay.run.benchmark_lqg`. Criteria of Ohtori et al. (2004) "
         "(`jaxrl_delay.physics.criteria`), each structural criterion normalised by this project's own "
         "uncontrolled simulation of the same record and intensity; J7-J10 (plastic hinges) do not apply "
         "to the linear models. The buildings are the lumped linear shear models of "
