@@ -1,0 +1,492 @@
+"""A multi-device building under delayed, optionally lagged actuation, as pure JAX functions.
+
+gymnax-style, like :mod:`jaxrl_delay.envs.structural`: a :class:`BuildingEnv` holds only static
+facts (shapes, which observation blocks exist); everything physical lives in a
+:class:`BuildingEnvParams` pytree, so runs with different delays, ground motions, caps or reward
+weights are one vmapped program.
+
+Plant (SI units): a :class:`~jaxrl_delay.physics.buildings.Building`,
+``M u'' + C u' + K u = -M r ag + D f`` with floor displacements u [m] relative to the ground,
+ground acceleration ag [m/s^2] and device forces f [N] (n_devices of them), in the state
+x = [u, u'] (2n,). With ``actuator_lag_s = tau`` [s] each device is a first-order actuator,
+``f' = (f_cmd - f) / tau``, whose force is appended to the state: x = [u, u', f].
+
+One environment step is one control step of ``control_dt`` seconds:
+
+1. the action a in [-1, 1]^n_devices commands ``f_cmd = clip(a, -1, 1) * caps`` [N];
+2. the command enters the delay line (:mod:`jaxrl_delay.envs.delay`); the command that acts over
+   this step is the one issued ``delay`` steps ago (zero before any has arrived);
+3. the building advances exactly (matrix exponential of the continuous system, the lag's states
+   included) with that command held over the step and the ground acceleration linear between
+   the record samples inside the step;
+4. the sensors are read and the reward computed at the end of the step. Without a lag the force
+   in the readings is the one that acted during the step (its left limit, as in
+   :mod:`~jaxrl_delay.envs.structural`); with a lag the force is a state and continuous.
+
+Observation (in this order): the sensors, each divided by its peak in the uncontrolled response
+to the run's ground motion (so they are O(1)), then, with ``observe_pending``, the commands in
+flight (d_max_steps x n_devices, soonest first, each over its device's cap, zero beyond the
+delay). The sensors are either the absolute accelerations [m/s^2] of ``accelerometer_floors``
+and the drifts [m] of ``drift_stories`` or, with ``full_state``, the state x (u [m], u' [m/s], and
+with a lag the actuator forces over their caps); ``observe_ground`` appends the ground
+acceleration [m/s^2]. ``noise_rms`` adds white Gaussian noise of that RMS to each normalised
+sensor reading, i.e. noise relative to the sensor's uncontrolled peak, drawn from the step's key.
+
+Reward of a step::
+
+    w_drift (1 - max_i |d_i / h_i| / q_drift) + w_acc (1 - max_j |a_j| / q_acc)
+        - force_penalty * sum_k |f_k| / cap_k
+
+with d_i the story drifts, h_i the story heights, a_j the absolute floor accelerations (every
+story and floor, not only the sensed ones), q_drift and q_acc the peaks of those two maxima over
+the uncontrolled response (so each term is 1 uncontrolled at its peak instant, near 1 when calm),
+and f the force acting on the building (the applied one). Episodes end only by the time limit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from ..physics.building_response import control_step_model, substeps_for
+from ..physics.buildings import Building
+from ..physics.ground_motion import GroundMotion
+from ..physics.simulation import recurse
+from . import delay as delay_line
+from .structural import ground_windows
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildingEnvConfig:
+    """Host-side settings of the building env (see the module docstring for what they mean).
+
+    control_dt [s]: the control interval. episode_steps: control steps per episode (the record is
+    zero-padded, free vibration, or trimmed). d_max_steps: the longest delay the program holds
+    (static). actuator_lag_s: None (forces follow their commands at once) or the first-order lag's
+    time constant tau [s]. accelerometer_floors: 0-based floors with absolute accelerometers
+    (None: every floor). drift_stories: 0-based stories with drift sensors (story 0 joins the
+    ground to floor 0). observe_ground: append the ground acceleration. full_state: observe the
+    state x instead of the accelerometers and drift sensors (then leave those two unset).
+    noise_rms [-]: measurement noise relative to each sensor's uncontrolled peak (0: none).
+    reward_weights: (w_drift, w_acc) of the normalised peak drift ratio and peak absolute
+    acceleration terms. force_penalty: reward lost per unit of sum_k |f_k| / cap_k.
+    observe_pending: append the commands in flight.
+    """
+
+    control_dt: float = 0.01
+    episode_steps: int = 2000
+    d_max_steps: int = 100
+    actuator_lag_s: float | None = None
+    accelerometer_floors: tuple[int, ...] | None = None
+    drift_stories: tuple[int, ...] = ()
+    observe_ground: bool = True
+    full_state: bool = False
+    noise_rms: float = 0.0
+    reward_weights: tuple[float, float] = (1.0, 1.0)
+    force_penalty: float = 0.0
+    observe_pending: bool = False
+
+    def __post_init__(self):
+        def bad(field, value, why):
+            raise ValueError(f"env.{field}: {why}, got {value!r}")
+
+        def finite_number(value) -> bool:
+            return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+                and math.isfinite(float(value))
+
+        if not (finite_number(self.control_dt) and self.control_dt > 0):
+            bad("control_dt", self.control_dt, "must be a positive number of seconds")
+        for field, least in (("episode_steps", 1), ("d_max_steps", 0)):
+            value = getattr(self, field)
+            if not _is_whole(value) or value < least:
+                bad(field, value, f"must be a whole number >= {least}")
+        if self.actuator_lag_s is not None and not (finite_number(self.actuator_lag_s) and self.actuator_lag_s > 0):
+            bad("actuator_lag_s", self.actuator_lag_s, "must be None or a positive time constant [s]")
+        if self.accelerometer_floors is not None:
+            object.__setattr__(self, "accelerometer_floors",
+                               _indices("accelerometer_floors", self.accelerometer_floors))
+        object.__setattr__(self, "drift_stories", _indices("drift_stories", self.drift_stories))
+        for field in ("observe_ground", "full_state", "observe_pending"):
+            if not isinstance(getattr(self, field), (bool, np.bool_)):
+                bad(field, getattr(self, field), "must be True or False")
+            object.__setattr__(self, field, bool(getattr(self, field)))
+        if self.full_state and (self.accelerometer_floors or self.drift_stories):
+            raise ValueError(
+                f"env.full_state: observes the state instead of the sensors, so leave "
+                f"env.accelerometer_floors and env.drift_stories unset; got full_state=True with "
+                f"accelerometer_floors={self.accelerometer_floors!r}, drift_stories={self.drift_stories!r}"
+            )
+        if not self.full_state and self.accelerometer_floors == () and not self.drift_stories \
+                and not self.observe_ground:
+            bad("accelerometer_floors", self.accelerometer_floors,
+                "the observation would hold no sensor (no accelerometer, drift sensor, ground or state)")
+        if not (finite_number(self.noise_rms) and self.noise_rms >= 0):
+            bad("noise_rms", self.noise_rms, "must be a number >= 0 (relative to each sensor's peak)")
+        weights = tuple(self.reward_weights) if isinstance(self.reward_weights, (tuple, list)) else None
+        if weights is None or len(weights) != 2 or not all(finite_number(w) for w in weights):
+            bad("reward_weights", self.reward_weights, "needs 2 finite weights (drift ratio, absolute acceleration)")
+        object.__setattr__(self, "reward_weights", tuple(float(w) for w in weights))
+        if not (finite_number(self.force_penalty) and self.force_penalty >= 0):
+            bad("force_penalty", self.force_penalty, "must be a number >= 0 (it is a penalty)")
+
+    def delay_steps(self, delay_s: float) -> int:
+        """A delay [s] as whole control steps, refusing one that is not a whole number of steps,
+        not shorter than the episode or longer than ``d_max_steps``."""
+        delay_s = float(delay_s)
+        if not math.isfinite(delay_s) or delay_s < 0:
+            raise ValueError(f"delay: must be non-negative and finite, got {delay_s!r} s")
+        steps = delay_s / self.control_dt
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError(f"delay: {delay_s!r} s is not a whole number of control steps of {self.control_dt} s")
+        steps = int(round(steps))
+        if steps >= self.episode_steps:
+            raise ValueError(f"delay: {delay_s!r} s ({steps} steps) is not shorter than the episode "
+                             f"({self.episode_steps} steps)")
+        if steps > self.d_max_steps:
+            raise ValueError(f"delay: {delay_s!r} s ({steps} steps) exceeds env.d_max_steps = {self.d_max_steps}")
+        return steps
+
+
+def _is_whole(value) -> bool:
+    # True is an int to Python, but as a count it is a bug, not a 1.
+    if isinstance(value, bool):
+        return False
+    try:
+        return int(value) == value
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
+def _indices(field: str, value) -> tuple[int, ...]:
+    try:
+        values = tuple(value)
+    except TypeError:
+        raise ValueError(f"env.{field}: must be a list of 0-based indices, got {value!r}") from None
+    if not all(_is_whole(i) and i >= 0 for i in values):
+        raise ValueError(f"env.{field}: must be non-negative whole 0-based indices, got {value!r}")
+    values = tuple(int(i) for i in values)
+    if len(set(values)) != len(values):
+        raise ValueError(f"env.{field}: indices must not repeat, got {value!r}")
+    return values
+
+
+@struct.dataclass
+class BuildingEnvParams:
+    """Everything physical about one run, as arrays (a pytree; vmappable over runs).
+
+    Over one control step ``x' = phi x + gamma_f f + gamma_g @ ground_windows[t]``, f the command
+    acting over the step [N] (with a lag, the actuators' target) and ``ground_windows[t]`` the
+    record samples [m/s^2] inside step t, both ends included. Readings are ``M_x x + M_f f``
+    (plus ``sensor_g ag`` for the sensors); without a lag f is the held force, with a lag the
+    force is in x and the ``_f`` matrices are zero and unused.
+    """
+
+    phi: jnp.ndarray  # (n_x, n_x)
+    gamma_f: jnp.ndarray  # (n_x, n_devices) per N
+    gamma_g: jnp.ndarray  # (n_x, S+1) per m/s^2
+    ground_windows: jnp.ndarray  # (T, S+1) m/s^2
+    acceleration_x: jnp.ndarray  # (n, n_x): absolute floor accelerations [m/s^2] from x
+    acceleration_f: jnp.ndarray  # (n, n_devices) from the held force (per N)
+    drift_u: jnp.ndarray  # (n, n): story drifts [m] from the floor displacements
+    sensor_x: jnp.ndarray  # (n_sensors, n_x)
+    sensor_f: jnp.ndarray  # (n_sensors, n_devices)
+    sensor_g: jnp.ndarray  # (n_sensors,) per m/s^2 of ground acceleration
+    sensor_scale: jnp.ndarray  # (n_sensors,) each sensor's uncontrolled peak, its unit
+    force_caps: jnp.ndarray  # (n_devices,) N
+    delay: jnp.ndarray  # int32, control steps
+    story_heights: jnp.ndarray  # (n,) m
+    peak_drift_ratio: jnp.ndarray  # uncontrolled peak over time of max_i |d_i / h_i| [-]
+    peak_acceleration: jnp.ndarray  # uncontrolled peak over time of max_j |a_j| [m/s^2]
+    reward_weights: jnp.ndarray  # (2,) drift ratio, absolute acceleration
+    force_penalty: jnp.ndarray  # per unit of sum_k |f_k| / cap_k
+    noise_rms: jnp.ndarray  # relative to sensor_scale
+
+
+@struct.dataclass
+class BuildingEnvState:
+    x: jnp.ndarray  # (n_x,) [u, u'] and, with a lag, the actuator forces [N]
+    force_applied: jnp.ndarray  # (n_devices,) N acting on the building at the end of the last step
+    line: delay_line.DelayLine  # commands [N], (d_max + 1, n_devices)
+    t: jnp.ndarray  # int32 control step
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildingEnv:
+    """Static facts of the building env: shapes and which observation blocks exist (hashable)."""
+
+    n_floors: int
+    n_devices: int
+    episode_steps: int
+    d_max_steps: int
+    n_sensors: int
+    lagged: bool = False
+    noisy: bool = False
+    observe_pending: bool = False
+
+    @property
+    def action_dim(self) -> int:
+        """One action entry per device (a continuous env; :func:`jaxrl_delay.envs.contract.action_dim_of`)."""
+        return self.n_devices
+
+    @property
+    def n_state(self) -> int:
+        return 2 * self.n_floors + (self.n_devices if self.lagged else 0)
+
+    @property
+    def observation_size(self) -> int:
+        return self.n_sensors + (self.d_max_steps * self.n_devices if self.observe_pending else 0)
+
+    @property
+    def delay_free_size(self) -> int:
+        """The leading observation entries that hold the sensors, before the commands in flight
+        (:class:`jaxrl_delay.envs.contract.HasDelayFreeState`)."""
+        return self.n_sensors
+
+    def delay_of(self, params: BuildingEnvParams):
+        """The run's delay [control steps] (traced)."""
+        return params.delay
+
+    def reset(self, key, params: BuildingEnvParams):
+        dtype = params.phi.dtype
+        state = BuildingEnvState(
+            x=jnp.zeros((self.n_state,), dtype),
+            force_applied=jnp.zeros((self.n_devices,), dtype),
+            line=delay_line.full(self.d_max_steps, jnp.zeros((self.n_devices,), dtype)),
+            t=jnp.zeros((), jnp.int32),
+        )
+        return self.observation(key, state, params), state
+
+    def _ground_now(self, state: BuildingEnvState, params: BuildingEnvParams):
+        # The sample at the start of step t; after the last step, the last window's far end.
+        t = jnp.minimum(state.t, self.episode_steps - 1)
+        row = params.ground_windows[t]
+        return jnp.where(state.t < self.episode_steps, row[0], row[-1])
+
+    def observation(self, key, state: BuildingEnvState, params: BuildingEnvParams):
+        """The observation of ``state`` (what :meth:`step` returns with it), noise from ``key``."""
+        return self._observe(key, state.x, state.force_applied, self._ground_now(state, params), state.line, params)
+
+    def _readings(self, matrix_x, matrix_f, x, force):
+        out = _matvec(matrix_x, x)
+        return out if self.lagged else out + _matvec(matrix_f, force)
+
+    def _observe(self, key, x, force, ground, line, params: BuildingEnvParams):
+        sensors = (self._readings(params.sensor_x, params.sensor_f, x, force) + params.sensor_g * ground) \
+            / params.sensor_scale
+        if self.noisy:
+            sensors = sensors + params.noise_rms * jax.random.normal(key, sensors.shape, sensors.dtype)
+        if not self.observe_pending:
+            return sensors
+        pending = delay_line.pending(line, params.delay) / params.force_caps  # (d_max, n_devices)
+        return jnp.concatenate([sensors, pending.reshape(-1)])
+
+    def commanded_force(self, action, params: BuildingEnvParams):
+        """``clip(action, -1, 1) * caps`` [N] for an action of shape ``(n_devices,)``."""
+        action = jnp.asarray(action)
+        if action.shape != (self.action_dim,):
+            raise ValueError(f"action: the building env takes a float array of shape ({self.action_dim},) in "
+                             f"[-1, 1], one entry per device, got shape {action.shape} ({action.dtype})")
+        return jnp.clip(action.astype(params.force_caps.dtype), -1.0, 1.0) * params.force_caps
+
+    def step(self, key, state: BuildingEnvState, action, params: BuildingEnvParams):
+        """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
+        commanded = self.commanded_force(action, params)
+        line = delay_line.push(state.line, commanded)
+        arrived = delay_line.read(line, params.delay)
+        window = params.ground_windows[jnp.minimum(state.t, self.episode_steps - 1)]
+        x = _matvec(params.phi, state.x) + _matvec(params.gamma_f, arrived) + _matvec(params.gamma_g, window)
+        n = self.n_floors
+        applied = x[2 * n:] if self.lagged else arrived
+        acceleration = self._readings(params.acceleration_x, params.acceleration_f, x, applied)
+        drift = _matvec(params.drift_u, x[:n])
+        worst_drift_ratio = jnp.max(jnp.abs(drift) / params.story_heights)
+        worst_acceleration = jnp.max(jnp.abs(acceleration))
+        closeness = 1.0 - jnp.stack([worst_drift_ratio / params.peak_drift_ratio,
+                                     worst_acceleration / params.peak_acceleration])
+        usage = jnp.sum(jnp.abs(applied) / params.force_caps)
+        reward = jnp.sum(params.reward_weights * closeness) - params.force_penalty * usage
+        new_state = BuildingEnvState(x=x, force_applied=applied, line=line, t=state.t + 1)
+        info = {
+            "displacement": x[:n],
+            "velocity": x[n:2 * n],
+            "absolute_acceleration": acceleration,
+            "drift": drift,
+            "force_applied": applied,
+            "force_commanded": commanded,
+            "ground_acceleration": window[-1],
+        }
+        obs = self._observe(key, x, applied, window[-1], line, params)
+        truncated = new_state.t >= self.episode_steps
+        return obs, new_state, reward, jnp.zeros((), bool), truncated, info
+
+    def step_metrics(self, info, params: BuildingEnvParams) -> dict:
+        """Per-step magnitudes whose episode maxima the trainer logs
+        (:class:`jaxrl_delay.envs.contract.HasStepMetrics`): the worst story drift ratio [-], the
+        worst absolute floor acceleration [m/s^2] and the largest device force [N]."""
+        return {
+            "drift_ratio": jnp.max(jnp.abs(info["drift"]) / params.story_heights),
+            "absolute_acceleration": jnp.max(jnp.abs(info["absolute_acceleration"])),
+            "force": jnp.max(jnp.abs(info["force_applied"])),
+        }
+
+
+_COLUMN_SUM_MAX = 8
+
+
+def _matvec(a, x):
+    """``a @ x`` over the last axis. For a short x, a sum of columns: XLA:CPU runs those tiny
+    products as fused elementwise code, faster than a dot (see ``structural._matvec``); past a
+    few columns the unrolled sum grows the program and a dot is as fast."""
+    if x.shape[0] > _COLUMN_SUM_MAX:
+        return jnp.dot(a, x)
+    total = a[..., 0] * x[0]
+    for j in range(1, x.shape[0]):
+        total = total + a[..., j] * x[j]
+    return total
+
+
+# --------------------------------------------------------------------------------------
+# Host side: the exact model, the sensors and the normalisers (float64)
+# --------------------------------------------------------------------------------------
+
+
+def acceleration_matrices(building: Building, lagged: bool):
+    """``(A_x, A_f)`` with the absolute floor accelerations ``u'' + r ag = M^-1 (-K u - C u' + D f)
+    = A_x x + A_f f`` [m/s^2]: the ground cancels. With a lag, f is in x and A_f is zero."""
+    a, b, _ = building.state_space()
+    n, n_dev = building.n_floors, building.n_devices
+    acc_x, acc_f = a[n:], b[n:]
+    if lagged:
+        return np.hstack([acc_x, acc_f]), np.zeros((n, n_dev))
+    return acc_x, acc_f
+
+
+def sensor_matrices(building: Building, config: BuildingEnvConfig):
+    """``(S_x, S_f, S_g)``: readings ``S_x x + S_f f + S_g ag`` in observation order, and the
+    rows that are actuator forces (with ``full_state`` and a lag), whose scale is the cap."""
+    n, n_dev = building.n_floors, building.n_devices
+    lagged = config.actuator_lag_s is not None
+    n_x = 2 * n + (n_dev if lagged else 0)
+    acc_x, acc_f = acceleration_matrices(building, lagged)
+    rows_x, rows_f, rows_g = [], [], []
+    force_rows = np.zeros(0, bool)
+    if config.full_state:
+        rows_x.append(np.eye(n_x))
+        rows_f.append(np.zeros((n_x, n_dev)))
+        rows_g.append(np.zeros(n_x))
+        force_rows = np.arange(n_x) >= 2 * n
+    else:
+        floors = list(range(n)) if config.accelerometer_floors is None else list(config.accelerometer_floors)
+        stories = list(config.drift_stories)
+        drift_x = np.hstack([building.interstory_drift_matrix(), np.zeros((n, n_x - n))])
+        rows_x += [acc_x[floors], drift_x[stories]]
+        rows_f += [acc_f[floors], np.zeros((len(stories), n_dev))]
+        rows_g += [np.zeros(len(floors)), np.zeros(len(stories))]
+        force_rows = np.zeros(len(floors) + len(stories), bool)
+    if config.observe_ground:
+        rows_x.append(np.zeros((1, n_x)))
+        rows_f.append(np.zeros((1, n_dev)))
+        rows_g.append(np.ones(1))
+        force_rows = np.concatenate([force_rows, [False]])
+    return np.vstack(rows_x), np.vstack(rows_f), np.concatenate(rows_g), force_rows
+
+
+def check_against(building: Building, config: BuildingEnvConfig) -> None:
+    """Refuse sensor indices outside the building, naming the field and the value."""
+    n = building.n_floors
+    for field in ("accelerometer_floors", "drift_stories"):
+        indices = getattr(config, field) or ()
+        outside = [i for i in indices if i >= n]
+        if outside:
+            raise ValueError(f"env.{field}: index {outside[0]} is outside the {n}-story building "
+                             f"(0-based 0..{n - 1}), got {indices!r}")
+
+
+def uncontrolled_response(building: Building, phi, gamma_g, windows, lagged: bool):
+    """At the control steps t_0 .. t_T, from rest and with no force: states (T+1, n_x),
+    absolute accelerations (T+1, n), drifts (T+1, n) and ground accelerations (T+1,)."""
+    x = recurse(phi, windows @ gamma_g.T)
+    acc_x, _ = acceleration_matrices(building, lagged)
+    n = building.n_floors
+    drift = x[:, :n] @ building.interstory_drift_matrix().T
+    ground = np.concatenate([windows[:, 0], windows[-1:, -1]])
+    return x, x @ acc_x.T, drift, ground
+
+
+def make_building_params(
+    building: Building,
+    motion: GroundMotion,
+    config: BuildingEnvConfig,
+    delay_s: float = 0.0,
+    dtype=jnp.float32,
+) -> BuildingEnvParams:
+    """Validated params of one run: the exact model of ``building`` under ``motion`` with the
+    commands delayed by ``delay_s`` [s] (a whole number of control steps, shorter than the
+    episode, at most ``d_max_steps``). The reward normalisers and the sensors' scales are the
+    peaks of the uncontrolled response to ``motion``, computed here."""
+    check_against(building, config)
+    delay = config.delay_steps(delay_s)
+    lagged = config.actuator_lag_s is not None
+    substeps = substeps_for(motion.dt, config.control_dt)
+    model = control_step_model(building, config.control_dt, substeps, config.actuator_lag_s)
+    phi, gamma_f, gamma_g = model.phi, model.gamma_f, model.gamma_g
+    windows = ground_windows(motion, config.control_dt, substeps, int(config.episode_steps))
+    x, acceleration, drift, ground = uncontrolled_response(building, phi, gamma_g, windows, lagged)
+    heights = np.asarray(building.story_heights, np.float64)
+    peak_drift_ratio = float(np.abs(drift / heights).max())
+    peak_acceleration = float(np.abs(acceleration).max())
+    if not (peak_drift_ratio > 0 and peak_acceleration > 0):
+        raise ValueError(f"motion: {motion.name!r} gives no uncontrolled response within the episode "
+                         f"(peak drift ratio {peak_drift_ratio}, peak acceleration {peak_acceleration} m/s^2), "
+                         "so the reward has nothing to normalise by")
+    sensor_x, sensor_f, sensor_g, force_rows = sensor_matrices(building, config)
+    readings = x @ sensor_x.T + ground[:, None] * sensor_g
+    peaks = np.abs(readings).max(axis=0)
+    caps = np.asarray(building.force_caps, np.float64)
+    # The actuator-force rows (full state with a lag, one per device in order) have no
+    # uncontrolled response; their natural scale is the cap.
+    peaks[force_rows] = caps[: int(force_rows.sum())]
+    scale = np.where(peaks > 0, peaks, 1.0)
+    acc_x, acc_f = acceleration_matrices(building, lagged)
+    as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
+    return BuildingEnvParams(
+        phi=as_array(phi),
+        gamma_f=as_array(gamma_f),
+        gamma_g=as_array(gamma_g),
+        ground_windows=as_array(windows),
+        acceleration_x=as_array(acc_x),
+        acceleration_f=as_array(acc_f),
+        drift_u=as_array(building.interstory_drift_matrix()),
+        sensor_x=as_array(sensor_x),
+        sensor_f=as_array(sensor_f),
+        sensor_g=as_array(sensor_g),
+        sensor_scale=as_array(scale),
+        force_caps=as_array(caps),
+        delay=jnp.asarray(delay, jnp.int32),
+        story_heights=as_array(heights),
+        peak_drift_ratio=as_array(peak_drift_ratio),
+        peak_acceleration=as_array(peak_acceleration),
+        reward_weights=as_array(config.reward_weights),
+        force_penalty=as_array(config.force_penalty),
+        noise_rms=as_array(config.noise_rms),
+    )
+
+
+def make_building_env(building: Building, config: BuildingEnvConfig) -> BuildingEnv:
+    """The static env for ``building`` under ``config`` (sensor indices checked against it)."""
+    check_against(building, config)
+    return BuildingEnv(
+        n_floors=building.n_floors,
+        n_devices=building.n_devices,
+        episode_steps=int(config.episode_steps),
+        d_max_steps=int(config.d_max_steps),
+        n_sensors=int(sensor_matrices(building, config)[0].shape[0]),
+        lagged=config.actuator_lag_s is not None,
+        noisy=config.noise_rms > 0,
+        observe_pending=config.observe_pending,
+    )
