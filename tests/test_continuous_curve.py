@@ -35,11 +35,14 @@ def test_the_sweep_runs_every_part_file_and_the_report_reads_every_job():
     assert tuple(swept()) == continuous_curve.JOBS
 
 
+ABSTAINING_AGENTS = {"held_out_abstaining": "td3_safe", "held_out_abstaining_sac": "sac_safe"}
+
+
 def expected_overrides(job: str) -> list[str]:
-    protocol, agent = ("held_out", "td3_safe") if job == "held_out_abstaining" else (
+    protocol, agent = ("held_out", ABSTAINING_AGENTS[job]) if job in ABSTAINING_AGENTS else (
         job[:8] if job.startswith("held_out") else job[:9], job.split("_", 2)[2])
     experiment = "continuous_curve_held_out" if protocol == "held_out" else "continuous_curve"
-    return [f"experiment={experiment}", f"agent={agent}", f"eval.bounds={str(job.endswith('_sac')).lower()}",
+    return [f"experiment={experiment}", f"agent={agent}", f"eval.bounds={str(job in ('held_out_sac', 'in_sample_sac')).lower()}",
             f"name={job}"]
 
 
@@ -59,9 +62,10 @@ def test_each_job_is_its_experiment_and_agent_valid_and_in_its_folder(job):
     validate(OmegaConf.to_object(job_cfg))
 
 
-def test_the_abstaining_job_is_the_predicted_state_learner_with_margins():
-    cfg = compose_job("held_out_abstaining")
-    assert cfg.agent.learner == "td3" and cfg.agent.observe == "predicted"
+@pytest.mark.parametrize("job, learner", [("held_out_abstaining", "td3"), ("held_out_abstaining_sac", "sac")])
+def test_the_abstaining_jobs_are_the_predicted_state_learners_with_margins(job, learner):
+    cfg = compose_job(job)
+    assert cfg.agent.learner == learner and cfg.agent.observe == "predicted"
     assert len(cfg.agent.abstain_margins) > 1 and cfg.agent.validation_motions >= 1
 
 
@@ -102,6 +106,8 @@ def test_goals_tables_and_csv_are_read_from_the_runs(tmp_path):
         "held_out_sac": fake_results("held_out", [95, 50, 40, 30, -20, -300], learner="sac", observe="paper"),
         "held_out_td3_predicted": fake_results("held_out", [89.5, 85, 80, 79, 81, 10], bounds=False),
         "held_out_abstaining": fake_results("held_out", [89, 84, 70, 40, 1, -3], column="calibrated", bounds=False),
+        "held_out_abstaining_sac": fake_results("held_out", [90, 80, 70, 60, 1, 0], column="calibrated",
+                                                learner="sac", bounds=False),
         "in_sample_sac": fake_results("in_sample", [96, 60, 50, 40, 0, -100], learner="sac", observe="paper"),
     })
     md = continuous_curve.write_report(tmp_path, dqn_dir=tmp_path / "none").read_text()
@@ -112,7 +118,9 @@ def test_goals_tables_and_csv_are_read_from_the_runs(tmp_path):
     assert "0 s: 89.5 vs 90.0 (**no**); 0.01 s: 85.0 vs 89.0 (**no**)" in md
     assert "0.1 s: 81.0 vs 80.0 (yes)" in md
     # Abstaining: mean -3 at 1 s with seeds +-s around it: fails the mean rule at 1 s only.
+    assert "abstaining predicted-state TD3 (the best learner's) does no harm at every delay** (mean" in md
     assert "**no** at 1 of 6: 1 s (-3.0" in md
+    assert "abstaining predicted-state SAC does no harm at every delay** (mean ≥ -2 %, lower 95 % bound ≥ -5 %): yes" in md
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.strip("|").split("|")[1:]]
             for line in md.split("## Held out")[1].split("##")[0].splitlines() if line.startswith("| ")}
     assert rows["SAC"][:2] == ["95.0", "50.0"]

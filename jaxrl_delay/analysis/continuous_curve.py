@@ -10,8 +10,8 @@ Its jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --conf
   clairvoyant bound;
 * ``<protocol>_sac_predicted``, ``<protocol>_td3_predicted``: the same learners observing the Smith
   predictor's state;
-* ``held_out_abstaining``: the abstaining predicted-state learner (``agent=td3_safe``), scored by its
-  ``calibrated`` column.
+* ``held_out_abstaining`` and ``held_out_abstaining_sac``: the abstaining predicted-state TD3 and SAC
+  (``agent=td3_safe``, ``agent=sac_safe``), scored by their ``calibrated`` column.
 
 ``python -m jaxrl_delay.analysis.continuous_curve [FOLDER ...] [--dqn DIR]`` (default:
 ``multirun/continuous_curve`` and the archived ``docs/results/continuous_curve``, where they exist) runs
@@ -40,9 +40,9 @@ from .delay_curve import ReportCallback, parse_folders, regenerate_command, show
 
 STUDY = "continuous_curve"
 # The jobs' folders; job X is run by sweeps/continuous_curve_part/X.yaml (+continuous_curve_part=X).
-ABSTAINING = "held_out_abstaining"
+ABSTAINING = ("held_out_abstaining", "held_out_abstaining_sac")  # TD3, SAC
 LEARNERS = ("sac", "sac_predicted", "td3", "td3_predicted")
-JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), ABSTAINING, *(f"in_sample_{learner}" for learner in LEARNERS))
+JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), *ABSTAINING, *(f"in_sample_{learner}" for learner in LEARNERS))
 BOUNDS = {"causal": "causal bound, 11 levels (tuned LQR, exact predictor)",
           "causal_continuous": "causal bound, continuous force (tuned LQR, exact predictor, clipped)",
           "clairvoyant": "clairvoyant bound (record known in advance)"}
@@ -63,11 +63,11 @@ def label_of(results: dict, job: str) -> str:
     name = results.get("learner", "dqn").upper()
     if results.get("observe") == "predicted":
         name = f"predicted-state {name}"
-    return f"abstaining {name}" if job == ABSTAINING else name
+    return f"abstaining {name}" if job in ABSTAINING else name
 
 
 def column_of(job: str) -> str:
-    return "calibrated" if job == ABSTAINING else "final"
+    return "calibrated" if job in ABSTAINING else "final"
 
 
 def _delays(results: dict) -> list[float]:
@@ -120,7 +120,7 @@ def curves(jobs: dict[str, dict], dqn: dict[str, dict]) -> dict[str, list[dict]]
         protocol = protocol_of(job)
         points = {d: seed_improvements(results, protocol, d, column_of(job)) for d in _delays(results)}
         out.setdefault(protocol, []).append(dict(label=label_of(results, job), job=job, kind="continuous",
-                                                 abstaining=job == ABSTAINING, points=points))
+                                                 abstaining=job in ABSTAINING, points=points))
     for protocol in list(out):
         for pattern, method, label in DQN_JOBS:
             results = dqn.get(pattern.format(protocol=protocol))
@@ -175,16 +175,21 @@ def goal_lines(curves_: dict, bounds: dict) -> list[str]:
         cells.append(f"{d:g} s: {iv.mean:.1f} vs {b['causal'][d]:.1f} "
                      f"({'yes' if iv.mean >= b['causal'][d] else '**no**'})")
     lines.append("- **At or above the 11-level tuned LQR (the causal bound) at 0–0.1 s:** " + "; ".join(cells) + ".")
-    abstaining = next((c for c in held if c["abstaining"]), None)
-    if abstaining is not None:
+    # The goal is the best learner's abstaining version; every abstaining job gets its verdict.
+    mine = f"abstaining {best['label']}"
+    abstaining = sorted((c for c in held if c["abstaining"]), key=lambda c: c["label"] != mine)
+    if not any(c["label"] == mine for c in abstaining):
+        lines.append(f"- **{mine}:** not run (no abstaining job of the best learner).")
+    for c in abstaining:
         fails = []
-        for d, by_seed in sorted(abstaining["points"].items()):
+        for d, by_seed in sorted(c["points"].items()):
             iv = _interval(list(by_seed.values()))
             if not (iv.mean >= NO_HARM_MEAN and iv.low >= NO_HARM_LOW):
                 fails.append(f"{d:g} s ({iv.mean:.1f} [{iv.low:.1f}, {iv.high:.1f}])")
-        n = len(abstaining["points"])
-        lines.append(f"- **{abstaining['label']} does no harm at every delay** (mean ≥ {NO_HARM_MEAN:g} %, lower 95 % "
-                     f"bound ≥ {NO_HARM_LOW:g} %): " + ("yes, at all " + str(n) + " delays." if not fails else
+        n = len(c["points"])
+        role = " (the best learner's)" if c["label"] == mine else ""
+        lines.append(f"- **{c['label']}{role} does no harm at every delay** (mean ≥ {NO_HARM_MEAN:g} %, lower 95 % "
+                     f"bound ≥ {NO_HARM_LOW:g} %): " + (f"yes, at all {n} delays." if not fails else
                                                          f"**no** at {len(fails)} of {n}: " + ", ".join(fails) + "."))
     return lines + [""]
 

@@ -1,6 +1,6 @@
 # @package _global_
-# Continuous-curve job `held_out_abstaining`: the abstaining version of the better predicted-state
-# learner held out (agent=td3_safe), at 11 delays.
+# Continuous-curve job `held_out_abstaining`: the abstaining
+# predicted-state TD3 held out (agent=td3_safe), at 11 delays (held_out_abstaining_sac: SAC).
 defaults:
   - _self_
   - override /experiment: continuous_curve_held_out
