@@ -131,7 +131,8 @@ def test_continuous_agents_run_their_learner_on_continuous_envs(hydra_compose, a
 
 
 # Continuous envs (a Box env, or env.action=continuous): a DQN agent is refused there (tested in test_continuous_runs).
-CONTINUOUS_EXPERIMENTS = {"pendulum_delay", "continuous_curve", "continuous_curve_held_out"}
+CONTINUOUS_EXPERIMENTS = {"pendulum_delay", "continuous_curve", "continuous_curve_held_out",
+                          "benchmark_3story", "benchmark_8story", "benchmark_20story"}  # the last three: env=building
 
 
 @pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml")

@@ -493,6 +493,8 @@ def write_report(out_dir: Path, results: dict) -> dict:
     """Write a finished run folder's ``results.md`` (and ``paired.csv``), rendered from its results
     table (:func:`load_run`); returns the rows. A gymnax env's run: :func:`write_returns_report`."""
     out_dir = Path(out_dir)
+    if results.get("kind") == "building":
+        return write_building_report(out_dir, results)
     if results.get("kind", "structural") != "structural":
         return write_returns_report(out_dir, results)
     results = load_run(out_dir)  # the numbers from the run's results table
@@ -534,6 +536,8 @@ def write_figures(out_dir: Path, results: dict) -> None:
     its ``results.json`` and ``figure_data.npz`` (no JAX needed)."""
     out_dir = Path(out_dir)
     runs = results["runs"]
+    if results.get("kind") == "building":  # no figure data is written for a building yet
+        return
     if results.get("kind", "structural") != "structural":
         with np.load(out_dir / FIGURE_DATA) as data:
             figure_learning_curves(out_dir / "fig_learning_curves.png", runs, data["eval_env_steps"],
@@ -640,3 +644,81 @@ def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return,
     """Greedy return at each evaluation point, mean and 95 % band over seeds, one panel per delay."""
     figure_bands(path, runs, eval_return, env_steps, unit=unit, xlabel="env steps", ylabel="greedy return",
                  width=4.2, labels=labels)
+
+
+# ----------------------------------------------------------------------------- a building's run
+
+BUILDING_BASELINES = {"lqg": "LQG on the env's sensors, designed for the delay",
+                      "lqr_full_state": "full-state LQR, designed for the delay"}
+COUNT_CRITERIA = ("J15", "J16")
+
+
+def criteria_lines(cells: dict, labels: list[str], names: list[str]) -> list[str]:
+    """A J table laid out as the benchmark's: criteria as rows, one column per record x intensity
+    (``cells[label][criterion]``) and the maximum over them."""
+    def cell(name, value):
+        return f"{int(round(value))}" if name in COUNT_CRITERIA else f"{value:#.3g}"
+
+    lines = ["| criterion | " + " | ".join(labels) + " | max over records |", "|---|" + "---:|" * (len(labels) + 1)]
+    for name in names:
+        values = [cells[label][name] for label in labels]
+        lines.append(f"| {name} | " + " | ".join(cell(name, v) for v in values) + f" | {cell(name, max(values))} |")
+    return lines + [""]
+
+
+def building_tables(frame, labels: list[str]) -> tuple[list[tuple[str, dict]], list[str]]:
+    """``([(title, {label: {criterion: value}})], criteria names)`` from a building's held-out rows of results.csv: each
+    learner's (method, delay) as its mean over seeds, then each model-based row per delay."""
+    held = frame[frame["protocol"] == "held_out"]
+    names = list(dict.fromkeys(held["metric"]))
+    tables = []
+
+    def cells(rows):
+        means = rows.groupby(["record", "metric"])["value"].mean()
+        return {label: {name: float(means[(label, name)]) for name in names} for label in labels}
+
+    learned = held[held["learner"] != ""]
+    for (method, delay), rows in learned.groupby(["method", "delay"], sort=False):
+        seeds = rows["seed"].nunique()
+        tables.append((f"{method}, delay {float(delay) * 1000:g} ms (final policy, mean over {seeds} seeds)",
+                       cells(rows)))
+    for method, title in BUILDING_BASELINES.items():
+        for delay, rows in held[held["method"] == method].groupby("delay", sort=False):
+            tables.append((f"{title}, delay {float(delay) * 1000:g} ms", cells(rows)))
+    return tables, names
+
+
+def write_building_report(out_dir: Path, results: dict) -> dict:
+    """A building's ``results.md``: the J criteria of the final policies (mean over seeds) and of the
+    LQG and full-state LQR baselines, per delay, rendered from its ``results.csv``."""
+    from ..run.results_table import RESULTS_CSV, read
+
+    out_dir = Path(out_dir)
+    frame = read(out_dir / RESULTS_CSV)
+    b, crit = results["building"], results["criteria"]
+    labels = [c["label"] for c in crit["columns"]]
+    tables, names = building_tables(frame, labels)
+    sensors = (f"accelerometers at floors {', '.join(map(str, b['accelerometer_floors']))}"
+               if b["accelerometer_floors"] else "the full state")
+    if b["drift_stories"]:
+        sensors += f", drift sensors in stories {', '.join(map(str, b['drift_stories']))}"
+    if b["observe_ground"]:
+        sensors += ", the ground acceleration"
+    lines = [f"# Results: {results['name']}", "",
+             f"Building `{b['name']}` ({b['n_floors']} floors, {b['n_devices']} devices, caps "
+             f"{sorted(set(b['force_caps']))} N, weight {b['weight']:.4g} N); the learner ({results['learner']}, "
+             f"agent `{results['agent']}`, observing `{results['observe']}`) sees {sensors} "
+             f"(J16 = {b['n_sensors']}). Trained for {results['episodes']} episodes of {results['slot_steps']} "
+             f"control steps of {results['control_dt']:g} s, each on a fresh synthetic motion; the benchmark "
+             "records below are held out (never trained or selected on). Criteria of Ohtori et al. (2004) "
+             "(`jaxrl_delay.physics.criteria`), each structural criterion normalised by this project's "
+             "uncontrolled simulation of the same record and intensity (so the uncontrolled J1-J6 are 1). "
+             "LQG and full-state LQR: `jaxrl_delay.baselines.lqg`, designed for each delay, noise-free; force "
+             f"price r = {crit['baselines']['lqg_r_weight']:.4g}.", ""]
+    for title, cells in tables:
+        lines += [f"## {title}", "", *criteria_lines(cells, labels, names)]
+    timings = results["timings"]
+    lines.append(f"Wall time {timings['total_s']:.0f} s (training {timings['train_s']:.0f} s at "
+                 f"{timings['env_steps_per_s']:.0f} env-steps/s).")
+    write_text_atomic(out_dir / "results.md", "\n".join(lines) + "\n")
+    return {"tables": tables}

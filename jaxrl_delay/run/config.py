@@ -13,8 +13,10 @@ library's dataclasses (:func:`schema_of`): same fields, same defaults, with Hydr
 back. Each config group writes only its own node, so ``agent=X`` runs learner X.
 
 The ``env`` group picks the environment: ``env=structural`` (the default: the structure, the
-``structure`` and ``ground_motion`` groups, delays in seconds) or ``env=gymnax`` (any discrete or
-Box gymnax env under :class:`jaxrl_delay.envs.gymnax_delay.DelayedAction`, delays in its own steps).
+``structure`` and ``ground_motion`` groups, delays in seconds), ``env=gymnax`` (any discrete or
+Box gymnax env under :class:`jaxrl_delay.envs.gymnax_delay.DelayedAction`, delays in its own steps)
+or ``env=building`` (a benchmark building, one continuous force per device, delays in seconds,
+trained on synthetic motions and scored on held-out records: :class:`BuildingEnvConf`).
 ``agent.learner`` picks DQN (discrete actions) or TD3 / SAC (continuous: ``env.action=continuous``
 for the structural env, or a Box gymnax env).
 Both run through the same stages (:mod:`jaxrl_delay.run.runner`).
@@ -173,6 +175,42 @@ class GymnaxEnvConf:
     filter: GymnaxFilterConf = field(default_factory=GymnaxFilterConf)
 
 
+BUILDING_ENV_ID = "Building-v0"
+# The held-out benchmark records (labels of jaxrl_delay.run.benchmark_lqg.RECORDS), never trained on.
+BENCHMARK_RECORDS = ("El Centro", "Kobe", "Northridge")
+
+
+@dataclass
+class BuildingEnvConf:
+    """env=building: a benchmark building (:func:`jaxrl_delay.physics.buildings.benchmark_building`)
+    with one continuous action per device (:mod:`jaxrl_delay.envs.building`); delays in seconds.
+
+    Floors and stories are numbered as engineers write them: floor 1 is the first floor above the
+    ground, story 1 joins the ground to floor 1 (converted to the env's 0-based indices). Training
+    plays a fresh synthetic Clough-Penzien motion every episode (``ground_motion=synthetic``); the
+    benchmark ``records`` at their ``intensities`` are held out, scored only at the end (J criteria).
+    """
+
+    id: str = BUILDING_ENV_ID
+    building: str = "ohtori_3story"  # ohtori_3story | ohtori_9story | ohtori_20story | eight_story
+    devices_per_story: Optional[List[int]] = None  # null: the preset's layout
+    force_cap: float = 1.0e6  # N, per device
+    accelerometer_floors: Optional[List[int]] = None  # 1 = first floor above the ground; null: every floor
+    drift_stories: List[int] = field(default_factory=list)  # 1 = ground to floor 1
+    observe_ground: bool = True
+    full_state: bool = False  # observe x = [u, u'] instead of the sensors (then no accelerometers, no drifts)
+    noise_rms: float = 0.0  # relative to each sensor's uncontrolled peak
+    actuator_lag_s: Optional[float] = None  # s, first-order actuator; null: none
+    control_dt: float = 0.01  # s
+    episode_steps: int = 2000  # control steps per training episode
+    d_max_steps: Optional[int] = None  # null: sized to the grid's longest delay
+    reward_weights: List[float] = field(default_factory=lambda: [1.0, 1.0])  # drift ratio, absolute acceleration
+    force_penalty: float = 0.0  # reward lost per unit of sum_k |f_k| / cap_k
+    records: List[str] = field(default_factory=lambda: list(BENCHMARK_RECORDS))
+    intensities: Optional[List[List[float]]] = None  # one list per record; null: the benchmark's
+    records_folder: str = "${records:}"
+
+
 def _continuous_fields():
     """TD3's and SAC's own fields (not DQN's), with their defaults: the agent node carries every
     learner's fields; the one ``agent.learner`` names reads its own and ignores the rest."""
@@ -277,7 +315,7 @@ class EvalConf:
 class Config:
     name: str = "paper_matched"
     protocol: Protocol = Protocol.in_sample  # in_sample (the paper's: train and test on one record) | held_out
-    env: Any = MISSING  # the env group: EnvConf (env=structural) or GymnaxEnvConf (env=gymnax)
+    env: Any = MISSING  # the env group: EnvConf (env=structural), GymnaxEnvConf (env=gymnax), BuildingEnvConf
     structure: StructureConf = field(default_factory=StructureConf)  # env=structural only
     ground_motion: GroundMotionConf = field(default_factory=GroundMotionConf)  # env=structural only
     agent: AgentConf = field(default_factory=AgentConf)
@@ -311,6 +349,7 @@ def register() -> None:
     cs.store(name="schema", node=Config)
     cs.store(group="env", name="structural_schema", node=EnvConf)
     cs.store(group="env", name="gymnax_schema", node=GymnaxEnvConf)
+    cs.store(group="env", name="building_schema", node=BuildingEnvConf)
     OmegaConf.register_new_resolver("records", records_dir, replace=True)
     OmegaConf.register_new_resolver("run_name", run_name, replace=True)
 
@@ -326,8 +365,13 @@ def require(condition: bool, key: str, value, why: str):
 
 
 def is_structural(cfg: "Config") -> bool:
-    """Whether ``cfg`` runs the structural env (``env=structural``) rather than a gymnax env."""
-    return not isinstance(cfg.env, GymnaxEnvConf)
+    """Whether ``cfg`` runs the structural env (``env=structural``) rather than a gymnax env or a building."""
+    return not isinstance(cfg.env, (GymnaxEnvConf, BuildingEnvConf))
+
+
+def is_building(cfg: "Config") -> bool:
+    """Whether ``cfg`` runs a benchmark building (``env=building``)."""
+    return isinstance(cfg.env, BuildingEnvConf)
 
 
 def validate_seeds(grid: GridConf):

@@ -6,17 +6,19 @@ filters and the timings). Reports are pivots of it. Its columns:
 =============  ==========================================================================================
 column         meaning
 =============  ==========================================================================================
-``env``        the env's id: ``StructuralControl-v0`` or a gymnax id such as ``CartPole-v1``
+``env``        the env's id: ``StructuralControl-v0``, ``Building-v0`` or a gymnax id such as ``CartPole-v1``
 ``agent``      the agent group's name (``agent=...``), e.g. ``paper``, ``delay_aware``
 ``learner``    the learning algorithm: ``dqn``, ``td3`` or ``sac``; empty for a model-based row
 ``observe``    what the learner observes: ``paper``, ``pending`` (plus the commands in flight) or ``predicted``
 ``method``     the target (``one_step``, ``n_step``, ``delay_shifted``, ``filtered``), or a reference row:
-               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal`` (force levels), ``causal_continuous`` (clipped force)
+               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal`` (force levels), ``causal_continuous`` (clipped force);
+               a building's ``lqg`` (on the env's sensors) and ``lqr_full_state``, each designed for the delay
 ``delay``      the action delay, in ``delay_unit``
 ``delay_unit`` ``s`` (structural env) or ``steps`` (gymnax env)
 ``seed``       the run's seed; empty for reference rows
-``record``     the evaluation set: a ground-motion record's name, or ``eval_episodes`` (a gymnax env's
-               greedy episodes on keys every run shares)
+``record``     the evaluation set: a ground-motion record's name, ``eval_episodes`` (a gymnax env's
+               greedy episodes on keys every run shares), or a building's held-out record x intensity
+               (``El Centro x0.5``)
 ``protocol``   ``in_sample`` (trained and scored on it), ``held_out`` (never trained on or selected on),
                ``training_reference`` (a reference draw of a synthetic training distribution) or
                ``in_distribution`` (fresh episodes of the training env)
@@ -26,7 +28,9 @@ column         meaning
                abstention margin)
 ``metric``     e.g. ``peak_displacement`` [m], ``peak_velocity`` [m/s], ``peak_relative_acceleration``
                [m/s^2], ``peak_force`` [N], ``mean_reward``, ``return``; ``selected_at_slot`` (best: the
-               slot it was taken after), ``margin`` (abstaining: the chosen margin, inf = never act)
+               slot it was taken after), ``margin`` (abstaining: the chosen margin, inf = never act); a
+               building's ``peak_drift_ratio`` [-], ``peak_absolute_acceleration`` [m/s^2] on the training
+               reference and the benchmark criteria ``J1`` .. ``J6``, ``J11`` .. ``J16`` on its held-out records
 ``value``      the number (SI units), written with ``repr`` so that it reads back exactly
 =============  ==========================================================================================
 """
@@ -96,6 +100,36 @@ def rows(results: dict) -> list[dict]:
                             reference(method, delay, record, protocol, metric, value)
                     reference(method, delay, record, protocol, "uncontrolled_peak_displacement",
                               bounds["uncontrolled_peak_displacement"])
+    out += criteria_rows(results, common, learner, runs, unit, delays)
+    return out
+
+
+CRITERIA_METHODS = ("lqg", "lqr_full_state")  # a building's model-based rows, each designed for the delay
+
+
+def criteria_rows(results: dict, common: dict, learner: str, runs: list[dict], unit: str, delays: list) -> list[dict]:
+    """A building's J criteria on its held-out records (``results["criteria"]``): the final policies,
+    the uncontrolled building (at every delay, as the other reference rows) and the LQG / LQR rows."""
+    criteria = results.get("criteria")
+    if not criteria:
+        return []
+    out = []
+    labels = [c["label"] for c in criteria["columns"]]
+
+    def add(method, delay, seed, learner_name, values):
+        for label, column in zip(labels, values):
+            for metric, value in column.items():
+                out.append(dict(common, learner=learner_name, method=method, delay=delay, delay_unit=unit, seed=seed,
+                                record=label, protocol="held_out", policy="final", metric=metric,
+                                value=float(value)))
+
+    for run, values in zip(runs, criteria["final"]):
+        add(run["method"], run["delay"], run["seed"], learner, values)
+    for delay in delays:
+        add("uncontrolled", delay, "", "", criteria["uncontrolled"])
+        for method in CRITERIA_METHODS:
+            if str(delay) in criteria.get("baselines", {}).get(method, {}):
+                add(method, delay, "", "", criteria["baselines"][method][str(delay)])
     return out
 
 

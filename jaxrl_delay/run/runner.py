@@ -1,8 +1,10 @@
 """The main job in named stages: prepare, train, evaluate, baselines, assemble, write.
 
-Every env runs through these stages: the structural env (``env=structural``) and any gymnax env
-(``env=gymnax``). What only the structural env offers (the uncontrolled structure, the validated
-abstention, the LQR rows and the bounds) runs where the experiment is structural.
+Every env runs through these stages: the structural env (``env=structural``), any gymnax env
+(``env=gymnax``) and a benchmark building (``env=building``). What only the structural env offers
+(the uncontrolled structure, the validated abstention, the LQR rows and the bounds) runs where the
+experiment is structural; what only a building offers (the benchmark's J criteria on held-out
+records, beside LQG and full-state LQR) runs where it is a building (:func:`benchmark_criteria`).
 
 :func:`run_experiment` runs them in order; each stage is a function that a test can call in
 process:
@@ -48,7 +50,7 @@ from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
 from . import checkpoint, evaluate, outputs, results_table
-from .config import is_structural
+from .config import is_building, is_structural
 from .experiment import Experiment, build, validation_windows
 from .tracking import open_tracker
 
@@ -191,6 +193,10 @@ def build_experiment(cfg):
     :func:`gymnax_experiment.build`; every check happens here, before any compile."""
     if is_structural(cfg):
         return build(cfg)
+    if is_building(cfg):
+        from .building_experiment import build as build_building
+
+        return build_building(cfg)
     from .gymnax_experiment import build as build_gymnax
 
     return build_gymnax(cfg)
@@ -352,6 +358,8 @@ def record_params(prep: Prepared) -> dict:
     Held-out records keep the training normalisers: the policy must not see the test record's peaks.
     A gymnax env has one evaluation set, its greedy episodes (no per-delay params: ``None``)."""
     exp = prep.exp
+    if exp.kind == "building":  # its held-out records are scored by benchmark_criteria
+        return {exp.motion.name or "synthetic reference": ("training_reference", prep.run_params.env, None)}
     if exp.kind != "structural":
         return {GYMNAX_RECORD: ("in_distribution", prep.run_params.env, None)}
     reference = training_record_name(exp)
@@ -524,10 +532,26 @@ def lqr_rows(prep: Prepared, records: dict) -> dict:
     return out
 
 
+def benchmark_criteria(prep: Prepared, training: Training) -> dict | None:
+    """env=building: the J criteria of every final greedy policy on every held-out record x
+    intensity, the uncontrolled building's, and the LQG and full-state LQR rows per delay
+    (:mod:`jaxrl_delay.run.building_experiment`); None for any other env."""
+    exp = prep.exp
+    if exp.kind != "building":
+        return None
+    from . import building_experiment
+
+    out = building_experiment.final_criteria(exp, exp.train_spec.learner.greedy, training.state.learner.params,
+                                             prep.n_runs)
+    out["baselines"] = building_experiment.baseline_criteria(exp)
+    return out
+
+
 # ----------------------------------------------------------------------------- 5. assemble
 
 
-def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_rows: dict, timings: dict) -> dict:
+def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_rows: dict, timings: dict,
+                     criteria: dict | None = None) -> dict:
     exp, cfg = prep.exp, prep.cfg
     for record, rows in lqr_rows.items():
         evaluations[record].update(rows)
@@ -550,6 +574,9 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
     if exp.kind == "structural":
         results.update(structure=exp.structure.name, motion=exp.motion.name, acceleration=cfg.env.acceleration,
                        control_dt=exp.env_config.control_dt)
+    if exp.kind == "building":
+        results.update(building=exp.summary(), criteria=criteria, motion=exp.motion.name,
+                       control_dt=exp.env_config.control_dt)
     return json.loads(json.dumps(results, default=lambda o: np.asarray(o).tolist()))
 
 
@@ -561,7 +588,7 @@ def write_outputs(prep: Prepared, training: Training, results: dict) -> None:
     last: its presence marks the folder finished."""
     outputs.write_learning_curves(prep.out_dir / outputs.LEARNING_CURVES, results["runs"],
                                   {k: v for k, v in training.history.items() if not k.startswith("eval")})
-    if prep.cfg.figures:
+    if prep.cfg.figures and prep.exp.kind != "building":  # a building's figures are not drawn yet
         outputs.write_figure_data(prep.out_dir / outputs.FIGURE_DATA, prep, training)
     write_text_atomic(prep.out_dir / results_table.RESULTS_CSV, results_table.csv_text(results_table.rows(results)))
     write_text_atomic(prep.out_dir / RESULTS, json.dumps(results))
@@ -591,8 +618,9 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     evaluations = final_evaluation(prep, training, records)
     calibrate_abstention(prep, training, records, evaluations)
     lqr_rows = baselines(prep, records)
+    criteria = benchmark_criteria(prep, training)
     timings = {"train_s": train_s, "eval_s": time.time() - t_eval, "total_s": time.time() - t_start}
-    results = assemble_results(prep, training, evaluations, lqr_rows, timings)
+    results = assemble_results(prep, training, evaluations, lqr_rows, timings, criteria)
     write_outputs(prep, training, results)
     log(f"results: {prep.out_dir / RESULTS} ({_fmt_time(timings['total_s'])} in all)")
     return results

@@ -1,0 +1,433 @@
+"""``env=building``: continuous learners on a benchmark building, scored on held-out records.
+
+The building is :func:`jaxrl_delay.physics.buildings.benchmark_building` (``env.building``,
+``env.devices_per_story``, ``env.force_cap`` [N]) and the env is :mod:`jaxrl_delay.envs.building`:
+one action in [-1, 1] per device, the sensors' readings, the commands delayed by ``grid.delays``
+[s] (whole control steps), optionally a first-order actuator lag. ``agent.observe=pending``
+appends the commands in flight. Only continuous learners (TD3, SAC, BPQL) act on it.
+
+Protocol (held out). Every training episode is a fresh synthetic Clough-Penzien draw
+(:func:`experiment.synthetic_episode_params`, ``ground_motion=synthetic``); the draw of
+``ground_motion.seed`` is the reference motion that fixes the sensors' scales and the reward's
+normalisers and on which the greedy policies are evaluated during training (their peak story
+drift ratio [-] selects the best of training, lower is better). The benchmark records
+(``env.records`` at ``env.intensities``, read as :mod:`jaxrl_delay.run.benchmark_lqg` reads
+them) are never trained on: at the end every final greedy policy is rolled out in JAX over each
+whole record x intensity, keeping the reference's scales (the policy must not see the test
+record's peaks), and scored with :func:`jaxrl_delay.physics.criteria.criteria` against the
+uncontrolled building under the same record. Beside them, the LQG controller on the env's
+sensors and the full-state LQR (:mod:`jaxrl_delay.baselines.lqg`), each designed for the run's
+delay (the commands in flight in its model), are simulated on the host
+(:func:`jaxrl_delay.physics.building_response.simulate_building`) and scored the same way.
+
+Samples. The criteria use the control samples t_k = k control_dt, k = 0 .. T-1, of the record's
+T control steps: the state at t_k and the force acting over step k (right after t_k), the
+convention of :func:`~jaxrl_delay.physics.building_response.run_closed_loop`, whose last sample
+(t_T, after the last step) is left out for every row alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
+from ..envs.building import BuildingEnvConfig, make_building_env, make_building_params
+from ..learn.trainer import RunParams, TrainSpec
+from ..physics import building_response
+from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
+from ..physics.buildings import BENCHMARK_BUILDINGS, Building, benchmark_building
+from ..physics.criteria import BuildingResponse, criteria
+from ..physics.ground_motion import GroundMotion, scale
+from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, require, validate_common,
+                     validate_seeds)
+from .experiment import Run, build_motion, method_length, method_spec, synthetic_episode_params
+from .tracking import TrackingConfig
+
+EVAL_SEED = 2024  # the evaluation's noise keys (shared by every run): only a noisy env draws from them
+EVAL_KEYS = ("peak_drift_ratio", "peak_absolute_acceleration", "peak_force", "mean_reward")
+LQG = "lqg"
+LQR_FULL_STATE = "lqr_full_state"
+UNCONTROLLED = "uncontrolled"
+
+
+@dataclasses.dataclass(frozen=True)
+class Column:
+    """One held-out evaluation: a benchmark record at an intensity (a multiple of the record)."""
+
+    record: str
+    intensity: float
+    motion: GroundMotion  # already scaled
+
+    @property
+    def label(self) -> str:
+        return f"{self.record} x{self.intensity:g}"
+
+
+@dataclasses.dataclass
+class BuildingExperiment:
+    """Everything one env=building program trains and evaluates (built by :func:`build`)."""
+
+    cfg: Config
+    building: Building
+    env_config: BuildingEnvConfig
+    env: object  # BuildingEnv
+    motion: GroundMotion  # the synthetic reference draw
+    agent: object
+    tracking: TrackingConfig
+    runs: list[Run]
+    env_params: dict  # {delay [s]: BuildingEnvParams on the reference motion}
+    run_params: RunParams
+    l_max: int
+    n_slots: int
+    columns: list[Column]
+    sensors: Sensors  # the env's sensors, as the LQG measures them
+
+    kind = "building"
+    delay_unit = "s"
+    slot_name = "episode"
+    eval_keys = EVAL_KEYS
+    selection = ("peak_drift_ratio", False)  # best of training: the lowest peak drift ratio on the reference
+    filters: dict = dataclasses.field(default_factory=dict)  # no filtered method on a building
+
+    @property
+    def env_id(self) -> str:
+        return self.cfg.env.id
+
+    @property
+    def slot_steps(self) -> int:
+        return self.env.episode_steps
+
+    @property
+    def train_spec(self) -> TrainSpec:
+        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.n_slots,
+                         episode_params=synthetic_episode_params(self.cfg.ground_motion, self.env_config))
+
+    def describe(self) -> str:
+        b = self.building
+        return (f"building {b.name} ({b.n_floors} floors, f1 = {b.natural_frequencies_hz[0]:.3g} Hz, "
+                f"{b.n_devices} devices); {self.env.n_sensors} sensors; {self.n_slots} episodes of "
+                f"{self.env.episode_steps} steps on fresh synthetic motions; held out: "
+                f"{', '.join(c.label for c in self.columns)}")
+
+    def make_evaluators(self, greedy):
+        """``(during, final)``: ``fn(params, env_batch, index) -> {key: (runs,)}`` of the greedy
+        policies over one episode of the reference motion (deterministic but for the env's noise,
+        drawn from keys every run shares)."""
+        fn = make_peak_evaluator(self.env, greedy)
+        evaluate = lambda params, env, index=None: fn(params, env)  # noqa: E731
+        return evaluate, evaluate
+
+    def summary(self) -> dict:
+        """What results.json keeps of the building and its sensors (floors numbered from 1)."""
+        b, c = self.building, self.env_config
+        floors = list(range(b.n_floors)) if c.accelerometer_floors is None else list(c.accelerometer_floors)
+        return {
+            "name": b.name, "n_floors": b.n_floors, "n_devices": b.n_devices,
+            "devices_per_story": np.count_nonzero(b.devices > 0, axis=1).tolist() if b.devices.size else [],
+            "force_caps": np.asarray(b.force_caps).tolist(), "weight": float(b.weight),
+            "frequencies_hz": np.asarray(b.natural_frequencies_hz[:3]).tolist(),
+            "accelerometer_floors": [] if c.full_state else [f + 1 for f in floors],
+            "drift_stories": [s + 1 for s in c.drift_stories], "observe_ground": c.observe_ground,
+            "full_state": c.full_state, "noise_rms": c.noise_rms, "actuator_lag_s": c.actuator_lag_s,
+            "n_sensors": int(self.env.n_sensors), "reference_motion": self.motion.name,
+            "records": [{"record": col.record, "intensity": col.intensity, "pga": float(col.motion.pga)}
+                        for col in self.columns],
+        }
+
+
+# ----------------------------------------------------------------------------- evaluation in JAX
+
+
+def _rollout(env, greedy, params, env_params):
+    """One greedy episode: ``(rewards (T,), step metrics {k: (T,)}, states after each step (T, n_x),
+    forces acting over each step (T, n_devices))``."""
+    keys = jax.random.split(jax.random.PRNGKey(EVAL_SEED), env.episode_steps + 1)
+    obs, state = env.reset(keys[0], env_params)
+
+    def body(carry, key):
+        state, obs = carry
+        obs, state, reward, _, _, info = env.step(key, state, greedy(params, obs), env_params)
+        return (state, obs), (reward, env.step_metrics(info, env_params), state.x, info["force_applied"])
+
+    return jax.lax.scan(body, (state, obs), keys[1:])[1]
+
+
+def make_peak_evaluator(env, greedy):
+    """``fn(params, env_batch) -> {key: (runs,)}``: the peak story drift ratio [-], peak absolute
+    floor acceleration [m/s^2] and peak device force [N] of each run's greedy episode, and its
+    mean reward (one jitted program over the runs)."""
+    def episode(params, env_params):
+        rewards, metrics, _, _ = _rollout(env, greedy, params, env_params)
+        return {"peak_drift_ratio": metrics["drift_ratio"].max(),
+                "peak_absolute_acceleration": metrics["absolute_acceleration"].max(),
+                "peak_force": metrics["force"].max(), "mean_reward": rewards.mean()}
+
+    return jax.jit(jax.vmap(episode))
+
+
+def make_history_rollout(env, greedy):
+    """``fn(params, env_batch) -> (states (runs, T, n_x), forces (runs, T, n_devices))`` of the
+    greedy episodes: the state after each step and the force acting over it."""
+    def episode(params, env_params):
+        _, _, states, forces = _rollout(env, greedy, params, env_params)
+        return states, forces
+
+    return jax.jit(jax.vmap(episode))
+
+
+def response_from_rollout(building: Building, states_after, forces, lagged: bool, control_dt: float):
+    """The :class:`BuildingResponse` at t_0 .. t_{T-1} of a rollout (see the module docstring):
+    the state from rest then after each step but the last, the force acting over each step."""
+    n = building.n_floors
+    states_after = np.asarray(states_after, np.float64)
+    states = np.vstack([np.zeros((1, states_after.shape[1])), states_after[:-1]])
+    acting = states[:, 2 * n:] if lagged else np.asarray(forces, np.float64)
+    a, b, _ = building.state_space()
+    return BuildingResponse(
+        displacement=states[:, :n], velocity=states[:, n:2 * n],
+        absolute_acceleration=states[:, :2 * n] @ a[n:].T + acting @ b[n:].T,
+        device_force=acting, device_stroke=states[:, :n] @ building.devices,
+        device_velocity=states[:, n:2 * n] @ building.devices, dt=control_dt)
+
+
+def first_samples(response: BuildingResponse, count: int) -> BuildingResponse:
+    """``response`` on its first ``count`` samples."""
+    return dataclasses.replace(response, **{f: getattr(response, f)[:count] for f in (
+        "displacement", "velocity", "absolute_acceleration", "device_force", "device_stroke", "device_velocity")})
+
+
+def record_steps(motion: GroundMotion, control_dt: float) -> int:
+    """The record's control steps T (its samples t_0 .. t_T lie within the record)."""
+    return building_response.ground_windows(motion, control_dt, substeps_for(motion.dt, control_dt)).shape[0]
+
+
+def _score(exp: BuildingExperiment, controlled: BuildingResponse, uncontrolled: BuildingResponse, sensors: int):
+    b = exp.building
+    return {k: (int(v) if k in ("J15", "J16") else float(v))
+            for k, v in criteria(controlled, uncontrolled, np.diag(b.mass), b.story_heights, sensors).items()}
+
+
+def uncontrolled_response(exp: BuildingExperiment, column: Column) -> BuildingResponse:
+    motion = column.motion
+    return first_samples(simulate_building(exp.building, motion, None, exp.env_config.control_dt),
+                         record_steps(motion, exp.env_config.control_dt))
+
+
+def final_criteria(exp: BuildingExperiment, greedy, learner_params, n_runs: int) -> dict:
+    """The J criteria of every final greedy policy on every record x intensity:
+    ``{"columns": [...], "uncontrolled": [J per column], "final": [[J per column] per run],
+    "n_sensors": ...}``."""
+    config, dt = exp.env_config, exp.env_config.control_dt
+    params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(learner_params))
+    lagged = config.actuator_lag_s is not None
+    out = {"columns": [{"record": c.record, "intensity": c.intensity, "label": c.label} for c in exp.columns],
+           UNCONTROLLED: [], "final": [[] for _ in range(n_runs)], "n_sensors": int(exp.env.n_sensors)}
+    rollouts = {}  # one program per record length
+    for column in exp.columns:
+        steps = record_steps(column.motion, dt)
+        record_config = dataclasses.replace(config, episode_steps=steps)
+        if steps not in rollouts:
+            rollouts[steps] = make_history_rollout(make_building_env(exp.building, record_config),
+                                                   exp.train_spec.learner.greedy)
+        per_delay = {}
+        for d, reference in exp.env_params.items():
+            per_delay[d] = make_building_params(exp.building, column.motion, record_config, d).replace(
+                sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
+                peak_acceleration=reference.peak_acceleration)
+        batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay] for r in exp.runs])
+        states, forces = jax.device_get(rollouts[steps](params, batch))
+        uncontrolled = uncontrolled_response(exp, column)
+        out[UNCONTROLLED].append(_score(exp, uncontrolled, uncontrolled, 0))
+        for i in range(n_runs):
+            controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt)
+            out["final"][i].append(_score(exp, controlled, uncontrolled, int(exp.env.n_sensors)))
+    return out
+
+
+def baseline_criteria(exp: BuildingExperiment) -> dict:
+    """``{"lqg": {delay: [J per column]}, "lqr_full_state": ..., "lqg_r_weight": r}``: the LQG on the
+    env's sensors and the full-state LQR, each designed for the delay, under the env's actuator lag,
+    noise-free (see :mod:`jaxrl_delay.run.benchmark_lqg`)."""
+    config, b = exp.env_config, exp.building
+    dt = config.control_dt
+    design = LQGDesign()
+    design = dataclasses.replace(design, r_weight=choose_r_weight(b, dt, design))
+    full_state = Sensors.full_state()
+    out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(design.r_weight),
+           "n_sensors": {LQG: n_sensors(b, exp.sensors), LQR_FULL_STATE: n_sensors(b, full_state)}}
+    uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
+    for d in exp.env_params:
+        steps = config.delay_steps(d)
+        for key, controller, sensors in ((LQG, make_lqg(b, exp.sensors, dt, steps, design), exp.sensors),
+                                         (LQR_FULL_STATE, make_lqr(b, dt, steps, design), full_state)):
+            rows = []
+            for column, unc in zip(exp.columns, uncontrolled):
+                run = simulate_building(b, column.motion, controller, dt, steps, config.actuator_lag_s, sensors)
+                rows.append(_score(exp, first_samples(run, unc.n_samples), unc, n_sensors(b, sensors)))
+            out[key][str(d)] = rows
+    return out
+
+
+# ----------------------------------------------------------------------------- validation and build
+
+
+def _floor_indices(key: str, numbers, n: int, what: str) -> tuple[int, ...]:
+    numbers = list(numbers)
+    for f in numbers:
+        require(isinstance(f, int) and not isinstance(f, bool) and 1 <= f <= n, key, numbers,
+                f"{what} are numbered 1..{n} in this {n}-story building (1 = the first above the ground)")
+    require(len(set(numbers)) == len(numbers), key, numbers, "has repeats")
+    return tuple(f - 1 for f in numbers)
+
+
+def _building(e) -> Building:
+    require(e.building in BENCHMARK_BUILDINGS, "env.building", e.building, f"must be one of {list(BENCHMARK_BUILDINGS)}")
+    require(e.force_cap > 0, "env.force_cap", e.force_cap, "must be a positive force [N]")
+    try:
+        return benchmark_building(e.building, None if e.devices_per_story is None else list(e.devices_per_story),
+                                  force_cap=float(e.force_cap))
+    except ValueError as err:
+        raise ConfigError(f"env.devices_per_story: {err}, got {e.devices_per_story!r}") from None
+
+
+def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
+    e, n = cfg.env, building.n_floors
+    require(e.control_dt > 0, "env.control_dt", e.control_dt, "must be a positive number of seconds")
+    floors = None if e.accelerometer_floors is None else _floor_indices(
+        "env.accelerometer_floors", e.accelerometer_floors, n, "floors")
+    stories = _floor_indices("env.drift_stories", e.drift_stories, n, "stories")
+    d_max = e.d_max_steps
+    if d_max is None:
+        d_max = max(int(round(float(d) / e.control_dt)) for d in cfg.grid.delays)
+    try:
+        config = BuildingEnvConfig(
+            control_dt=float(e.control_dt), episode_steps=e.episode_steps, d_max_steps=d_max,
+            actuator_lag_s=e.actuator_lag_s, accelerometer_floors=floors, drift_stories=stories,
+            observe_ground=e.observe_ground, full_state=e.full_state, noise_rms=e.noise_rms,
+            reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty,
+            observe_pending=cfg.agent.observe == "pending")
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    for d in cfg.grid.delays:
+        try:
+            config.delay_steps(d)
+        except ValueError as err:
+            raise ConfigError(f"grid.delays: {err}") from None
+    return config
+
+
+def _columns_spec(e) -> list[tuple]:
+    """``[(RecordSpec, intensities)]`` of ``env.records`` / ``env.intensities`` (nothing read)."""
+    from .benchmark_lqg import RECORDS
+
+    specs = {spec.label: spec for spec in RECORDS}
+    records = list(e.records)
+    require(len(records) > 0, "env.records", records, "needs at least one record")
+    require(len(set(records)) == len(records), "env.records", records, "has repeats")
+    for r in records:
+        require(r in specs, "env.records", r, f"each record must be one of {list(specs)}")
+    if e.intensities is None:
+        intensities = [specs[r].intensities for r in records]
+    else:
+        intensities = [list(i) for i in e.intensities]
+        require(len(intensities) == len(records), "env.intensities", intensities,
+                f"needs one list per record ({len(records)})")
+        for row in intensities:
+            require(len(row) > 0 and all(float(i) > 0 for i in row), "env.intensities", intensities,
+                    "each record's intensities must be positive multiples of the record")
+    return [(specs[r], tuple(float(i) for i in row)) for r, row in zip(records, intensities)]
+
+
+def _sensors(config: BuildingEnvConfig, building: Building) -> Sensors:
+    if config.full_state:
+        return Sensors(state=True, ground=config.observe_ground)
+    floors = tuple(range(building.n_floors)) if config.accelerometer_floors is None else config.accelerometer_floors
+    return Sensors(acceleration_floors=floors, drift_stories=config.drift_stories, ground=config.observe_ground)
+
+
+def validate(cfg: Config):
+    """Every check of an env=building config that reads no file; returns ``(building,
+    BuildingEnvConfig, the learner's config, TrackingConfig, budget in episodes, record specs)``."""
+    e, agent = cfg.env, cfg.agent
+    require(e.id == BUILDING_ENV_ID, "env.id", e.id, f"env=building runs {BUILDING_ENV_ID}")
+    require(str(agent.learner) != "dqn", "agent.learner", str(agent.learner),
+            "a building takes one continuous force per device: use a continuous learner (agent=td3, sac, ...)")
+    require(agent.observe in ("paper", "pending"), "agent.observe", str(agent.observe),
+            "a building observes paper (the sensors) or pending (plus the commands in flight); "
+            "predicted is not available for env=building yet")
+    require(not agent.abstain_margins, "agent.abstain_margins", list(agent.abstain_margins),
+            "abstention is validated for env=structural only")
+    require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
+            "the filtered method's response filter is probed on env=structural only")
+    require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
+            "env=building trains on fresh synthetic motions (ground_motion=synthetic); "
+            "the benchmark records (env.records) are held out")
+    require(not cfg.eval.records, "eval.records", list(cfg.eval.records),
+            "env=building scores the benchmark records of env.records")
+    validate_seeds(cfg.grid)
+    for d in cfg.grid.delays:
+        require(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
+    learner, tracking = validate_common(cfg)
+    building = _building(e)
+    env_config = _env_config(cfg, building)
+    require(env_config.episode_steps % learner.train_every == 0, "agent.train_every", learner.train_every,
+            f"must divide env.episode_steps ({env_config.episode_steps})")
+    try:
+        make_building_env(building, env_config)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return building, env_config, learner, tracking, budget_slots(cfg, env_config.episode_steps), _columns_spec(e)
+
+
+def load_columns(folder, specs) -> list[Column]:
+    """The held-out records read from ``folder`` (``env.records_folder``), scaled to each intensity."""
+    folder = Path(folder)
+    require(folder.is_dir(), "env.records_folder", str(folder),
+            "the benchmark records folder is absent (set JAXRL_DELAY_RECORDS or env.records_folder)")
+    columns = []
+    for spec, intensities in specs:
+        path = folder / spec.filename
+        require(path.is_file(), "env.records", spec.label, f"its file {path} is absent")
+        try:
+            motion = spec.read(path)
+        except (OSError, ValueError) as err:
+            raise ConfigError(f"env.records: cannot read {spec.label!r} from {path}: {err}") from None
+        columns += [Column(spec.label, i, scale(motion, i)) for i in intensities]
+    return columns
+
+
+def build(cfg: Config) -> BuildingExperiment:
+    """Validate ``cfg`` (env=building), read the held-out records and build every run; raises
+    ConfigError naming the key."""
+    building, env_config, learner, tracking, n_slots, specs = validate(cfg)
+    try:
+        synthetic_episode_params(cfg.ground_motion, env_config)
+    except ValueError as err:
+        raise ConfigError(f"env.control_dt: {err}") from None
+    motion = build_motion(cfg.ground_motion)
+    env = make_building_env(building, env_config)
+    delays = [float(d) for d in cfg.grid.delays]
+    env_params = {d: make_building_params(building, motion, env_config, d) for d in delays}
+    steps = {d: env_config.delay_steps(d) for d in delays}
+    methods = list(cfg.agent.methods)
+    l_max = max(method_length(m, steps[d], cfg.target, None) for m in methods for d in delays)
+    runs, params = [], []
+    for i, (method, d, seed) in enumerate(itertools.product(methods, delays, cfg.grid.seeds)):
+        runs.append(Run(i, method, d, int(seed), "s"))
+        spec = method_spec(method, steps[d], cfg.target, learner.gamma, None, l_max)
+        params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
+    run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+    columns = load_columns(cfg.env.records_folder, specs)
+    exp = BuildingExperiment(cfg, building, env_config, env, motion, learner, tracking, runs, env_params, run_params,
+                             l_max, n_slots, columns, _sensors(env_config, building))
+    try:
+        exp.train_spec  # its own checks before any compile
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return exp

@@ -1,0 +1,183 @@
+"""env=building in the main app: the 3-story smoke end to end, the J criteria checked against an
+independent host simulation, configs refused naming their key, the study configs composed."""
+
+import json
+import os
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from conftest import require_records
+from jaxrl_delay.run import building_experiment, config
+
+ROOT = Path(__file__).resolve().parents[1]
+STRUCTURAL = ("J1", "J2", "J3", "J4", "J5", "J6")
+NAMES = STRUCTURAL + ("J11", "J12", "J13", "J14", "J15", "J16")
+
+
+@pytest.fixture(scope="module")
+def hydra_compose():
+    config.register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        def typed(overrides):
+            cfg = compose(config_name="config", overrides=overrides)
+            config.check_known_keys(cfg)
+            return OmegaConf.to_object(cfg)
+
+        yield typed
+
+
+@pytest.fixture(scope="module")
+def smoke(hydra_compose, tmp_path_factory):
+    """The 3-story smoke run from a temporary working folder: ``(cfg, out_dir, results)``."""
+    require_records()
+    from jaxrl_delay.__main__ import run_and_report
+
+    cfg = hydra_compose(["experiment=benchmark_3story"])
+    work = tmp_path_factory.mktemp("building_smoke")
+    here = os.getcwd()
+    os.chdir(work)
+    try:
+        results = run_and_report(cfg, work / "run")
+    finally:
+        os.chdir(here)
+    return cfg, work / "run", results
+
+
+def _table(out_dir):
+    from jaxrl_delay.run.results_table import read
+
+    return read(out_dir / "results.csv")
+
+
+def test_the_smoke_writes_j_rows_for_every_record_and_policy(smoke):
+    cfg, out, results = smoke
+    assert {p.name for p in out.iterdir()} >= {"results.json", "results.csv", "results.md"}
+    on_disk = json.loads((out / "results.json").read_text())
+    assert on_disk["kind"] == "building" and on_disk["building"]["name"] == "ohtori_3story"
+    labels = [c["label"] for c in on_disk["criteria"]["columns"]]
+    assert labels == ["El Centro x0.5", "El Centro x1", "El Centro x1.5", "Kobe x0.5", "Kobe x1",
+                      "Northridge x0.5", "Northridge x1"]
+    frame = _table(out)
+    held = frame[frame["protocol"] == "held_out"]
+    n_runs = len(results["runs"])
+    learned = held[held["learner"] == "td3"]
+    assert len(learned) == n_runs * len(labels) * len(NAMES)
+    for method in ("lqg", "lqr_full_state"):
+        rows = held[held["method"] == method]
+        assert len(rows) == len(cfg.grid.delays) * len(labels) * len(NAMES), method
+        assert set(rows["record"]) == set(labels) and set(rows["metric"]) == set(NAMES)
+    assert np.all(np.isfinite(held["value"]))
+    # Best of training is selected on the synthetic reference, never on a held-out record.
+    best = frame[frame["policy"] == "best"]
+    assert set(best["protocol"]) == {"training_reference"} and "peak_drift_ratio" in set(best["metric"])
+    md = (out / "results.md").read_text()
+    assert "| J1 |" in md and "max over records" in md and "LQG" in md and "El Centro x1.5" in md
+
+
+def test_uncontrolled_structural_criteria_are_exactly_one(smoke):
+    frame = _table(smoke[1])
+    uncontrolled = frame[(frame["method"] == "uncontrolled") & frame["metric"].isin(STRUCTURAL)]
+    assert len(uncontrolled) > 0 and (uncontrolled["value"] == 1.0).all()
+
+
+class _Replay:
+    """A host controller that commands a recorded force history, one row per control step."""
+
+    def __init__(self, forces):
+        self.forces = np.asarray(forces, np.float64)
+
+    def reset(self):
+        self.k = 0
+
+    def command(self, y):
+        k, self.k = self.k, self.k + 1
+        return self.forces[k] if k < len(self.forces) else np.zeros(self.forces.shape[1])
+
+
+def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
+    """J1 of a delayed run on El Centro x1, as results.json has it, against criteria on the host
+    simulation (float64, building_response) of the force history its JAX rollout applied."""
+    from jaxrl_delay.physics.building_response import simulate_building
+    from jaxrl_delay.physics.criteria import criteria
+    from jaxrl_delay.run import runner
+
+    cfg, out, results = smoke
+    prep = runner.prepare(cfg, out)
+    training = runner.start_training(prep, log=lambda *_: None)  # the final state, from the checkpoint
+    assert training.episodes_done == prep.exp.n_slots
+    exp = prep.exp
+    index = next(r.index for r in exp.runs if r.delay > 0)
+    column_index = [c.label for c in exp.columns].index("El Centro x1")
+    column = exp.columns[column_index]
+    dt = exp.env_config.control_dt
+    steps = building_experiment.record_steps(column.motion, dt)
+    record_config = building_experiment.dataclasses.replace(exp.env_config, episode_steps=steps)
+    env = building_experiment.make_building_env(exp.building, record_config)
+    reference = exp.env_params[exp.runs[index].delay]
+    params = building_experiment.make_building_params(exp.building, column.motion, record_config,
+                                                      exp.runs[index].delay).replace(
+        sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
+        peak_acceleration=reference.peak_acceleration)
+    learner = jax.tree.map(lambda x: np.asarray(x)[index:index + 1], jax.device_get(training.state.learner.params))
+    batch = jax.tree.map(lambda x: np.asarray(x)[None], params)
+    _, forces = building_experiment.make_history_rollout(env, exp.train_spec.learner.greedy)(learner, batch)
+    forces = np.asarray(forces)[0]
+    assert np.abs(forces).max() > 0  # the policy acts, so the check is not trivially J1 = 1
+    host = simulate_building(exp.building, column.motion, _Replay(forces), dt)
+    uncontrolled = simulate_building(exp.building, column.motion, None, dt)
+    b = exp.building
+    cut = building_experiment.first_samples
+    expected = criteria(cut(host, steps), cut(uncontrolled, steps), np.diag(b.mass), b.story_heights, 4)["J1"]
+    reported = results["criteria"]["final"][index][column_index]["J1"]
+    assert reported == pytest.approx(expected, rel=1e-4)
+    assert reported != pytest.approx(1.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["agent=dqn"], "agent.learner"),
+    (["env.accelerometer_floors=[1,4]"], "env.accelerometer_floors"),
+    (["env.accelerometer_floors=[0]"], "env.accelerometer_floors"),
+    (["env.drift_stories=[5]"], "env.drift_stories"),
+    (["agent.observe=predicted"], "agent.observe"),
+    (["agent.abstain_margins=[0.1]"], "agent.abstain_margins"),
+    (["agent.methods=[filtered]"], "agent.methods"),
+    (["grid.delays=[0.0,0.015]"], "grid.delays"),
+    (["env.building=ohtori_4story"], "env.building"),
+    (["env.records=[Hachinohe]"], "env.records"),
+    (["env.intensities=[[1.0]]"], "env.intensities"),
+    (["ground_motion=default"], "ground_motion.source"),
+    (["env.devices_per_story=[1,1]"], "env.devices_per_story"),
+])
+def test_bad_building_configs_are_refused_naming_the_key(hydra_compose, overrides, key):
+    cfg = hydra_compose(["experiment=benchmark_3story", *overrides])
+    with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
+        building_experiment.validate(cfg)
+
+
+def test_pending_observation_appends_the_commands_in_flight(hydra_compose):
+    cfg = hydra_compose(["experiment=benchmark_3story", "agent.observe=pending"])
+    building, env_config, *_ = building_experiment.validate(cfg)
+    env = building_experiment.make_building_env(building, env_config)
+    assert env_config.observe_pending and env_config.d_max_steps == 2
+    assert env.observation_size == env.n_sensors + 2 * building.n_devices
+
+
+@pytest.mark.parametrize("experiment, building, devices, floors", [
+    ("benchmark_20story", "ohtori_20story", 25, (3, 7, 11, 15, 19)),
+    ("benchmark_8story", "eight_story", 3, (1, 3, 5, 7)),
+])
+def test_the_study_experiments_compose_and_validate(hydra_compose, experiment, building, devices, floors):
+    cfg = hydra_compose([f"experiment={experiment}"])
+    assert config.is_building(cfg) and not config.is_structural(cfg)
+    b, env_config, learner, _, n_slots, columns = building_experiment.validate(cfg)
+    assert b.name == building and b.n_devices == devices and env_config.accelerometer_floors == floors
+    assert list(cfg.grid.delays) == [0.0, 0.01, 0.02, 0.05] and len(cfg.grid.seeds) == 5
+    assert str(cfg.agent.learner) == "td3" and type(learner).__name__ == "TD3Config"
+    assert env_config.d_max_steps == 5 and [env_config.delay_steps(d) for d in cfg.grid.delays] == [0, 1, 2, 5]
+    assert [spec.label for spec, _ in columns] == ["El Centro", "Kobe", "Northridge"]
+    assert n_slots == cfg.train.episodes
