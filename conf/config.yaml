@@ -27,7 +27,9 @@ hydra:
 
       Config groups (group=option):
         env            the environment: structural (a structure under an earthquake, delays in s; the
-                       default; env.action=continuous for TD3 and SAC) or gymnax (any gymnax env with a
+                       default; env.action=continuous for TD3 and SAC), building (a benchmark building
+                       with several devices and chosen sensors, TD3 and SAC, scored on the benchmark's
+                       J criteria; delays in s) or gymnax (any gymnax env with a
                        discrete or Box action space: env.id=CartPole-v1, Acrobot-v1, Pendulum-v1,
                        MountainCarContinuous-v0, ...; delays in env steps; env.noop_action acts while the
                        line fills)
@@ -40,10 +42,12 @@ hydra:
                        sac_safe (abstain where they cannot help)
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
+                       (env=building trains on synthetic)
         grid           the vmapped axes: grid.seeds, grid.delays
         experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
                        delay_curve_held_out, continuous_curve, continuous_curve_held_out (TD3 and
-                       SAC on a continuous force), classic_control; with -m, a whole study:
+                       SAC on a continuous force), benchmark_3story, benchmark_8story,
+                       benchmark_20story (env=building), classic_control; with -m, a whole study:
                        classic_control_cartpole, classic_control_acrobot, pendulum_delay (one job
                        per learner)
       Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
