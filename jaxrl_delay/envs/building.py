@@ -58,6 +58,7 @@ from ..physics.buildings import Building
 from ..physics.ground_motion import GroundMotion
 from ..physics.simulation import recurse
 from . import delay as delay_line
+from .contract import is_whole
 from .structural import ground_windows
 
 
@@ -103,7 +104,7 @@ class BuildingEnvConfig:
             bad("control_dt", self.control_dt, "must be a positive number of seconds")
         for field, least in (("episode_steps", 1), ("d_max_steps", 0)):
             value = getattr(self, field)
-            if not _is_whole(value) or value < least:
+            if not is_whole(value) or value < least:
                 bad(field, value, f"must be a whole number >= {least}")
         if self.actuator_lag_s is not None and not (finite_number(self.actuator_lag_s) and self.actuator_lag_s > 0):
             bad("actuator_lag_s", self.actuator_lag_s, "must be None or a positive time constant [s]")
@@ -152,22 +153,12 @@ class BuildingEnvConfig:
         return steps
 
 
-def _is_whole(value) -> bool:
-    # True is an int to Python, but as a count it is a bug, not a 1.
-    if isinstance(value, bool):
-        return False
-    try:
-        return int(value) == value
-    except (TypeError, ValueError, OverflowError):
-        return False
-
-
 def _indices(field: str, value) -> tuple[int, ...]:
     try:
         values = tuple(value)
     except TypeError:
         raise ValueError(f"env.{field}: must be a list of 0-based indices, got {value!r}") from None
-    if not all(_is_whole(i) and i >= 0 for i in values):
+    if not all(is_whole(i) and i >= 0 for i in values):
         raise ValueError(f"env.{field}: must be non-negative whole 0-based indices, got {value!r}")
     values = tuple(int(i) for i in values)
     if len(set(values)) != len(values):

@@ -126,7 +126,7 @@ def action_dim_of(env) -> int:
     value = getattr(env, "action_dim", None)
     if value is None:
         return 0
-    if not _is_whole(value) or value < 0:
+    if not is_whole(value) or value < 0:
         raise ValueError(f"env.action_dim: must be a whole number >= 0 (0: discrete actions), got {value!r}")
     return int(value)
 
@@ -156,7 +156,7 @@ def check_environment(env) -> None:
     _positive_whole("n_actions", env.n_actions, " (or give a positive action_dim for continuous actions)")
 
 
-def _is_whole(value) -> bool:
+def is_whole(value) -> bool:
     # bool is an int in Python, but True as a size is a bug, not a 1.
     if isinstance(value, bool):
         return False
@@ -167,7 +167,7 @@ def _is_whole(value) -> bool:
 
 
 def _positive_whole(name: str, value, hint: str = "") -> None:
-    if not _is_whole(value) or value < 1:
+    if not is_whole(value) or value < 1:
         raise ValueError(f"env.{name}: must be a positive whole number, got {value!r}{hint}")
 
 
