@@ -276,7 +276,9 @@ def figure(path: Path, curves_: dict, bounds: dict) -> None:
             delays = sorted(d for d in c["points"] if c["points"][d])
             m, lo, hi = np.array([(iv.mean, iv.low, iv.high) for iv in
                                   (_interval(list(c["points"][d].values())) for d in delays)]).T
-            style = dict(color="0.55", ls="--") if c["kind"] == "dqn" else dict(color=f"C{i}")
+            # The DQN references in grey, told apart by their line style.
+            style = (dict(color="0.55", ls="--" if "predicted" in c["label"] else ":")
+                     if c["kind"] == "dqn" else dict(color=f"C{i}"))
             ax.plot(delays, m, marker="o", ms=3, label=c["label"], **style)
             if c["kind"] != "dqn":
                 ax.fill_between(delays, lo, hi, color=style["color"], alpha=0.15)
@@ -285,7 +287,7 @@ def figure(path: Path, curves_: dict, bounds: dict) -> None:
             ax.plot(ds, [values[d] for d in ds], label=BOUNDS[name].split(" (")[0], **styles[name])
         delay_curve.delay_axes(ax, "peak displacement improvement [%]")
         ax.set_title(title)
-    axes[0][0].legend(fontsize=7, loc="lower left")
+        ax.legend(fontsize=6, loc="lower left")  # each panel its own: the abstaining jobs are held out only
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -319,7 +321,7 @@ def write_report(folder: Path, dqn_dir: Path | None = None, command: str | None 
           "one-step and predicted-state DQN (11 force levels) and the bounds: the clairvoyant bound and the causal "
           "bound (the LQR with the exact predictor, its weight tuned per delay on the training record), with 11 "
           "levels and with a continuous, clipped force. Held-out numbers are the mean over the held-out records of "
-          "each seed, then over seeds. The abstaining learner is scored by its validated margin (`calibrated`).", "",
+          "each seed, then over seeds. The abstaining learners are scored by their validated margins (`calibrated`).", "",
           f"Settings: {settings.get('n_seeds', '?')} seeds, {settings.get('episodes', '?')} episodes of 6000 steps per "
           "run for the continuous learners (2 × 64 networks, batch 64, an update every 4 steps); the DQN jobs are "
           f"the delay curve's (`{shown(dqn_dir)}`), 400 episodes.", "",
