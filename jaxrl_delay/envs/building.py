@@ -53,7 +53,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ..physics.building_response import control_step_model, substeps_for
+from ..physics.building_response import Sensors, control_step_model, measurement_matrices, substeps_for
 from ..physics.buildings import Building
 from ..physics.ground_motion import GroundMotion
 from ..physics.simulation import recurse
@@ -359,32 +359,29 @@ def acceleration_matrices(building: Building, lagged: bool):
 
 def sensor_matrices(building: Building, config: BuildingEnvConfig):
     """``(S_x, S_f, S_g)``: readings ``S_x x + S_f f + S_g ag`` in observation order, and the
-    rows that are actuator forces (with ``full_state`` and a lag), whose scale is the cap."""
+    rows that are actuator forces (with ``full_state`` and a lag), whose scale is the cap.
+
+    The readings are :func:`~jaxrl_delay.physics.building_response.measurement_matrices`'s (the
+    LQG measures the same rows); with a lag the device forces are the last states, so their
+    columns move from ``S_f`` into ``S_x`` and the full state also holds them."""
+    check_against(building, config)
     n, n_dev = building.n_floors, building.n_devices
-    lagged = config.actuator_lag_s is not None
-    n_x = 2 * n + (n_dev if lagged else 0)
-    acc_x, acc_f = acceleration_matrices(building, lagged)
-    rows_x, rows_f, rows_g = [], [], []
-    force_rows = np.zeros(0, bool)
-    if config.full_state:
-        rows_x.append(np.eye(n_x))
-        rows_f.append(np.zeros((n_x, n_dev)))
-        rows_g.append(np.zeros(n_x))
-        force_rows = np.arange(n_x) >= 2 * n
-    else:
-        floors = list(range(n)) if config.accelerometer_floors is None else list(config.accelerometer_floors)
-        stories = list(config.drift_stories)
-        drift_x = np.hstack([building.interstory_drift_matrix(), np.zeros((n, n_x - n))])
-        rows_x += [acc_x[floors], drift_x[stories]]
-        rows_f += [acc_f[floors], np.zeros((len(stories), n_dev))]
-        rows_g += [np.zeros(len(floors)), np.zeros(len(stories))]
-        force_rows = np.zeros(len(floors) + len(stories), bool)
-    if config.observe_ground:
-        rows_x.append(np.zeros((1, n_x)))
-        rows_f.append(np.zeros((1, n_dev)))
-        rows_g.append(np.ones(1))
-        force_rows = np.concatenate([force_rows, [False]])
-    return np.vstack(rows_x), np.vstack(rows_f), np.concatenate(rows_g), force_rows
+    floors = range(n) if config.accelerometer_floors is None else config.accelerometer_floors
+    sensors = Sensors(acceleration_floors=() if config.full_state else tuple(floors),
+                      drift_stories=() if config.full_state else tuple(config.drift_stories),
+                      ground=config.observe_ground, state=config.full_state)
+    s_x, s_f, s_g = measurement_matrices(building, sensors)
+    force_rows = np.zeros(s_x.shape[0], bool)
+    if config.actuator_lag_s is None:
+        return s_x, s_f, s_g, force_rows
+    s_x, s_f = np.hstack([s_x, s_f]), np.zeros_like(s_f)
+    if config.full_state:  # the actuator forces follow [u, u'] in the state, and in the observation
+        forces = np.hstack([np.zeros((n_dev, 2 * n)), np.eye(n_dev)])
+        s_x = np.vstack([s_x[:2 * n], forces, s_x[2 * n:]])
+        s_f = np.vstack([s_f[:2 * n], np.zeros((n_dev, n_dev)), s_f[2 * n:]])
+        s_g = np.concatenate([s_g[:2 * n], np.zeros(n_dev), s_g[2 * n:]])
+        force_rows = np.concatenate([force_rows[:2 * n], np.ones(n_dev, bool), force_rows[2 * n:]])
+    return s_x, s_f, s_g, force_rows
 
 
 def check_against(building: Building, config: BuildingEnvConfig) -> None:
