@@ -59,12 +59,11 @@ devices; an idle device on a moving building still has a stroke, so J12 is not 0
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 
 import numpy as np
 
-from .ground_motion import STANDARD_GRAVITY
+from .ground_motion import STANDARD_GRAVITY, positive_float
 
 __all__ = ["Criterion", "CRITERIA", "BuildingResponse", "criteria", "criteria_table"]
 
@@ -126,7 +125,7 @@ class BuildingResponse:
     dt: float
 
     def __post_init__(self) -> None:
-        dt = _finite_positive(self.dt, "BuildingResponse.dt [s]")
+        dt = positive_float(self.dt, "BuildingResponse.dt [s]")
         object.__setattr__(self, "dt", dt)
         for field in _FLOOR_FIELDS + _DEVICE_FIELDS:
             object.__setattr__(self, field, _history(getattr(self, field), field))
@@ -155,16 +154,6 @@ class BuildingResponse:
     @property
     def n_devices(self) -> int:
         return int(self.device_force.shape[1])
-
-
-def _finite_positive(value, what: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{what} must be finite and > 0, got {value!r}")
-    return v
 
 
 def _history(value, field: str) -> np.ndarray:

@@ -467,7 +467,7 @@ def read_text(
 
 
 def _dt_argument(dt):
-    return None if dt is None else _positive_float(dt, "read_text: dt [s]")
+    return None if dt is None else positive_float(dt, "read_text: dt [s]")
 
 
 def _text_table(p, lines, channels_only: bool = False):
@@ -541,7 +541,8 @@ def _uniform_step(p, t, linenos) -> float:
 # --------------------------------------------------------------------------------------
 
 
-def _positive_float(value, what: str) -> float:
+def positive_float(value, what: str) -> float:
+    """``value`` as a finite float > 0; a ValueError naming ``what`` otherwise."""
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -558,7 +559,7 @@ def resample(gm: GroundMotion, dt: float) -> GroundMotion:
     e.g. resampling 0.005 s to 0.01 s keeps the even-index samples bit for bit. No
     anti-alias filter is applied when down-sampling.
     """
-    new_dt = _positive_float(dt, "resample: dt [s]")
+    new_dt = positive_float(dt, "resample: dt [s]")
     a = gm.acceleration
     n = gm.n_samples
     if n == 1:
@@ -577,7 +578,7 @@ def resample(gm: GroundMotion, dt: float) -> GroundMotion:
 
 def scale_to_pga(gm: GroundMotion, pga: float) -> GroundMotion:
     """Scale ``gm`` so that its peak ground acceleration is ``pga`` [m/s^2] (> 0)."""
-    target = _positive_float(pga, "scale_to_pga: pga [m/s^2]")
+    target = positive_float(pga, "scale_to_pga: pga [m/s^2]")
     current = gm.pga
     if current == 0.0:
         raise ValueError(f"scale_to_pga: motion {gm.name!r} is identically zero (pga=0), cannot scale")
@@ -591,7 +592,7 @@ def scale(gm: GroundMotion, factor: float) -> GroundMotion:
     (rather than at a target PGA, see :func:`scale_to_pga`). The result is named
     ``"<name> x<factor>"``, e.g. ``"kobe x0.5"``, so the intensity travels with the motion.
     """
-    f = _positive_float(factor, "scale: factor")
+    f = positive_float(factor, "scale: factor")
     return GroundMotion(dt=gm.dt, acceleration=gm.acceleration * f, name=f"{gm.name} x{f:g}")
 
 
