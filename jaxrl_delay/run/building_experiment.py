@@ -38,15 +38,15 @@ import numpy as np
 
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
 from ..envs.building import BuildingEnvConfig, make_building_env, make_building_params
-from ..learn.trainer import RunParams, TrainSpec
+from ..learn.trainer import RunParams
 from ..physics import building_response
 from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
 from ..physics.buildings import BENCHMARK_BUILDINGS, Building, benchmark_building
 from ..physics.criteria import BuildingResponse, criteria
 from ..physics.ground_motion import GroundMotion, scale
-from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, require, validate_common,
-                     validate_seeds)
-from .experiment import Run, build_motion, method_length, method_spec, synthetic_episode_params
+from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, delay_line_steps,
+                     refuse_impossible_delays, require, validate_common, validate_seeds)
+from .experiment import EpisodeExperiment, Run, build_motion, method_length, method_spec, synthetic_episode_params
 from .tracking import TrackingConfig
 
 EVAL_SEED = 2024  # the evaluation's noise keys (shared by every run): only a noisy env draws from them
@@ -70,7 +70,7 @@ class Column:
 
 
 @dataclasses.dataclass
-class BuildingExperiment:
+class BuildingExperiment(EpisodeExperiment):
     """Everything one env=building program trains and evaluates (built by :func:`build`)."""
 
     cfg: Config
@@ -89,24 +89,9 @@ class BuildingExperiment:
     sensors: Sensors  # the env's sensors, as the LQG measures them
 
     kind = "building"
-    delay_unit = "s"
-    slot_name = "episode"
     eval_keys = EVAL_KEYS
     selection = ("peak_drift_ratio", False)  # best of training: the lowest peak drift ratio on the reference
     filters: dict = dataclasses.field(default_factory=dict)  # no filtered method on a building
-
-    @property
-    def env_id(self) -> str:
-        return self.cfg.env.id
-
-    @property
-    def slot_steps(self) -> int:
-        return self.env.episode_steps
-
-    @property
-    def train_spec(self) -> TrainSpec:
-        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.n_slots,
-                         episode_params=synthetic_episode_params(self.cfg.ground_motion, self.env_config))
 
     def describe(self) -> str:
         b = self.building
@@ -302,23 +287,16 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
     floors = None if e.accelerometer_floors is None else _floor_indices(
         "env.accelerometer_floors", e.accelerometer_floors, n, "floors")
     stories = _floor_indices("env.drift_stories", e.drift_stories, n, "stories")
-    d_max = e.d_max_steps
-    if d_max is None:
-        d_max = max(int(round(float(d) / e.control_dt)) for d in cfg.grid.delays)
     try:
         config = BuildingEnvConfig(
-            control_dt=float(e.control_dt), episode_steps=e.episode_steps, d_max_steps=d_max,
+            control_dt=float(e.control_dt), episode_steps=e.episode_steps, d_max_steps=delay_line_steps(cfg),
             actuator_lag_s=e.actuator_lag_s, accelerometer_floors=floors, drift_stories=stories,
             observe_ground=e.observe_ground, full_state=e.full_state, noise_rms=e.noise_rms,
             reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty,
             observe_pending=cfg.agent.observe == "pending")
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    for d in cfg.grid.delays:
-        try:
-            config.delay_steps(d)
-        except ValueError as err:
-            raise ConfigError(f"grid.delays: {err}") from None
+    refuse_impossible_delays(config, cfg.grid.delays)
     return config
 
 

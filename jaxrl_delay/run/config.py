@@ -474,18 +474,28 @@ def is_continuous_learner(cfg: Config) -> bool:
     return str(cfg.agent.learner) != "dqn"
 
 
-def _env_config(cfg: Config) -> EnvConfig:
-    control_dt = cfg.env.control_dt
-    require(control_dt > 0, "env.control_dt", control_dt, "must be positive")
-    d_max = cfg.env.d_max_steps
-    if d_max is None:
-        d_max = max(round(d / control_dt) for d in cfg.grid.delays)
-    env_config = library_config(EnvConfig, cfg.env, d_max_steps=int(d_max), **OBSERVATIONS[cfg.agent.observe])
-    for d in cfg.grid.delays:
+def delay_line_steps(cfg: Config) -> int:
+    """``env.d_max_steps``, or (null) the grid's longest delay in control steps of ``env.control_dt``."""
+    if cfg.env.d_max_steps is not None:
+        return int(cfg.env.d_max_steps)
+    return int(max(round(float(d) / cfg.env.control_dt) for d in cfg.grid.delays))
+
+
+def refuse_impossible_delays(env_config, delays) -> None:
+    """Every delay [s] must be whole control steps the env's line can hold (``env_config.delay_steps``);
+    a ConfigError naming ``grid.delays`` otherwise."""
+    for d in delays:
         try:
             env_config.delay_steps(d)
         except ValueError as err:
             raise ConfigError(f"grid.delays: {err}") from None
+
+
+def _env_config(cfg: Config) -> EnvConfig:
+    control_dt = cfg.env.control_dt
+    require(control_dt > 0, "env.control_dt", control_dt, "must be positive")
+    env_config = library_config(EnvConfig, cfg.env, d_max_steps=delay_line_steps(cfg), **OBSERVATIONS[cfg.agent.observe])
+    refuse_impossible_delays(env_config, cfg.grid.delays)
     return env_config
 
 

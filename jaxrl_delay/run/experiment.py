@@ -159,8 +159,31 @@ class Run:
         return out
 
 
+class EpisodeExperiment:
+    """What the structural env's and a building's experiments share: delays in seconds, one episode
+    per slot, and training on ``cfg.ground_motion`` (a fresh synthetic motion every episode when
+    its source is synthetic). A subclass has ``cfg``, ``env``, ``env_config``, ``agent`` and
+    ``n_slots``."""
+
+    delay_unit = "s"
+    slot_name = "episode"  # what one slot of the schedules is
+
+    @property
+    def env_id(self) -> str:
+        return self.cfg.env.id
+
+    @property
+    def slot_steps(self) -> int:
+        return self.env.episode_steps
+
+    @property
+    def train_spec(self) -> TrainSpec:
+        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.n_slots,
+                         episode_params=synthetic_episode_params(self.cfg.ground_motion, self.env_config))
+
+
 @dataclasses.dataclass
-class Experiment:
+class Experiment(EpisodeExperiment):
     cfg: Config
     structure: Structure
     motion: GroundMotion
@@ -177,24 +200,9 @@ class Experiment:
     n_slots: int  # episodes per run
 
     kind = "structural"
-    delay_unit = "s"
-    slot_name = "episode"  # what one slot of the schedules is
     eval_keys = ("peak_displacement", "peak_velocity", "peak_absolute_acceleration", "peak_relative_acceleration",
                  "peak_force", "mean_reward")
     selection = ("peak_displacement", False)  # best of training: the lowest peak displacement
-
-    @property
-    def env_id(self) -> str:
-        return self.cfg.env.id
-
-    @property
-    def slot_steps(self) -> int:
-        return self.env.episode_steps
-
-    @property
-    def train_spec(self) -> TrainSpec:
-        return TrainSpec(env=self.env, agent=self.agent, n_episodes=self.n_slots,
-                         episode_params=synthetic_episode_params(self.cfg.ground_motion, self.env_config))
 
     def describe(self) -> str:
         return (f"structure {self.structure.name} (T1 = {self.structure.periods[0]:.3f} s, zeta1 = "
