@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
-from . import delay_curve, report
+from . import delay_curve, report, safe_learner
 from .delay_curve import ReportCallback, parse_folders, regenerate_command, shown
 
 STUDY = "continuous_curve"
@@ -78,16 +78,9 @@ def seed_improvements(results: dict, protocol: str, delay: float, column: str = 
                       method: str = "one_step") -> dict[int, float]:
     """Each seed's peak-displacement improvement [%] at ``delay``: on the training record
     (in-sample) or the mean over the held-out records (held out)."""
-    evaluations = results["evaluations"]
     if protocol == "held_out":
-        records = [r for r, b in evaluations.items() if b["protocol"] == "held_out" and column in b]
-    else:
-        records = [next(iter(evaluations))]
-    per_record = [report.seed_reductions(results, r, method, delay, column=column) for r in records]
-    per_record = [d for d in per_record if d]
-    if not per_record:
-        return {}
-    return {s: float(np.mean([d[s] for d in per_record])) for s in per_record[0]}
+        return safe_learner.held_out_by_seed(results, method, delay, column)
+    return report.seed_reductions(results, next(iter(results["evaluations"])), method, delay, column=column)
 
 
 def bound_values(results: dict, protocol: str) -> dict[str, dict[float, float]]:
@@ -98,13 +91,10 @@ def bound_values(results: dict, protocol: str) -> dict[str, dict[float, float]]:
                else [next(iter(evaluations))])
     out: dict[str, dict[float, float]] = {}
     for delay in _delays(results):
-        blocks = [evaluations[r].get("bounds", {}).get(str(delay)) for r in records]
-        if not blocks or any(b is None for b in blocks):
-            continue
         for name in BOUNDS:
-            if all(name in b for b in blocks):
-                out.setdefault(name, {})[delay] = float(np.mean(
-                    [100 * (1 - b[name]["peak_displacement"] / b["uncontrolled_peak_displacement"]) for b in blocks]))
+            values = [report.bound_improvement(evaluations[r], delay, name) for r in records]
+            if values and None not in values:
+                out.setdefault(name, {})[delay] = float(np.mean(values))
     return out
 
 

@@ -197,13 +197,19 @@ def bound_rows(record: str, block: dict, delay, label: str, scale: float, unit: 
     return rows
 
 
+def bound_improvement(block: dict, delay, name: str) -> float | None:
+    """The peak-displacement improvement [%] of bound ``name`` (``causal``, ``causal_continuous``,
+    ``clairvoyant``) at ``delay``, if the block has it."""
+    b = block.get("bounds", {}).get(str(delay))
+    if b is None or name not in b:
+        return None
+    return 100 * (1 - b[name]["peak_displacement"] / b["uncontrolled_peak_displacement"])
+
+
 def bound_improvements(block: dict, delay) -> tuple[float, float] | None:
     """(causal, clairvoyant) peak-displacement improvement [%] at ``delay``, if the block has them."""
-    b = block.get("bounds", {}).get(str(delay))
-    if b is None:
-        return None
-    u = b["uncontrolled_peak_displacement"]
-    return 100 * (1 - b["causal"]["peak_displacement"] / u), 100 * (1 - b["clairvoyant"]["peak_displacement"] / u)
+    causal = bound_improvement(block, delay, "causal")
+    return None if causal is None else (causal, bound_improvement(block, delay, "clairvoyant"))
 
 
 def between_cell(row: dict) -> str:
