@@ -79,6 +79,36 @@ def test_the_smoke_writes_j_rows_for_every_record_and_policy(smoke):
     assert "| J1 |" in md and "max over records" in md and "LQG" in md and "El Centro x1.5" in md
 
 
+def test_the_smoke_keeps_drift_profiles_and_draws_their_figure(smoke):
+    """One peak drift ratio per story beside every J row, whose maximum gives that row's J1; the
+    profiles add nothing to results.csv; the folder holds the figure."""
+    from jaxrl_delay.run import results_table
+
+    cfg, out, results = smoke
+    assert (out / "fig_drift_profile.png").stat().st_size > 0
+    crit, n_floors = results["criteria"], results["building"]["n_floors"]
+    profiles, n_columns = crit["drift_profile"], len(crit["columns"])
+    baseline_profiles = crit["baselines"]["drift_profile"]
+
+    def check(rows, profile_rows, unc_profiles):
+        assert len(profile_rows) == n_columns
+        for j, profile, unc in zip(rows, profile_rows, unc_profiles):
+            assert len(profile) == n_floors and all(p >= 0 for p in profile)
+            assert j["J1"] == pytest.approx(max(profile) / max(unc), rel=1e-12)
+
+    unc = profiles["uncontrolled"]
+    check(crit["uncontrolled"], unc, unc)
+    for rows, profile_rows in zip(crit["final"], profiles["final"], strict=True):
+        check(rows, profile_rows, unc)
+    for method in ("lqg", "lqr_full_state"):
+        assert set(baseline_profiles[method]) == {str(d) for d in cfg.grid.delays}
+        for delay, rows in crit["baselines"][method].items():
+            check(rows, baseline_profiles[method][delay], unc)
+    older = {**results, "criteria": {k: v for k, v in crit.items() if k != "drift_profile"}}
+    older["criteria"]["baselines"] = {k: v for k, v in crit["baselines"].items() if k != "drift_profile"}
+    assert results_table.rows(older) == results_table.rows(results)
+
+
 def test_uncontrolled_structural_criteria_are_exactly_one(smoke):
     frame = _table(smoke[1])
     uncontrolled = frame[(frame["method"] == "uncontrolled") & frame["metric"].isin(STRUCTURAL)]

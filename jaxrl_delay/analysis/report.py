@@ -539,10 +539,12 @@ FIGURE_DATA = "figure_data.npz"  # written by jaxrl_delay.run.outputs
 
 def write_figures(out_dir: Path, results: dict) -> None:
     """The training-reward, response and filter figures of a finished run folder, drawn from
-    its ``results.json`` and ``figure_data.npz`` (no JAX needed)."""
+    its ``results.json`` and ``figure_data.npz`` (no JAX needed); a building's peak drift profile
+    (:func:`figure_drift_profile`) from its ``results.json`` alone."""
     out_dir = Path(out_dir)
     runs = results["runs"]
-    if results.get("kind") == "building":  # no figure data is written for a building yet
+    if results.get("kind") == "building":  # drawn from results.json alone: a building writes no figure data
+        figure_drift_profile(out_dir / FIG_DRIFT_PROFILE, results)
         return
     if results.get("kind", "structural") != "structural":
         with np.load(out_dir / FIGURE_DATA) as data:
@@ -728,3 +730,76 @@ def write_building_report(out_dir: Path, results: dict) -> dict:
                  f"{timings['env_steps_per_s']:.0f} env-steps/s).")
     write_text_atomic(out_dir / "results.md", "\n".join(lines) + "\n")
     return {"tables": tables}
+
+
+DRIFT_PROFILE = "drift_profile"  # the criteria block's key (jaxrl_delay.run.building_experiment.DRIFT_PROFILE)
+FIG_DRIFT_PROFILE = "fig_drift_profile.png"
+
+
+def drift_profile_column(profiles: dict) -> int:
+    """The column (record x intensity) where the uncontrolled building's peak drift ratio, the
+    maximum over its stories, is largest: the strongest shaking the building is scored on."""
+    return int(np.argmax([max(profile) for profile in profiles["uncontrolled"]]))
+
+
+def figure_drift_profile(path: Path, results: dict) -> bool:
+    """A building's peak interstory drift ratio of each story (``max_t |u_i - u_{i-1}| / h_i``, in
+    percent) over the height, one panel per delay: the uncontrolled building, the LQG and the
+    full-state LQR designed for that delay, and each method's final policies (the mean over seeds,
+    with the min-max over seeds as a band).
+
+    All lines are on one column (record x intensity), the one where the uncontrolled peak drift
+    ratio is largest (:func:`drift_profile_column`, named in the title), so every profile is one
+    response that happened, not an envelope mixing records.
+
+    Reads ``results["criteria"]["drift_profile"]`` (and the baselines' ``drift_profile``) only.
+    Returns False, drawing nothing, for a results dict without drift profiles (a folder written
+    before them); a missing baseline is left out of the panels.
+    """
+    crit = results.get("criteria") or {}
+    profiles = crit.get(DRIFT_PROFILE)
+    if not profiles or not profiles.get("uncontrolled"):
+        return False
+    column = drift_profile_column(profiles)
+    baselines = (crit.get("baselines") or {}).get(DRIFT_PROFILE, {})
+    runs = results["runs"]
+    labels = method_labels(results.get("learner", "dqn"))
+    methods = list(dict.fromkeys(r["method"] for r in runs))
+    delays = list(dict.fromkeys(float(_run_delay(r)) for r in runs))
+    uncontrolled = 100 * np.asarray(profiles["uncontrolled"][column])
+    stories = np.arange(1, len(uncontrolled) + 1)
+
+    plt = _plt()
+    height = 2.8 + 0.22 * len(stories)  # [in]; the legend sits below the panels, so it hides no line
+    fig, axes = plt.subplots(1, len(delays), figsize=(max(6.5, 3.6 * len(delays)), height),
+                             squeeze=False, sharex=True, sharey=True)
+    for ax, delay in zip(axes[0], delays):
+        # On top, dashed: a controller that barely acts lies on it and must not hide it.
+        ax.plot(uncontrolled, stories, color="0.35", ls="--", marker="o", ms=3, zorder=4, label="uncontrolled")
+        for key, label, color, marker in (("lqg", "LQG", "tab:green", "s"),
+                                          ("lqr_full_state", "full-state LQR", "tab:purple", "^")):
+            rows = baselines.get(key, {}).get(str(delay))
+            if rows:
+                ax.plot(100 * np.asarray(rows[column]), stories, color=color, marker=marker, ms=3, label=label)
+        for method in methods:
+            idx = [i for i, r in enumerate(runs) if r["method"] == method and float(_run_delay(r)) == delay]
+            seeds = 100 * np.asarray([profiles["final"][i][column] for i in idx])  # (seeds, stories)
+            line, = ax.plot(seeds.mean(axis=0), stories, marker="o", ms=3,
+                            label=f"{labels.get(method, method)} (mean, min-max of {len(idx)} seeds)")
+            ax.fill_betweenx(stories, seeds.min(axis=0), seeds.max(axis=0), color=line.get_color(), alpha=0.2)
+        ax.set_title(f"delay {delay * 1000:g} ms", fontsize=9)
+        ax.set_xlabel("peak interstory drift ratio [%]")
+        ax.set_xlim(left=0)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("story")
+    axes[0][0].set_yticks(stories if len(stories) <= 20 else stories[::2])
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 3), fontsize=7, frameon=False)
+    name = (results.get("building") or {}).get("name", "building")
+    fig.suptitle(f"{name}: peak drift profile on {crit['columns'][column]['label']} "
+                 "(the column with the largest uncontrolled peak drift)", fontsize=9)
+    legend_rows = -(-len(names) // 3)
+    fig.tight_layout(rect=(0, (0.15 + 0.17 * legend_rows) / height, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True

@@ -47,6 +47,9 @@ Power: the benchmark defines ``P_j`` as the power the device requires. For the a
 (actuator) devices of this project that is read as the device's absolute mechanical power
 ``|f_j y_j'|``, which counts power delivered to and drawn from the structure alike.
 
+Beside the criteria, :func:`story_drift_ratio_peaks` gives the peak drift ratio of each story
+(the drift profile over height); its maximum over stories is J1's numerator.
+
 Not computed: J7-J10 (ductility, dissipated energy, plastic connections, normed ductility)
 concern plastic hinges and have no meaning for the linear model used here.
 
@@ -65,7 +68,7 @@ import numpy as np
 
 from .ground_motion import STANDARD_GRAVITY, positive_float
 
-__all__ = ["Criterion", "CRITERIA", "BuildingResponse", "criteria", "criteria_table"]
+__all__ = ["Criterion", "CRITERIA", "BuildingResponse", "criteria", "criteria_table", "story_drift_ratio_peaks"]
 
 
 class Criterion(typing.NamedTuple):
@@ -204,6 +207,28 @@ def _normed(q: np.ndarray, dt: float) -> np.ndarray:
 def _drift_ratio(r: BuildingResponse, story_heights: np.ndarray) -> np.ndarray:
     drift = np.diff(r.displacement, axis=1, prepend=0.0)  # story 1 drifts against the ground
     return drift / story_heights
+
+
+def story_drift_ratio_peaks(response: BuildingResponse, story_heights) -> np.ndarray:
+    """The peak interstory drift ratio of each story, ``max_t |u_i(t) - u_{i-1}(t)| / h_i``.
+
+    Args:
+        response: floor displacements ``u_i`` [m] relative to the ground (``u_0 = 0``).
+        story_heights: (n,) story heights ``h_i`` [m], story 1 (ground to floor 1) first.
+
+    Returns:
+        (n,) float64 drift ratios [-] (m/m), story 1 first; their maximum is J1's numerator
+        (peaks over the samples only, as every criterion).
+
+    Raises:
+        TypeError: ``response`` is not a :class:`BuildingResponse`.
+        ValueError: ``story_heights`` is misshapen or not positive.
+    """
+    if not isinstance(response, BuildingResponse):
+        raise TypeError(f"story_drift_ratio_peaks: response must be a BuildingResponse, got {type(response).__name__}")
+    heights = _per_floor(story_heights, "story_heights", response.n_floors)
+    # The same drift ratio J1 and J4 use, so the profile's maximum is J1's numerator exactly.
+    return np.max(np.abs(_drift_ratio(response, heights)), axis=0)
 
 
 def _base_shear(r: BuildingResponse, floor_masses: np.ndarray) -> np.ndarray:

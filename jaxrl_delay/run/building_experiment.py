@@ -18,7 +18,10 @@ record's peaks), and scored with :func:`jaxrl_delay.physics.criteria.criteria` a
 uncontrolled building under the same record. Beside them, the LQG controller on the env's
 sensors and the full-state LQR (:mod:`jaxrl_delay.baselines.lqg`), each designed for the run's
 delay (the commands in flight in its model), are simulated on the host
-(:func:`jaxrl_delay.physics.building_response.simulate_building`) and scored the same way.
+(:func:`jaxrl_delay.physics.building_response.simulate_building`) and scored the same way. Beside
+each row of criteria, the criteria block keeps its drift profile (``drift_profile``: the peak drift
+ratio [-] of each story, :func:`~jaxrl_delay.physics.criteria.story_drift_ratio_peaks`), which
+:func:`jaxrl_delay.analysis.report.figure_drift_profile` draws.
 
 Samples. The criteria use the control samples t_k = k control_dt, k = 0 .. T-1, of the record's
 T control steps: the state at t_k and the force acting over step k (right after t_k), the
@@ -42,7 +45,7 @@ from ..learn.trainer import RunParams
 from ..physics import building_response
 from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
 from ..physics.buildings import BENCHMARK_BUILDINGS, Building, benchmark_building
-from ..physics.criteria import BuildingResponse, criteria
+from ..physics.criteria import BuildingResponse, criteria, story_drift_ratio_peaks
 from ..physics.ground_motion import GroundMotion, scale
 from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, delay_line_steps,
                      refuse_impossible_delays, require, validate_common, validate_seeds)
@@ -51,6 +54,7 @@ from .tracking import TrackingConfig
 
 EVAL_SEED = 2024  # the evaluation's noise keys (shared by every run): only a noisy env draws from them
 EVAL_KEYS = ("peak_drift_ratio", "peak_absolute_acceleration", "peak_force", "mean_reward")
+DRIFT_PROFILE = "drift_profile"  # the criteria block's per-story peak drift ratios [-], beside the J rows
 LQG = "lqg"
 LQR_FULL_STATE = "lqr_full_state"
 UNCONTROLLED = "uncontrolled"
@@ -198,6 +202,11 @@ def _score(exp: BuildingExperiment, controlled: BuildingResponse, uncontrolled: 
             for k, v in criteria(controlled, uncontrolled, np.diag(b.mass), b.story_heights, sensors).items()}
 
 
+def _drift_profile(exp: BuildingExperiment, response: BuildingResponse) -> list[float]:
+    """The peak drift ratio [-] of each story (story 1 first) on the criteria's samples."""
+    return story_drift_ratio_peaks(response, exp.building.story_heights).tolist()
+
+
 def uncontrolled_response(exp: BuildingExperiment, column: Column) -> BuildingResponse:
     motion = column.motion
     return first_samples(simulate_building(exp.building, motion, None, exp.env_config.control_dt),
@@ -207,12 +216,15 @@ def uncontrolled_response(exp: BuildingExperiment, column: Column) -> BuildingRe
 def final_criteria(exp: BuildingExperiment, greedy, learner_params, n_runs: int) -> dict:
     """The J criteria of every final greedy policy on every record x intensity:
     ``{"columns": [...], "uncontrolled": [J per column], "final": [[J per column] per run],
-    "n_sensors": ...}``."""
+    "n_sensors": ..., "drift_profile": {"uncontrolled": [profile per column], "final": [[profile per
+    column] per run]}}``, a profile being the peak drift ratio [-] of each story, story 1 first."""
     config, dt = exp.env_config, exp.env_config.control_dt
     params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(learner_params))
     lagged = config.actuator_lag_s is not None
     out = {"columns": [{"record": c.record, "intensity": c.intensity, "label": c.label} for c in exp.columns],
-           UNCONTROLLED: [], "final": [[] for _ in range(n_runs)], "n_sensors": int(exp.env.n_sensors)}
+           UNCONTROLLED: [], "final": [[] for _ in range(n_runs)], "n_sensors": int(exp.env.n_sensors),
+           DRIFT_PROFILE: {UNCONTROLLED: [], "final": [[] for _ in range(n_runs)]}}
+    profiles = out[DRIFT_PROFILE]
     rollouts = {}  # one program per record length
     for column in exp.columns:
         steps = record_steps(column.motion, dt)
@@ -229,33 +241,41 @@ def final_criteria(exp: BuildingExperiment, greedy, learner_params, n_runs: int)
         states, forces = jax.device_get(rollouts[steps](params, batch))
         uncontrolled = uncontrolled_response(exp, column)
         out[UNCONTROLLED].append(_score(exp, uncontrolled, uncontrolled, 0))
+        profiles[UNCONTROLLED].append(_drift_profile(exp, uncontrolled))
         for i in range(n_runs):
             controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt)
             out["final"][i].append(_score(exp, controlled, uncontrolled, int(exp.env.n_sensors)))
+            profiles["final"][i].append(_drift_profile(exp, controlled))
     return out
 
 
 def baseline_criteria(exp: BuildingExperiment) -> dict:
-    """``{"lqg": {delay: [J per column]}, "lqr_full_state": ..., "lqg_r_weight": r}``: the LQG on the
+    """``{"lqg": {delay: [J per column]}, "lqr_full_state": ..., "lqg_r_weight": r, "n_sensors": ...,
+    "drift_profile": {"lqg": {delay: [profile per column]}, "lqr_full_state": ...}}``: the LQG on the
     env's sensors and the full-state LQR, each designed for the delay, under the env's actuator lag,
-    noise-free (see :mod:`jaxrl_delay.run.benchmark_lqg`)."""
+    noise-free (see :mod:`jaxrl_delay.run.benchmark_lqg`); a profile is the peak drift ratio [-] of
+    each story, story 1 first."""
     config, b = exp.env_config, exp.building
     dt = config.control_dt
     design = LQGDesign()
     design = dataclasses.replace(design, r_weight=choose_r_weight(b, dt, design))
     full_state = Sensors.full_state()
     out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(design.r_weight),
-           "n_sensors": {LQG: n_sensors(b, exp.sensors), LQR_FULL_STATE: n_sensors(b, full_state)}}
+           "n_sensors": {LQG: n_sensors(b, exp.sensors), LQR_FULL_STATE: n_sensors(b, full_state)},
+           DRIFT_PROFILE: {LQG: {}, LQR_FULL_STATE: {}}}
     uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
     for d in exp.env_params:
         steps = config.delay_steps(d)
         for key, controller, sensors in ((LQG, make_lqg(b, exp.sensors, dt, steps, design), exp.sensors),
                                          (LQR_FULL_STATE, make_lqr(b, dt, steps, design), full_state)):
-            rows = []
+            rows, profiles = [], []
             for column, unc in zip(exp.columns, uncontrolled):
                 run = simulate_building(b, column.motion, controller, dt, steps, config.actuator_lag_s, sensors)
-                rows.append(_score(exp, first_samples(run, unc.n_samples), unc, n_sensors(b, sensors)))
+                controlled = first_samples(run, unc.n_samples)
+                rows.append(_score(exp, controlled, unc, n_sensors(b, sensors)))
+                profiles.append(_drift_profile(exp, controlled))
             out[key][str(d)] = rows
+            out[DRIFT_PROFILE][key][str(d)] = profiles
     return out
 
 

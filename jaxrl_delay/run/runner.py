@@ -588,7 +588,8 @@ def write_outputs(prep: Prepared, training: Training, results: dict) -> None:
     last: its presence marks the folder finished."""
     outputs.write_learning_curves(prep.out_dir / outputs.LEARNING_CURVES, results["runs"],
                                   {k: v for k, v in training.history.items() if not k.startswith("eval")})
-    if prep.cfg.figures and prep.exp.kind != "building":  # a building's figures are not drawn yet
+    # A building's figure (the peak drift profile) is drawn from results.json alone: no figure data.
+    if prep.cfg.figures and prep.exp.kind != "building":
         outputs.write_figure_data(prep.out_dir / outputs.FIGURE_DATA, prep, training)
     write_text_atomic(prep.out_dir / results_table.RESULTS_CSV, results_table.csv_text(results_table.rows(results)))
     write_text_atomic(prep.out_dir / RESULTS, json.dumps(results))
