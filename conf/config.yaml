@@ -39,7 +39,8 @@ hydra:
                        cannot help), delay_curve. Continuous actions: td3, sac, sac_augmented
                        (observes the actions in flight), bpql (its critic on the delay-free state),
                        td3_predicted, sac_predicted (the Smith predictor's state), td3_safe,
-                       sac_safe (abstain where they cannot help)
+                       sac_safe (abstain where they cannot help), sac_residual (a correction to
+                       the tuned LQR)
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
                        (env=building trains on synthetic)

@@ -7,6 +7,7 @@ import pytest
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
+ROOT = Path(__file__).resolve().parents[1]
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "data" / "records"
 LUCERNE_260 = RECORDS / "RSN879_LANDERS_LCN260.AT2"
 
@@ -30,3 +31,22 @@ def lucerne():
     from jaxrl_delay.physics.ground_motion import read_at2
 
     return read_at2(LUCERNE_260)
+
+
+@pytest.fixture(scope="module")
+def hydra_compose():
+    """``compose(overrides) -> Config``: the main app's config, typed and its keys checked (a module
+    that needs the untyped DictConfig defines its own fixture of this name)."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from jaxrl_delay.run import config
+
+    config.register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        def typed(overrides):
+            cfg = compose(config_name="config", overrides=overrides)
+            config.check_known_keys(cfg)
+            return OmegaConf.to_object(cfg)
+
+        yield typed

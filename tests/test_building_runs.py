@@ -8,8 +8,6 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from conftest import require_records
 from jaxrl_delay.run import building_experiment, config
@@ -17,18 +15,6 @@ from jaxrl_delay.run import building_experiment, config
 ROOT = Path(__file__).resolve().parents[1]
 STRUCTURAL = ("J1", "J2", "J3", "J4", "J5", "J6")
 NAMES = STRUCTURAL + ("J11", "J12", "J13", "J14", "J15", "J16")
-
-
-@pytest.fixture(scope="module")
-def hydra_compose():
-    config.register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        def typed(overrides):
-            cfg = compose(config_name="config", overrides=overrides)
-            config.check_known_keys(cfg)
-            return OmegaConf.to_object(cfg)
-
-        yield typed
 
 
 @pytest.fixture(scope="module")

@@ -105,7 +105,7 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
 CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": BPQLConfig,
                      "sac_augmented": config.SACConfig, "sac_predicted": config.SACConfig,
                      "td3_predicted": config.TD3Config, "sac_safe": config.SACConfig,
-                     "td3_safe": config.TD3Config}  # group file -> its learner's config
+                     "td3_safe": config.TD3Config, "sac_residual": config.SACConfig}  # group file -> its learner's config
 
 
 def test_every_agent_group_is_listed_here():

@@ -115,7 +115,7 @@ def test_goals_tables_and_csv_are_read_from_the_runs(tmp_path):
     assert "is **predicted-state TD3**" in md
     assert "within 2 pp of the continuous causal bound at 0 s:** yes: 89.5 %" in md.replace("Within", "within")
     # The 11-level causal bound is 90 - 100 d %: 89 at 0.01 s, 85 at 0.05 s, 80 at 0.1 s.
-    assert "0 s: 89.5 vs 90.0 (**no**); 0.01 s: 85.0 vs 89.0 (**no**)" in md
+    assert "0 s: 89.5 vs 90.0 (**no**, [89.5, 89.5]); 0.01 s: 85.0 vs 89.0 (**no**, [85.0, 85.0])" in md
     assert "0.1 s: 81.0 vs 80.0 (yes)" in md
     # Abstaining: mean -3 at 1 s with seeds +-s around it: fails the mean rule at 1 s only.
     assert "abstaining predicted-state TD3 (the best learner's) does no harm at every delay** (mean" in md
@@ -143,3 +143,20 @@ def test_the_dqn_curve_is_paired_by_seed_with_the_best_learner(tmp_path):
     assert "predicted-state DQN (11 levels)" in md
     assert "| 0 | 85.0 | 80.0 | +5.0 [+5.0, +5.0] |" in md
     assert np.isclose(continuous_curve._mean({0.0: {0: 1.0, 1: 3.0}}, 0.0), 2.0)
+
+
+def test_the_residual_learner_is_reported_beside_the_best_learner_not_as_it(tmp_path):
+    """The residual SAC starts from the tuned LQR: its own goal line, never "the best learner"."""
+    write_jobs(tmp_path, {
+        "held_out_sac": fake_results("held_out", [95, 50, 40, 30, -20, -300], learner="sac", observe="paper"),
+        "held_out_td3_predicted": fake_results("held_out", [89.5, 85, 80, 79, 81, 10], bounds=False),
+        "held_out_sac_residual": fake_results("held_out", [99, 95, 94, 90, 79, 0], learner="sac", bounds=False),
+    })
+    md = continuous_curve.write_report(tmp_path, dqn_dir=tmp_path / "none").read_text()
+    assert "is **predicted-state TD3**" in md  # the residual's higher means do not make it the best learner
+    label = "residual predicted-state SAC (on the causal LQR)"
+    line = next(x for x in md.splitlines() if x.startswith(f"- **{label} at or above"))
+    # Seeds 0, 1, 2 at +-s on two records: each seed's mean is the curve's value, so the interval is a point.
+    assert "0 s: 99.0 vs 90.0 (yes)" in line and "0.1 s: 79.0 vs 80.0 (**no**, [79.0, 79.0])" in line
+    rows = [r.split("|")[1].strip() for r in md.split("## Held out")[1].split("##")[0].splitlines() if r.startswith("| ")]
+    assert label in rows

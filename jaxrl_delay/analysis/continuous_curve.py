@@ -11,7 +11,11 @@ Its jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --conf
 * ``<protocol>_sac_predicted``, ``<protocol>_td3_predicted``: the same learners observing the Smith
   predictor's state;
 * ``held_out_abstaining`` and ``held_out_abstaining_sac``: the abstaining predicted-state TD3 and SAC
-  (``agent=td3_safe``, ``agent=sac_safe``), scored by their ``calibrated`` column.
+  (``agent=td3_safe``, ``agent=sac_safe``), scored by their ``calibrated`` column;
+* ``held_out_sac_residual``: the residual predicted-state SAC (``agent=sac_residual``), whose action
+  corrects the causal bound's continuous LQR. It starts from that LQR, so it is reported beside the
+  learners from scratch and not chosen as "the best learner" of the goals: its own line says whether
+  it reaches the tuned LQR.
 
 ``python -m jaxrl_delay.analysis.continuous_curve [FOLDER ...] [--dqn DIR]`` (default:
 ``multirun/continuous_curve`` and the archived ``docs/results/continuous_curve``, where they exist) runs
@@ -41,8 +45,10 @@ from .delay_curve import ReportCallback, parse_folders, regenerate_command, show
 STUDY = "continuous_curve"
 # The jobs' folders; job X is run by sweeps/continuous_curve_part/X.yaml (+continuous_curve_part=X).
 ABSTAINING = ("held_out_abstaining", "held_out_abstaining_sac")  # TD3, SAC
+RESIDUAL = ("held_out_sac_residual",)  # its action corrects the causal LQR
 LEARNERS = ("sac", "sac_predicted", "td3", "td3_predicted")
-JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), *ABSTAINING, *(f"in_sample_{learner}" for learner in LEARNERS))
+JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), *ABSTAINING, *RESIDUAL,
+        *(f"in_sample_{learner}" for learner in LEARNERS))
 BOUNDS = {"causal": "causal bound, 11 levels (tuned LQR, exact predictor)",
           "causal_continuous": "causal bound, continuous force (tuned LQR, exact predictor, clipped)",
           "clairvoyant": "clairvoyant bound (record known in advance)"}
@@ -63,6 +69,8 @@ def label_of(results: dict, job: str) -> str:
     name = results.get("learner", "dqn").upper()
     if results.get("observe") == "predicted":
         name = f"predicted-state {name}"
+    if job in RESIDUAL or results.get("residual_on"):
+        return f"residual {name} (on the causal LQR)"
     return f"abstaining {name}" if job in ABSTAINING else name
 
 
@@ -110,14 +118,15 @@ def curves(jobs: dict[str, dict], dqn: dict[str, dict]) -> dict[str, list[dict]]
         protocol = protocol_of(job)
         points = {d: seed_improvements(results, protocol, d, column_of(job)) for d in _delays(results)}
         out.setdefault(protocol, []).append(dict(label=label_of(results, job), job=job, kind="continuous",
-                                                 abstaining=job in ABSTAINING, points=points))
+                                                 abstaining=job in ABSTAINING, residual=job in RESIDUAL,
+                                                 points=points))
     for protocol in list(out):
         for pattern, method, label in DQN_JOBS:
             results = dqn.get(pattern.format(protocol=protocol))
             if results is not None:
                 points = {d: seed_improvements(results, protocol, d, "final", method) for d in _delays(results)}
                 out[protocol].append(dict(label=label, job=pattern.format(protocol=protocol), kind="dqn",
-                                          abstaining=False, points=points))
+                                          abstaining=False, residual=False, points=points))
     return out
 
 
@@ -136,11 +145,25 @@ def _mean(points: dict, delay: float) -> float:
 
 
 def best_learner(held_out: list[dict]) -> dict | None:
-    """The greedy continuous learner with the highest held-out mean over the short delays (0-0.1 s)."""
-    candidates = [c for c in held_out if c["kind"] == "continuous" and not c["abstaining"]]
+    """The greedy continuous learner from scratch (not a residual on the LQR) with the highest held-out
+    mean over the short delays (0-0.1 s)."""
+    candidates = [c for c in held_out if c["kind"] == "continuous" and not c["abstaining"] and not c.get("residual")]
     if not candidates:
         return None
     return max(candidates, key=lambda c: np.nanmean([_mean(c["points"], d) for d in SHORT_DELAYS]))
+
+
+def short_delay_cells(curve: dict, causal: dict[float, float]) -> str:
+    """``0 s: 96.5 vs 93.3 (yes); ...``: a learner's held-out mean against the 11-level causal bound at
+    each short delay, with its 95 % interval where it does not reach it."""
+    cells = []
+    for d in SHORT_DELAYS:
+        if d not in causal or not curve["points"].get(d):
+            continue
+        iv = _interval(list(curve["points"][d].values()))
+        verdict = "yes" if iv.mean >= causal[d] else f"**no**, [{iv.low:.1f}, {iv.high:.1f}]"
+        cells.append(f"{d:g} s: {iv.mean:.1f} vs {causal[d]:.1f} ({verdict})")
+    return "; ".join(cells)
 
 
 def goal_lines(curves_: dict, bounds: dict) -> list[str]:
@@ -157,14 +180,11 @@ def goal_lines(curves_: dict, bounds: dict) -> list[str]:
     lines.append(f"- **Within {NEAR_CONTINUOUS_BOUND:g} pp of the continuous causal bound at 0 s:** "
                  f"{'yes' if ok else '**no**'}: {zero.mean:.1f} % [{zero.low:.1f}, {zero.high:.1f}] against "
                  f"{b['causal_continuous'][0.0]:.1f} % ({gap:+.1f} pp).")
-    cells = []
-    for d in SHORT_DELAYS:
-        if d not in b["causal"] or not best["points"].get(d):
-            continue
-        iv = _interval(list(best["points"][d].values()))
-        cells.append(f"{d:g} s: {iv.mean:.1f} vs {b['causal'][d]:.1f} "
-                     f"({'yes' if iv.mean >= b['causal'][d] else '**no**'})")
-    lines.append("- **At or above the 11-level tuned LQR (the causal bound) at 0–0.1 s:** " + "; ".join(cells) + ".")
+    lines.append("- **At or above the 11-level tuned LQR (the causal bound) at 0–0.1 s:** "
+                 + short_delay_cells(best, b["causal"]) + ".")
+    for c in (c for c in held if c.get("residual")):
+        lines.append(f"- **{c['label']} at or above the 11-level tuned LQR at 0–0.1 s** (its zero action is the "
+                     f"continuous one): " + short_delay_cells(c, b["causal"]) + ".")
     # The goal is the best learner's abstaining version; every abstaining job gets its verdict.
     mine = f"abstaining {best['label']}"
     abstaining = sorted((c for c in held if c["abstaining"]), key=lambda c: c["label"] != mine)

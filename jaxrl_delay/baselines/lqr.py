@@ -235,10 +235,12 @@ def step_force(env: Env, state, force, params: EnvParams):
     The env looks the command up as ``params.force_levels[action]``; here every level is replaced
     by ``force`` and action 0 is taken, so the delay line, the plant, the reward and the info are
     the env's own. A continuous-action env gets ``force / force_max`` as its action (it commands
-    ``clip(a, -1, 1) * force_max``); ``force`` is applied as given (clip it first).
+    ``clip(a, -1, 1) * force_max``); ``force`` is applied as given (clip it first), also in a
+    residual env, whose base law is switched off here.
     """
     if env.action_dim:  # a continuous env takes the force as a fraction of its cap
         fraction = force / jnp.maximum(params.force_max, jnp.finfo(params.force_max.dtype).tiny)
+        params = params.replace(base_gain=jnp.zeros_like(params.base_gain))
         return env.step(None, state, jnp.reshape(fraction, (env.action_dim,)), params)
     levels = jnp.full_like(params.force_levels, force)
     return env.step(None, state, 0, params.replace(force_levels=levels))

@@ -66,7 +66,11 @@ class EnvConfig:
     motion (the Smith predictor's state: two numbers that summarise the d_max forces in flight
     for the dynamics). normalise_observation:
     divide the observation by the uncontrolled peaks (the paper does not say; raw SI values
-    are ~1e-2 and train poorly).
+    are ~1e-2 and train poorly). residual (continuous only): an action is a correction to a base
+    state-feedback law on the predicted state, the env commanding
+    ``clip(clip(a, -1, 1) force_max - K x_pred, -force_max, force_max)`` with the gain K
+    (``EnvParams.base_gain`` [N per unit of state], zero unless set: residual policy learning,
+    Silver et al. 2018; Johannink et al. 2019).
     """
 
     control_dt: float = 0.01
@@ -85,6 +89,7 @@ class EnvConfig:
     observe_pending: bool = False
     observe_predicted: bool = False
     normalise_observation: bool = True
+    residual: bool = False
 
     def __post_init__(self):
         def bad(field, value, why):
@@ -122,6 +127,8 @@ class EnvConfig:
             bad("acceleration", self.acceleration, "must be 'absolute' or 'relative'")
         if self.ground_interpolation not in ("linear", "hold"):
             bad("ground_interpolation", self.ground_interpolation, "must be 'linear' or 'hold'")
+        if self.residual and not self.continuous:
+            bad("action", self.action, "a residual action corrects a continuous force: needs 'continuous'")
 
     @property
     def continuous(self) -> bool:
@@ -190,6 +197,7 @@ class EnvParams:
     penalise_commanded: jnp.ndarray  # 1.0: penalise the command; 0.0: the applied force
     predict_phi: jnp.ndarray  # (2n, 2n) phi^delay: the state `delay` steps ahead, unforced
     predict_pending: jnp.ndarray  # (d_max, 2n) row j: phi^(delay-1-j) gamma_f for j < delay, else 0 (per N)
+    base_gain: jnp.ndarray  # (2n,) N per unit of state: a residual env's base law -K x_pred (zero: none)
     monitored: int = struct.field(pytree_node=False, default=0)
     acceleration_row: int = struct.field(pytree_node=False, default=3)
 
@@ -214,6 +222,7 @@ class Env:
     observe_pending: bool = False
     observe_predicted: bool = False
     continuous: bool = False
+    residual: bool = False  # the action corrects the base law -base_gain @ predicted state (continuous)
 
     @property
     def action_dim(self) -> int:
@@ -329,10 +338,17 @@ class Env:
         forces = jnp.clip(action.astype(params.force_max.dtype), -1.0, 1.0) * params.force_max  # (actuators,) N
         return forces[0]  # gamma_f drives the structure's one actuator
 
+    def base_force(self, state: EnvState, params: EnvParams):
+        """A residual env's base force [N], ``-base_gain @ predicted_state``: the law acts on where
+        the commands in flight take the structure when the command issued now first acts."""
+        return -jnp.dot(params.base_gain, self.predicted_state(state.x, state.line, params))
+
     def step(self, key, state: EnvState, action, params: EnvParams):
         """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
         del key
         commanded = self.commanded_force(action, params)
+        if self.residual:  # static: a plain env's program is unchanged
+            commanded = jnp.clip(commanded + self.base_force(state, params), -params.force_max, params.force_max)
         line = delay_line.push(state.line, commanded)
         applied = delay_line.read(line, params.delay)
         t = jnp.minimum(state.t, self.episode_steps - 1)
@@ -446,12 +462,14 @@ def make_params(
     delay_s: float = 0.0,
     response_max: Sequence[float] | None = None,
     dtype=jnp.float32,
+    base_gain: Sequence[float] | None = None,
 ) -> EnvParams:
     """Build validated EnvParams on the host.
 
     ``response_max`` [m, m/s, m/s^2] overrides the reward normalisers; by default they are the
     uncontrolled peaks of the monitored floor under ``motion`` (the paper's u_max, v_max,
-    a_max), computed here.
+    a_max), computed here. ``base_gain`` (2n,) [N per m, N per m/s]: a residual env's base law
+    (``config.residual``; default zero).
     """
     delay = config.delay_steps(delay_s)
     substeps, phi, gamma_f, gamma_g = control_model(
@@ -484,6 +502,12 @@ def make_params(
         obs_scale = np.ones(6)
         force_scale = 1.0
     predict_phi, predict_pending = prediction_operators(phi, gamma_f, delay, int(config.d_max_steps))
+    n_states = phi.shape[0]
+    base_gain = np.zeros(n_states) if base_gain is None else np.asarray(base_gain, np.float64)
+    if base_gain.shape != (n_states,) or not np.all(np.isfinite(base_gain)):
+        raise ValueError(f"base_gain: needs {n_states} finite gains (one per state), got {base_gain.tolist()}")
+    if np.any(base_gain != 0) and not config.residual:
+        raise ValueError("base_gain: only a residual env (env config residual=True) has a base law")
     as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
     return EnvParams(
         phi=as_array(phi),
@@ -504,6 +528,7 @@ def make_params(
         penalise_commanded=as_array(1.0 if config.penalise == "commanded" else 0.0),
         predict_phi=as_array(predict_phi),
         predict_pending=as_array(predict_pending),
+        base_gain=as_array(base_gain),
         monitored=m,
         acceleration_row=acc_row,
     )
@@ -518,6 +543,7 @@ def make_env(structure: Structure, config: EnvConfig) -> Env:
         observe_pending=bool(config.observe_pending),
         observe_predicted=bool(config.observe_predicted),
         continuous=config.continuous,
+        residual=bool(config.residual),
     )
 
 

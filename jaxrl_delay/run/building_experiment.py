@@ -361,6 +361,8 @@ def validate(cfg: Config):
             "predicted is not available for env=building yet")
     require(not agent.abstain_margins, "agent.abstain_margins", list(agent.abstain_margins),
             "abstention is validated for env=structural only")
+    require(agent.residual_on is None, "agent.residual_on", agent.residual_on,
+            "a residual's base controller is the structural env's LQR (env=structural)")
     require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
             "the filtered method's response filter is probed on env=structural only")
     require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,

@@ -135,7 +135,7 @@ def library_config(library_class, node, **values):
 
 STRUCTURAL_ENV_ID = "StructuralControl-v0"
 EnvConf = schema_of(
-    EnvConfig, name="EnvConf", exclude=("observe_pending", "observe_predicted"),  # agent.observe sets them
+    EnvConfig, name="EnvConf", exclude=("observe_pending", "observe_predicted", "residual"),  # the agent sets them
     replace={"d_max_steps": (Optional[int], None)},  # null: sized to the grid's longest delay
     extra=(("id", str, STRUCTURAL_ENV_ID),),  # env=structural: the structure under an earthquake (delays in s)
 )
@@ -237,7 +237,12 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     # by the mean peak-displacement improvement on `validation_motions` synthetic draws (never a scored record).
     ("abstain_margins", List[float], ()),
     ("validation_motions", int, 5),
+    # Residual policy learning (null: off; structural env, continuous learners): the action is a correction
+    # added to a base controller's force. causal_lqr: the causal bound's law (the LQR on the exact
+    # predictor's state, its weight tuned per delay on the training record, continuous force).
+    ("residual_on", Optional[str], None),
 ) + _continuous_fields())
+RESIDUAL_BASES = ("causal_lqr",)
 TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
 
@@ -410,6 +415,13 @@ def validate_agent(agent):
         require(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
                "each margin must be finite and non-negative (never acting is always a candidate)")
     require(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
+    if agent.residual_on is not None:
+        require(agent.residual_on in RESIDUAL_BASES, "agent.residual_on", agent.residual_on,
+                f"must be null or one of {list(RESIDUAL_BASES)}")
+        require(str(agent.learner) != "dqn", "agent.residual_on", agent.residual_on,
+                "a residual corrects a continuous force: use a continuous learner (agent=sac, td3, ...)")
+        require(not agent.abstain_margins, "agent.abstain_margins", list(agent.abstain_margins),
+                "abstention is calibrated against zero force, not against a residual's base controller")
     if str(agent.learner) == "bpql":
         require(methods == ["delay_shifted"], "agent.methods", methods,
                 "bpql's critic learns Q(s_(t+d), a_t) from the delay-shifted target: [delay_shifted]")
@@ -494,7 +506,8 @@ def refuse_impossible_delays(env_config, delays) -> None:
 def _env_config(cfg: Config) -> EnvConfig:
     control_dt = cfg.env.control_dt
     require(control_dt > 0, "env.control_dt", control_dt, "must be positive")
-    env_config = library_config(EnvConfig, cfg.env, d_max_steps=delay_line_steps(cfg), **OBSERVATIONS[cfg.agent.observe])
+    env_config = library_config(EnvConfig, cfg.env, d_max_steps=delay_line_steps(cfg),
+                                residual=cfg.agent.residual_on is not None, **OBSERVATIONS[cfg.agent.observe])
     refuse_impossible_delays(env_config, cfg.grid.delays)
     return env_config
 

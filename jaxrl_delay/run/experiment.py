@@ -15,6 +15,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ..envs.response_filter import FilterWeights, build_filter
 from ..envs.structural import Env, EnvConfig, EnvParams, make_env, make_params
@@ -250,7 +251,8 @@ def build(cfg: Config) -> Experiment:
     motion = build_motion(cfg.ground_motion)
     env = make_env(structure, env_config)
     delays = [float(d) for d in cfg.grid.delays]
-    env_params = {d: make_params(structure, motion, env_config, d) for d in delays}
+    gains = residual_base_gains(structure, motion, env_config, delays) if env_config.residual else {}
+    env_params = {d: make_params(structure, motion, env_config, d, base_gain=gains.get(d)) for d in delays}
     filters = {}
     methods = list(cfg.agent.methods)
     if "filtered" in methods:
@@ -275,6 +277,21 @@ def build(cfg: Config) -> Experiment:
         _check_validation_sampling(env_config, env_params[delays[0]])
     return Experiment(cfg, structure, motion, env_config, agent, tracking, env, runs, env_params, filters, run_params,
                       l_max, load_eval_motions(cfg.eval.records), budget_slots(cfg, env_config.episode_steps))
+
+
+def residual_base_gains(structure: Structure, motion: GroundMotion, env_config: EnvConfig, delays) -> dict:
+    """``{delay [s]: (2n,) gain}``: a residual env's base law per delay, the causal bound's
+    (:func:`jaxrl_delay.baselines.bounds.causal_bound` with a continuous, clipped force: the LQR on
+    the exact predictor's state, its weight tuned on ``motion``, the training record, as the bounds'
+    rows are). Where doing nothing wins the tuning, the gain is zero and the learner acts alone."""
+    from ..baselines.bounds import causal_bound
+
+    plain = dataclasses.replace(env_config, action="discrete", residual=False)  # the bound's own rollouts
+    out = {}
+    for d in delays:
+        bound = causal_bound(structure, motion, delay_s=d, env_config=plain, force="continuous")
+        out[d] = np.zeros(2 * structure.n_dof) if bound.gain is None else np.asarray(bound.gain, np.float64)
+    return out
 
 
 def _check_validation_sampling(env_config: EnvConfig, params: EnvParams) -> None:

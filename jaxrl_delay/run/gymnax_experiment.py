@@ -198,6 +198,8 @@ def validate_env(cfg: Config):
     require(e.eval_episodes >= 1, "env.eval_episodes", e.eval_episodes, "must be at least 1")
     require(e.final_eval_episodes >= 1, "env.final_eval_episodes", e.final_eval_episodes, "must be at least 1")
     require(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
+    require(cfg.agent.residual_on is None, "agent.residual_on", cfg.agent.residual_on,
+            "a residual's base controller is the structural env's LQR (env=structural)")
     require(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
           "abstention is validated on synthetic motions: env=structural only")
     return inner, params

@@ -367,7 +367,8 @@ def record_params(prep: Prepared) -> dict:
     out = {reference: (protocol, prep.run_params.env, exp.env_params)}
     for name, motion in exp.eval_motions.items():
         per_delay = {d: make_params(exp.structure, motion, exp.env_config, d).replace(
-            obs_scale=p.obs_scale, response_max=p.response_max) for d, p in exp.env_params.items()}
+            obs_scale=p.obs_scale, response_max=p.response_max, base_gain=p.base_gain)
+            for d, p in exp.env_params.items()}
         stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay_s] for r in exp.runs])
         out[name] = ("held_out", pad_runs(stacked, prep.run_params.seed.shape[0])[0], per_delay)
     return out
@@ -489,7 +490,7 @@ def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
     kw = dict(control_dt=cfg.control_dt, episode_steps=cfg.episode_steps, interpolation=cfg.ground_interpolation)
     motions = {record_names[0]: exp.motion, **exp.eval_motions}
     out = {record: {} for record in record_names}
-    levels_cfg = dataclasses.replace(cfg, action="discrete")  # the bounds' own rollouts index force levels
+    levels_cfg = dataclasses.replace(cfg, action="discrete", residual=False)  # the bounds' own rollouts index levels
     for d in exp.env_params:
         tuned = {name: causal_bound(exp.structure, exp.motion, delay_s=d, env_config=levels_cfg, force=force)
                  for name, force in CAUSAL_BOUNDS.items()}
@@ -560,7 +561,7 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
         "name": cfg.name, "env": exp.env_id, "kind": exp.kind, "delay_unit": exp.delay_unit,
         "episodes": exp.n_slots, "slot_steps": exp.slot_steps, "env_steps": exp.n_slots * exp.slot_steps,
         "n_seeds": len(cfg.grid.seeds), "agent": cfg.agent.name, "learner": str(cfg.agent.learner),
-        "observe": str(cfg.agent.observe),
+        "observe": str(cfg.agent.observe), "residual_on": cfg.agent.residual_on,
         "best_selected_on": next(iter(evaluations)),
         "eval_slots": np.asarray(training.history["eval_episode"]).astype(int).tolist(),
         "runs": [r.to_json() for r in exp.runs],
@@ -574,6 +575,8 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
     if exp.kind == "structural":
         results.update(structure=exp.structure.name, motion=exp.motion.name, acceleration=cfg.env.acceleration,
                        control_dt=exp.env_config.control_dt)
+        if exp.env_config.residual:  # the base law each delay's action corrects [N per m, N per m/s]
+            results["residual_base_gains"] = {str(d): np.asarray(p.base_gain).tolist() for d, p in exp.env_params.items()}
     if exp.kind == "building":
         results.update(building=exp.summary(), criteria=criteria, motion=exp.motion.name,
                        control_dt=exp.env_config.control_dt)
