@@ -160,7 +160,7 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
     (["env.accelerometer_floors=[0]"], "env.accelerometer_floors"),
     (["env.drift_stories=[5]"], "env.drift_stories"),
     (["agent.observe=predicted"], "agent.observe"),
-    (["agent.abstain_margins=[0.1]"], "agent.abstain_margins"),
+    (["agent.abstain_margins=[-0.1]"], "agent.abstain_margins"),  # allowed on a building, but not negative
     (["agent.methods=[filtered]"], "agent.methods"),
     (["grid.delays=[0.0,0.015]"], "grid.delays"),
     (["env.building=ohtori_4story"], "env.building"),

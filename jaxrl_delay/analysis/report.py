@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -676,36 +677,52 @@ def criteria_lines(cells: dict, labels: list[str], names: list[str]) -> list[str
 
 def building_tables(frame, labels: list[str]) -> tuple[list[tuple[str, dict]], list[str]]:
     """``([(title, {label: {criterion: value}})], criteria names)`` from a building's held-out rows of results.csv: each
-    learner's (method, delay) as its mean over seeds, then each model-based row per delay."""
+    learner's (method, delay) as its mean over seeds (its final policies, then, with abstention, the same
+    abstaining with their validated margins, with their acting fraction), then each model-based row per delay."""
     held = frame[frame["protocol"] == "held_out"]
-    names = list(dict.fromkeys(held["metric"]))
+    names = list(dict.fromkeys(held.loc[held["policy"] == "final", "metric"]))
     tables = []
 
-    def cells(rows):
+    def cells(rows, metrics=names):
         means = rows.groupby(["record", "metric"])["value"].mean()
-        return {label: {name: float(means[(label, name)]) for name in names} for label in labels}
+        return {label: {name: float(means[(label, name)]) for name in metrics} for label in labels}
 
     learned = held[held["learner"] != ""]
+    margins = frame[(frame["policy"] == "abstaining") & (frame["metric"] == "margin")]
     for (method, delay), rows in learned.groupby(["method", "delay"], sort=False):
         seeds = rows["seed"].nunique()
-        tables.append((f"{method}, delay {float(delay) * 1000:g} ms (final policy, mean over {seeds} seeds)",
-                       cells(rows)))
+        title = f"{method}, delay {float(delay) * 1000:g} ms"
+        tables.append((f"{title} (final policy, mean over {seeds} seeds)", cells(rows[rows["policy"] == "final"])))
+        abstaining = rows[rows["policy"] == "abstaining"]
+        if len(abstaining):
+            chosen = margins[(margins["method"] == method) & (margins["delay"] == delay)]["value"]
+            tables.append((f"{title} (abstaining with its validated margin, mean over {seeds} seeds; margins chosen: "
+                           f"{', '.join(_margin_label(m) for m in chosen)})",
+                           cells(abstaining, names + [m for m in ABSTAINING_ROWS if m in set(abstaining["metric"])])))
     for method, title in BUILDING_BASELINES.items():
         for delay, rows in held[held["method"] == method].groupby("delay", sort=False):
             tables.append((f"{title}, delay {float(delay) * 1000:g} ms", cells(rows)))
     return tables, names
 
 
+ABSTAINING_ROWS = ("acting_fraction",)  # below an abstaining policy's J rows
+
+
+def _margin_label(margin: float) -> str:
+    return "never act" if math.isinf(margin) else f"{margin:g}"
+
+
 def write_building_report(out_dir: Path, results: dict) -> dict:
-    """A building's ``results.md``: the J criteria of the final policies (mean over seeds) and of the
-    LQG and full-state LQR baselines, per delay, rendered from its ``results.csv``."""
+    """A building's ``results.md``: the J criteria of the final policies (mean over seeds; with
+    abstention, also of the abstaining ones) and of the LQG and full-state LQR baselines, per delay,
+    rendered from its ``results.csv``."""
     from ..run.results_table import RESULTS_CSV, read
 
     out_dir = Path(out_dir)
     frame = read(out_dir / RESULTS_CSV)
     b, crit = results["building"], results["criteria"]
     labels = [c["label"] for c in crit["columns"]]
-    tables, names = building_tables(frame, labels)
+    tables, _ = building_tables(frame, labels)
     sensors = (f"accelerometers at floors {', '.join(map(str, b['accelerometer_floors']))}"
                if b["accelerometer_floors"] else "the full state")
     if b["drift_stories"]:
@@ -723,8 +740,16 @@ def write_building_report(out_dir: Path, results: dict) -> dict:
              "uncontrolled simulation of the same record and intensity (so the uncontrolled J1-J6 are 1). "
              "LQG and full-state LQR: `jaxrl_delay.baselines.lqg`, designed for each delay, noise-free; force "
              f"price r = {crit['baselines']['lqg_r_weight']:.4g}.", ""]
+    calibration = next(iter(results["evaluations"].values()), {}).get("calibration")
+    if calibration:
+        lines += ["Abstaining: each run's final policy commands zero force wherever its critic's advantage over "
+                  "zero force is at most margin x |Q(zero force)|, the margin (or never act) chosen per run on "
+                  f"{calibration['validation_motions']} synthetic validation motions from the training distribution "
+                  "(never a record below) by the mean of 100 (1 - max(J1, J2)); never acting is the uncontrolled "
+                  "building (J1-J6 = 1). `acting_fraction`: the fraction of the record's control steps that command "
+                  "a force.", ""]
     for title, cells in tables:
-        lines += [f"## {title}", "", *criteria_lines(cells, labels, names)]
+        lines += [f"## {title}", "", *criteria_lines(cells, labels, list(next(iter(cells.values()))))]
     timings = results["timings"]
     lines.append(f"Wall time {timings['total_s']:.0f} s (training {timings['train_s']:.0f} s at "
                  f"{timings['env_steps_per_s']:.0f} env-steps/s).")

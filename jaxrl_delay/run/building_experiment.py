@@ -23,6 +23,15 @@ each row of criteria, the criteria block keeps its drift profile (``drift_profil
 ratio [-] of each story, :func:`~jaxrl_delay.physics.criteria.story_drift_ratio_peaks`), which
 :func:`jaxrl_delay.analysis.report.figure_drift_profile` draws.
 
+Abstention (``agent.abstain_margins``). Each run's final greedy policy may also abstain (command
+zero force wherever its critic's advantage over zero force is at most margin x |Q(zero)|), with
+the margin, or "never act", chosen per run on ``agent.validation_motions`` synthetic draws from
+the training distribution (:func:`experiment.validation_windows`), never on a benchmark record:
+the score of a candidate is the mean over the draws of 100 (1 - max(J1, J2)), J1 and J2 its peak
+drift ratio and peak absolute acceleration over the zero-force building's on that draw
+(:func:`validation_scores`), so never acting scores 0. The abstaining policies are then scored on
+every record x intensity as the final ones (``criteria["calibrated"]``, :func:`learner_criteria`).
+
 Samples. The criteria use the control samples t_k = k control_dt, k = 0 .. T-1, of the record's
 T control steps: the state at t_k and the force acting over step k (right after t_k), the
 convention of :func:`~jaxrl_delay.physics.building_response.run_closed_loop`, whose last sample
@@ -46,15 +55,17 @@ from ..physics import building_response
 from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
 from ..physics.buildings import BENCHMARK_BUILDINGS, Building, benchmark_building
 from ..physics.criteria import BuildingResponse, criteria, story_drift_ratio_peaks
-from ..physics.ground_motion import GroundMotion, scale
+from ..physics.ground_motion import GroundMotion, SyntheticMotionSpec, scale
 from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, delay_line_steps,
                      refuse_impossible_delays, require, validate_common, validate_seeds)
-from .experiment import EpisodeExperiment, Run, build_motion, method_length, method_spec, synthetic_episode_params
+from .experiment import (EpisodeExperiment, Run, _check_validation_sampling, build_motion, method_length, method_spec,
+                         synthetic_episode_params, window_sampler)
 from .tracking import TrackingConfig
 
 EVAL_SEED = 2024  # the evaluation's noise keys (shared by every run): only a noisy env draws from them
 EVAL_KEYS = ("peak_drift_ratio", "peak_absolute_acceleration", "peak_force", "mean_reward")
 DRIFT_PROFILE = "drift_profile"  # the criteria block's per-story peak drift ratios [-], beside the J rows
+ACTING_FRACTION = "acting_fraction"  # an abstaining block's fraction of steps that command a force, per column
 LQG = "lqg"
 LQR_FULL_STATE = "lqr_full_state"
 UNCONTROLLED = "uncontrolled"
@@ -135,16 +146,23 @@ class BuildingExperiment(EpisodeExperiment):
 
 def _rollout(env, greedy, params, env_params):
     """One greedy episode: ``(rewards (T,), step metrics {k: (T,)}, states after each step (T, n_x),
-    forces acting over each step (T, n_devices))``."""
+    forces acting over each step (T, n_devices), whether each step commands a force (T,))``."""
     keys = jax.random.split(jax.random.PRNGKey(EVAL_SEED), env.episode_steps + 1)
     obs, state = env.reset(keys[0], env_params)
 
     def body(carry, key):
         state, obs = carry
         obs, state, reward, _, _, info = env.step(key, state, greedy(params, obs), env_params)
-        return (state, obs), (reward, env.step_metrics(info, env_params), state.x, info["force_applied"])
+        return (state, obs), (reward, env.step_metrics(info, env_params), state.x, info["force_applied"],
+                              jnp.any(info["force_commanded"] != 0))
 
     return jax.lax.scan(body, (state, obs), keys[1:])[1]
+
+
+def _peaks(rewards, metrics) -> dict:
+    return {"peak_drift_ratio": metrics["drift_ratio"].max(),
+            "peak_absolute_acceleration": metrics["absolute_acceleration"].max(),
+            "peak_force": metrics["force"].max(), "mean_reward": rewards.mean()}
 
 
 def make_peak_evaluator(env, greedy):
@@ -152,10 +170,27 @@ def make_peak_evaluator(env, greedy):
     floor acceleration [m/s^2] and peak device force [N] of each run's greedy episode, and its
     mean reward (one jitted program over the runs)."""
     def episode(params, env_params):
-        rewards, metrics, _, _ = _rollout(env, greedy, params, env_params)
-        return {"peak_drift_ratio": metrics["drift_ratio"].max(),
-                "peak_absolute_acceleration": metrics["absolute_acceleration"].max(),
-                "peak_force": metrics["force"].max(), "mean_reward": rewards.mean()}
+        rewards, metrics, _, _, _ = _rollout(env, greedy, params, env_params)
+        return _peaks(rewards, metrics)
+
+    return jax.jit(jax.vmap(episode))
+
+
+def with_margin(abstaining):
+    """An abstaining policy ``abstaining(learner_params, obs, margin)`` as a greedy one,
+    ``policy((learner_params, margin), obs)``, so that each run carries its own margin."""
+    return lambda params_and_margin, obs: abstaining(params_and_margin[0], obs, params_and_margin[1])
+
+
+def make_abstaining_evaluator(env, abstaining):
+    """``fn(learner_params, margin (runs,), env_batch) -> {key: (runs,)}``: :func:`make_peak_evaluator`'s
+    peaks of each run's abstaining greedy episode at its own margin (``inf``: never act), and the
+    fraction of its steps that command a force (``acting_fraction``)."""
+    policy = with_margin(abstaining)
+
+    def episode(params, margin, env_params):
+        rewards, metrics, _, _, acting = _rollout(env, policy, (params, margin), env_params)
+        return {**_peaks(rewards, metrics), "acting_fraction": acting.mean()}
 
     return jax.jit(jax.vmap(episode))
 
@@ -164,8 +199,17 @@ def make_history_rollout(env, greedy):
     """``fn(params, env_batch) -> (states (runs, T, n_x), forces (runs, T, n_devices))`` of the
     greedy episodes: the state after each step and the force acting over it."""
     def episode(params, env_params):
-        _, _, states, forces = _rollout(env, greedy, params, env_params)
+        _, _, states, forces, _ = _rollout(env, greedy, params, env_params)
         return states, forces
+
+    return jax.jit(jax.vmap(episode))
+
+
+def _make_scored_rollout(env, policy):
+    """:func:`make_history_rollout` plus each run's fraction of steps that command a force."""
+    def episode(params, env_params):
+        _, _, states, forces, acting = _rollout(env, policy, params, env_params)
+        return states, forces, acting.mean()
 
     return jax.jit(jax.vmap(episode))
 
@@ -213,40 +257,104 @@ def uncontrolled_response(exp: BuildingExperiment, column: Column) -> BuildingRe
                          record_steps(motion, exp.env_config.control_dt))
 
 
-def final_criteria(exp: BuildingExperiment, greedy, learner_params, n_runs: int) -> dict:
-    """The J criteria of every final greedy policy on every record x intensity:
-    ``{"columns": [...], "uncontrolled": [J per column], "final": [[J per column] per run],
-    "n_sensors": ..., "drift_profile": {"uncontrolled": [profile per column], "final": [[profile per
-    column] per run]}}``, a profile being the peak drift ratio [-] of each story, story 1 first."""
-    config, dt = exp.env_config, exp.env_config.control_dt
-    params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(learner_params))
-    lagged = config.actuator_lag_s is not None
-    out = {"columns": [{"record": c.record, "intensity": c.intensity, "label": c.label} for c in exp.columns],
-           UNCONTROLLED: [], "final": [[] for _ in range(n_runs)], "n_sensors": int(exp.env.n_sensors),
-           DRIFT_PROFILE: {UNCONTROLLED: [], "final": [[] for _ in range(n_runs)]}}
-    profiles = out[DRIFT_PROFILE]
+def _column_batch(exp: BuildingExperiment, column: Column):
+    """``(steps, env config, env params of every run)`` of one record x intensity, whole: the
+    run's delay, the reference's scales (the policy must not see the test record's peaks)."""
+    steps = record_steps(column.motion, exp.env_config.control_dt)
+    record_config = dataclasses.replace(exp.env_config, episode_steps=steps)
+    per_delay = {}
+    for d, reference in exp.env_params.items():
+        per_delay[d] = make_building_params(exp.building, column.motion, record_config, d).replace(
+            sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
+            peak_acceleration=reference.peak_acceleration)
+    return steps, record_config, jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay] for r in exp.runs])
+
+
+def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int, uncontrolled: list) -> tuple:
+    """``(J rows, drift profiles, acting fractions)``, each ``[[one per column] per run]``, of
+    ``policy(params_i, obs)`` (``policy_params`` batched over runs) on every record x intensity,
+    against ``uncontrolled`` (the uncontrolled response per column).
+
+    A run that applies no force over a whole record is the uncontrolled building there, so it is
+    scored as that response (J1-J6 exactly 1): its float32 rollout's rounding must not put a
+    switched-off policy above 1."""
+    dt, lagged = exp.env_config.control_dt, exp.env_config.actuator_lag_s is not None
+    params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(policy_params))
+    rows, profiles, acting = ([[] for _ in range(n_runs)] for _ in range(3))
     rollouts = {}  # one program per record length
-    for column in exp.columns:
-        steps = record_steps(column.motion, dt)
-        record_config = dataclasses.replace(config, episode_steps=steps)
+    for column, unc in zip(exp.columns, uncontrolled):
+        steps, record_config, batch = _column_batch(exp, column)
         if steps not in rollouts:
-            rollouts[steps] = make_history_rollout(make_building_env(exp.building, record_config),
-                                                   exp.train_spec.learner.greedy)
-        per_delay = {}
-        for d, reference in exp.env_params.items():
-            per_delay[d] = make_building_params(exp.building, column.motion, record_config, d).replace(
-                sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
-                peak_acceleration=reference.peak_acceleration)
-        batch = jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay] for r in exp.runs])
-        states, forces = jax.device_get(rollouts[steps](params, batch))
-        uncontrolled = uncontrolled_response(exp, column)
-        out[UNCONTROLLED].append(_score(exp, uncontrolled, uncontrolled, 0))
-        profiles[UNCONTROLLED].append(_drift_profile(exp, uncontrolled))
+            rollouts[steps] = _make_scored_rollout(make_building_env(exp.building, record_config), policy)
+        states, forces, fractions = jax.device_get(rollouts[steps](params, batch))
         for i in range(n_runs):
-            controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt)
-            out["final"][i].append(_score(exp, controlled, uncontrolled, int(exp.env.n_sensors)))
-            profiles["final"][i].append(_drift_profile(exp, controlled))
+            controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt) \
+                if np.any(forces[i]) else unc
+            rows[i].append(_score(exp, controlled, unc, int(exp.env.n_sensors)))
+            profiles[i].append(_drift_profile(exp, controlled))
+            acting[i].append(float(fractions[i]))
+    return rows, profiles, acting
+
+
+def learner_criteria(exp: BuildingExperiment, policies: dict, n_runs: int) -> dict:
+    """The J criteria of the learned policies on every record x intensity. ``policies``:
+    ``{block: (policy(params_i, obs), params batched over runs)}``, ``final`` (the greedy policies)
+    and, with abstention, ``calibrated`` (each abstaining with its validated margin). Returns
+    ``{"columns": [...], "uncontrolled": [J per column], block: [[J per column] per run], ...,
+    "n_sensors": ..., "drift_profile": {"uncontrolled": [profile per column], block: [[profile per
+    column] per run], ...}}``, a profile being the peak drift ratio [-] of each story, story 1 first;
+    each block but ``final`` also has ``acting_fraction[block]``: [[the fraction of the record's
+    steps that command a force, per column] per run]."""
+    uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
+    out = {"columns": [{"record": c.record, "intensity": c.intensity, "label": c.label} for c in exp.columns],
+           UNCONTROLLED: [_score(exp, u, u, 0) for u in uncontrolled], "n_sensors": int(exp.env.n_sensors),
+           DRIFT_PROFILE: {UNCONTROLLED: [_drift_profile(exp, u) for u in uncontrolled]}}
+    for block, (policy, params) in policies.items():
+        out[block], out[DRIFT_PROFILE][block], acting = policy_criteria(exp, policy, params, n_runs, uncontrolled)
+        if block != "final":
+            out.setdefault(ACTING_FRACTION, {})[block] = acting
     return out
+
+
+def final_criteria(exp: BuildingExperiment, greedy, learner_params, n_runs: int) -> dict:
+    """:func:`learner_criteria` of every final greedy policy alone."""
+    return learner_criteria(exp, {"final": (greedy, learner_params)}, n_runs)
+
+
+def calibrated_policy(abstaining, learner_params, margins):
+    """``(policy, params)`` for :func:`learner_criteria`: each run abstaining with its margin."""
+    return with_margin(abstaining), (learner_params, jnp.asarray(margins, jnp.float32))
+
+
+# ----------------------------------------------------------------------------- abstention
+
+
+def validation_scores(abstaining_fn, learner_params, candidates, windows, env_batch, n_runs: int) -> dict:
+    """Each candidate margin's score per run on the validation draws, by the benchmark's own rule.
+
+    On each draw (``windows``: (draws, T, substeps + 1) ground windows [m/s^2], in place of the
+    reference motion; each run keeps its delay and the reference's scales, as in training), J1 is
+    the abstaining policy's peak drift ratio over the building's under zero force and J2 the same
+    of the peak absolute floor acceleration; a candidate's score is the mean over the draws of
+    100 (1 - max(J1, J2)). ``abstaining_fn``: :func:`make_abstaining_evaluator`'s. ``candidates[0]``
+    must be inf (never act): its rollout is the zero-force reference itself, so its J1 = J2 = 1 and
+    its score 0, exactly. Returns ``{"validation_score": (runs, candidates), "validation_j1" and
+    "validation_j2": (runs, candidates, draws)}``.
+    """
+    if not np.isinf(candidates[0]):
+        raise ValueError(f"candidates: the first must be inf (never act), got {candidates[0]!r}")
+    padded = env_batch.delay.shape[0]
+    j = np.zeros((2, n_runs, len(candidates), len(windows)))
+    for k, w in enumerate(windows):
+        batch = env_batch.replace(ground_windows=jnp.broadcast_to(w, (padded,) + w.shape).astype(
+            env_batch.ground_windows.dtype))
+        peaks = [jax.device_get(abstaining_fn(learner_params, jnp.full((padded,), c, jnp.float32), batch))
+                 for c in candidates]
+        for c, p in enumerate(peaks):
+            for i, key in enumerate(("peak_drift_ratio", "peak_absolute_acceleration")):
+                j[i, :, c, k] = np.asarray(p[key], np.float64)[:n_runs] / np.asarray(peaks[0][key], np.float64)[:n_runs]
+    return {"validation_score": (100.0 * (1.0 - np.maximum(j[0], j[1]))).mean(axis=-1),
+            "validation_j1": j[0], "validation_j2": j[1]}
 
 
 def baseline_criteria(exp: BuildingExperiment) -> dict:
@@ -359,8 +467,6 @@ def validate(cfg: Config):
     require(agent.observe in ("paper", "pending"), "agent.observe", str(agent.observe),
             "a building observes paper (the sensors) or pending (plus the commands in flight); "
             "predicted is not available for env=building yet")
-    require(not agent.abstain_margins, "agent.abstain_margins", list(agent.abstain_margins),
-            "abstention is validated for env=structural only")
     require(agent.residual_on is None, "agent.residual_on", agent.residual_on,
             "a residual's base controller is the structural env's LQR (env=structural)")
     require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
@@ -382,7 +488,28 @@ def validate(cfg: Config):
         make_building_env(building, env_config)
     except ValueError as err:
         raise ConfigError(str(err)) from None
+    if agent.abstain_margins:
+        # validation_scores takes never acting for the uncontrolled building (J1 = J2 = 1).
+        require(agent.residual_on is None, "agent.abstain_margins", list(agent.abstain_margins),
+                "a building's abstention is scored against zero force, not against a residual's base law")
+        _check_validation_draws(env_config)
     return building, env_config, learner, tracking, budget_slots(cfg, env_config.episode_steps), _columns_spec(e)
+
+
+def _check_validation_draws(env_config: BuildingEnvConfig) -> None:
+    """The abstention's validation draws (:func:`experiment.validation_windows`) must have as many
+    samples per control step as the reference motion, a synthetic draw at the same interval, for
+    which the env's ground-motion operator is built (:func:`build` checks the built params too)."""
+    try:
+        sampler = window_sampler(env_config)
+    except ValueError as err:
+        raise ConfigError(f"agent.abstain_margins: no synthetic validation motions for this building env: "
+                          f"{err}") from None
+    reference = substeps_for(SyntheticMotionSpec().dt, env_config.control_dt)
+    if sampler.substeps != reference:
+        raise ConfigError(f"agent.abstain_margins: the validation motions have {sampler.substeps} samples per "
+                          f"control step of {env_config.control_dt} s, the reference motion {reference}; "
+                          "set agent.abstain_margins=[]")
 
 
 def load_columns(folder, specs) -> list[Column]:
@@ -414,6 +541,8 @@ def build(cfg: Config) -> BuildingExperiment:
     env = make_building_env(building, env_config)
     delays = [float(d) for d in cfg.grid.delays]
     env_params = {d: make_building_params(building, motion, env_config, d) for d in delays}
+    if cfg.agent.abstain_margins:
+        _check_validation_sampling(env_config, env_params[delays[0]])
     steps = {d: env_config.delay_steps(d) for d in delays}
     methods = list(cfg.agent.methods)
     l_max = max(method_length(m, steps[d], cfg.target, None) for m in methods for d in delays)

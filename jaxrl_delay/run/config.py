@@ -233,8 +233,9 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     ("observe", Observe, Observe.paper),
     # Abstention (empty: off): after training, each run's final policy acts only where its advantage over
     # the zero force exceeds margin * |Q(zero force)| (DQN: its best action's; TD3, SAC, BPQL: the actor's
-    # action by the critic), with the margin chosen from this list, or "never act",
-    # by the mean peak-displacement improvement on `validation_motions` synthetic draws (never a scored record).
+    # action by the critic), with the margin chosen from this list, or "never act", on `validation_motions`
+    # synthetic draws (never a scored record): by the mean peak-displacement improvement (env=structural) or
+    # the mean of 100 (1 - max(J1, J2)), the benchmark's peak drift ratio and acceleration (env=building).
     ("abstain_margins", List[float], ()),
     ("validation_motions", int, 5),
     # Residual policy learning (null: off; structural env, continuous learners): the action is a correction

@@ -28,7 +28,8 @@ column         meaning
                abstention margin)
 ``metric``     e.g. ``peak_displacement`` [m], ``peak_velocity`` [m/s], ``peak_relative_acceleration``
                [m/s^2], ``peak_force`` [N], ``mean_reward``, ``return``; ``selected_at_slot`` (best: the
-               slot it was taken after), ``margin`` (abstaining: the chosen margin, inf = never act); a
+               slot it was taken after), ``margin`` (abstaining: the chosen margin, inf = never act, on the
+               first record), ``acting_fraction`` (abstaining: the fraction of steps that command a force); a
                building's ``peak_drift_ratio`` [-], ``peak_absolute_acceleration`` [m/s^2] on the training
                reference and the benchmark criteria ``J1`` .. ``J6``, ``J11`` .. ``J16`` on its held-out records
 ``value``      the number (SI units), written with ``repr`` so that it reads back exactly
@@ -108,23 +109,29 @@ CRITERIA_METHODS = ("lqg", "lqr_full_state")  # a building's model-based rows, e
 
 
 def criteria_rows(results: dict, common: dict, learner: str, runs: list[dict], unit: str, delays: list) -> list[dict]:
-    """A building's J criteria on its held-out records (``results["criteria"]``): the final policies,
-    the uncontrolled building (at every delay, as the other reference rows) and the LQG / LQR rows."""
+    """A building's J criteria on its held-out records (``results["criteria"]``): the final policies
+    (and, with abstention, each abstaining with its validated margin, and the fraction of the
+    record's steps it commands a force, ``acting_fraction``), the uncontrolled building (at every
+    delay, as the other reference rows) and the LQG / LQR rows."""
     criteria = results.get("criteria")
     if not criteria:
         return []
     out = []
     labels = [c["label"] for c in criteria["columns"]]
 
-    def add(method, delay, seed, learner_name, values):
+    def add(method, delay, seed, learner_name, values, policy="final"):
         for label, column in zip(labels, values):
             for metric, value in column.items():
                 out.append(dict(common, learner=learner_name, method=method, delay=delay, delay_unit=unit, seed=seed,
-                                record=label, protocol="held_out", policy="final", metric=metric,
+                                record=label, protocol="held_out", policy=policy, metric=metric,
                                 value=float(value)))
 
-    for run, values in zip(runs, criteria["final"]):
-        add(run["method"], run["delay"], run["seed"], learner, values)
+    for key in ("final", "calibrated"):
+        acting = criteria.get("acting_fraction", {}).get(key)
+        for i, (run, values) in enumerate(zip(runs, criteria.get(key, ()))):
+            if acting is not None:
+                values = [{**v, "acting_fraction": f} for v, f in zip(values, acting[i])]
+            add(run["method"], run["delay"], run["seed"], learner, values, POLICIES[key])
     for delay in delays:
         add("uncontrolled", delay, "", "", criteria["uncontrolled"])
         for method in CRITERIA_METHODS:

@@ -2,9 +2,10 @@
 
 Every env runs through these stages: the structural env (``env=structural``), any gymnax env
 (``env=gymnax``) and a benchmark building (``env=building``). What only the structural env offers
-(the uncontrolled structure, the validated abstention, the LQR rows and the bounds) runs where the
-experiment is structural; what only a building offers (the benchmark's J criteria on held-out
-records, beside LQG and full-state LQR) runs where it is a building (:func:`benchmark_criteria`).
+(the uncontrolled structure, the LQR rows and the bounds) runs where the experiment is structural;
+what only a building offers (the benchmark's J criteria on held-out records, beside LQG and
+full-state LQR) runs where it is a building (:func:`benchmark_criteria`). The validated abstention
+runs on both.
 
 :func:`run_experiment` runs them in order; each stage is a function that a test can call in
 process:
@@ -77,7 +78,7 @@ class Prepared:
     metrics_fn: Callable  # metrics(q_params, env_params, index) of the greedy policies at evaluation ``index``
     final_metrics_fn: Callable  # the same, for the final evaluation
     histories_fn: Callable | None  # structural: the greedy policies' response histories
-    abstaining_fn: Callable | None  # structural: metrics(q_params, margin, env_params) of the abstaining policy
+    abstaining_fn: Callable | None  # metrics(q_params, margin, env_params) of the abstaining policy (with margins)
 
     @property
     def n_runs(self) -> int:
@@ -184,6 +185,10 @@ def prepare(cfg, out_dir) -> Prepared:
             abstaining = getattr(learner, "abstaining", None) or evaluate.dqn_abstaining(
                 exp.train_spec.network, zero_force_action(exp))
             abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, abstaining)
+    elif exp.kind == "building" and cfg.agent.abstain_margins:
+        from .building_experiment import make_abstaining_evaluator
+
+        abstaining_fn = make_abstaining_evaluator(exp.env, exp.train_spec.learner.abstaining)
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
                     final_metrics_fn, histories_fn, abstaining_fn)
 
@@ -424,10 +429,12 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
     the final policy with it on every record (the ``calibrated`` column beside ``final``).
 
     The candidates are "never act" first, then the margins from the largest down, so a tie goes to
-    the more cautious one; each is scored by the mean peak-displacement improvement over
-    ``agent.validation_motions`` synthetic draws (:func:`experiment.validation_windows`), which no
-    record in ``records`` is. Never acting scores exactly 0, so a run whose every margin does harm
-    on validation is switched off.
+    the more cautious one; each is scored on ``agent.validation_motions`` synthetic draws
+    (:func:`experiment.validation_windows`), which no record in ``records`` is: by the mean
+    peak-displacement improvement (structural env) or by the benchmark's mean 100 (1 - max(J1, J2))
+    (a building, :func:`building_experiment.validation_scores`; its records are scored in
+    :func:`benchmark_criteria`). Never acting scores exactly 0, so a run whose every margin does
+    harm on validation is switched off.
     """
     agent, exp, n = prep.cfg.agent, prep.exp, prep.n_runs
     if not agent.abstain_margins:
@@ -436,6 +443,29 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
     params = training.state.learner.params
     padded = prep.run_params.seed.shape[0]
     windows = validation_windows(prep.cfg.ground_motion, exp.env_config, agent.validation_motions)
+    if exp.kind == "building":
+        from .building_experiment import validation_scores
+
+        found = validation_scores(prep.abstaining_fn, params, candidates, windows, prep.run_params.env, n)
+        scores = found["validation_score"]
+    else:
+        scores = _validation_improvement(prep, params, candidates, windows)
+        found = {"validation_improvement": scores}
+    chosen = np.argmax(scores, axis=1)  # the first maximum: the most cautious of equals
+    margin = jnp.asarray(np.concatenate([candidates[chosen], np.full(padded - n, np.inf)]), jnp.float32)
+    for record, (_, env_batch, _) in records.items():
+        ev = prep.abstaining_fn(params, margin, env_batch)
+        evaluations[record]["calibrated"] = {k: np.asarray(v)[:n] for k, v in ev.items()}
+    evaluations[next(iter(records))]["calibration"] = {
+        "candidates": [None if np.isinf(c) else float(c) for c in candidates],  # None: never act
+        "chosen": chosen, **found, "validation_motions": int(agent.validation_motions)}
+
+
+def _validation_improvement(prep: Prepared, params, candidates, windows) -> np.ndarray:
+    """(runs, candidates): each candidate's mean peak-displacement improvement [%] over the
+    structure's uncontrolled peak on the validation windows; never acting (the first) is 0."""
+    exp, n = prep.exp, prep.n_runs
+    padded = prep.run_params.seed.shape[0]
     reference = next(iter(exp.env_params.values()))
     scores = np.zeros((n, len(candidates)))
     for w in windows:
@@ -446,14 +476,13 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
             peak = np.asarray(prep.abstaining_fn(params, jnp.full((padded,), margin, jnp.float32),
                                                  env_batch)["peak_displacement"])[:n]
             scores[:, c] += 100.0 * (1.0 - peak / unc) / len(windows)
-    chosen = np.argmax(scores, axis=1)  # the first maximum: the most cautious of equals
-    margin = jnp.asarray(np.concatenate([candidates[chosen], np.full(padded - n, np.inf)]), jnp.float32)
-    for record, (_, env_batch, _) in records.items():
-        ev = prep.abstaining_fn(params, margin, env_batch)
-        evaluations[record]["calibrated"] = {k: np.asarray(v)[:n] for k, v in ev.items()}
-    evaluations[next(iter(records))]["calibration"] = {
-        "candidates": [None if np.isinf(c) else float(c) for c in candidates],  # None: never act
-        "chosen": chosen, "validation_improvement": scores, "validation_motions": int(agent.validation_motions)}
+    return scores
+
+
+def chosen_margins(calibration: dict) -> np.ndarray:
+    """(runs,) each run's chosen margin from its ``calibration`` block (inf: never act)."""
+    candidates = np.array([np.inf if c is None else c for c in calibration["candidates"]], np.float64)
+    return candidates[np.asarray(calibration["chosen"], int)]
 
 
 # ----------------------------------------------------------------------------- 4. baselines
@@ -533,17 +562,22 @@ def lqr_rows(prep: Prepared, records: dict) -> dict:
     return out
 
 
-def benchmark_criteria(prep: Prepared, training: Training) -> dict | None:
+def benchmark_criteria(prep: Prepared, training: Training, calibration: dict | None = None) -> dict | None:
     """env=building: the J criteria of every final greedy policy on every held-out record x
-    intensity, the uncontrolled building's, and the LQG and full-state LQR rows per delay
-    (:mod:`jaxrl_delay.run.building_experiment`); None for any other env."""
+    intensity (with a ``calibration`` block, :func:`calibrate_abstention`'s, also of each abstaining
+    with its chosen margin: ``calibrated``), the uncontrolled building's, and the LQG and full-state
+    LQR rows per delay (:mod:`jaxrl_delay.run.building_experiment`); None for any other env."""
     exp = prep.exp
     if exp.kind != "building":
         return None
     from . import building_experiment
 
-    out = building_experiment.final_criteria(exp, exp.train_spec.learner.greedy, training.state.learner.params,
-                                             prep.n_runs)
+    learner, params = exp.train_spec.learner, training.state.learner.params
+    policies = {"final": (learner.greedy, params)}
+    if calibration is not None:
+        margins = chosen_margins(calibration)  # (runs,), unpadded: the criteria take the first n_runs
+        policies["calibrated"] = building_experiment.calibrated_policy(learner.abstaining, params, margins)
+    out = building_experiment.learner_criteria(exp, policies, prep.n_runs)
     out["baselines"] = building_experiment.baseline_criteria(exp)
     return out
 
@@ -622,7 +656,7 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     evaluations = final_evaluation(prep, training, records)
     calibrate_abstention(prep, training, records, evaluations)
     lqr_rows = baselines(prep, records)
-    criteria = benchmark_criteria(prep, training)
+    criteria = benchmark_criteria(prep, training, evaluations[next(iter(evaluations))].get("calibration"))
     timings = {"train_s": train_s, "eval_s": time.time() - t_eval, "total_s": time.time() - t_start}
     results = assemble_results(prep, training, evaluations, lqr_rows, timings, criteria)
     write_outputs(prep, training, results)
