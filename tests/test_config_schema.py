@@ -24,8 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # The learner's name, and TD3's and SAC's own fields (checked against their classes below).
 CONTINUOUS_ONLY = {"learner", "tau", "policy_delay", "exploration_noise", "target_noise", "noise_clip",
                    "init_temperature", "learn_temperature", "target_entropy"}
-SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "id"} | CONTINUOUS_ONLY
-LIBRARY_ONLY = {"observe_pending", "observe_predicted"}  # set through agent.observe
+SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "residual_on", "id"} | CONTINUOUS_ONLY
+LIBRARY_ONLY = {"observe_pending", "observe_predicted", "residual"}  # set through agent.observe, agent.residual_on
 DIFFERENT_DEFAULT = {"d_max_steps"}  # null in the schema: sized to the grid's longest delay
 
 
@@ -105,7 +105,8 @@ AGENTS = {  # group file -> (methods it runs, what it observes)
 CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": BPQLConfig,
                      "sac_augmented": config.SACConfig, "sac_predicted": config.SACConfig,
                      "td3_predicted": config.TD3Config, "sac_safe": config.SACConfig,
-                     "td3_safe": config.TD3Config, "sac_residual": config.SACConfig}  # group file -> its learner's config
+                     "td3_safe": config.TD3Config, "sac_residual": config.SACConfig,
+                     "sac_residual_safe": config.SACConfig}  # group file -> its learner's config
 
 
 def test_every_agent_group_is_listed_here():

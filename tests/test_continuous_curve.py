@@ -35,7 +35,8 @@ def test_the_sweep_runs_every_part_file_and_the_report_reads_every_job():
     assert tuple(swept()) == continuous_curve.JOBS
 
 
-ABSTAINING_AGENTS = {"held_out_abstaining": "td3_safe", "held_out_abstaining_sac": "sac_safe"}
+ABSTAINING_AGENTS = {"held_out_abstaining": "td3_safe", "held_out_abstaining_sac": "sac_safe",
+                     "held_out_abstaining_sac_residual": "sac_residual_safe"}
 
 
 def expected_overrides(job: str) -> list[str]:
@@ -62,7 +63,8 @@ def test_each_job_is_its_experiment_and_agent_valid_and_in_its_folder(job):
     validate(OmegaConf.to_object(job_cfg))
 
 
-@pytest.mark.parametrize("job, learner", [("held_out_abstaining", "td3"), ("held_out_abstaining_sac", "sac")])
+@pytest.mark.parametrize("job, learner", [("held_out_abstaining", "td3"), ("held_out_abstaining_sac", "sac"),
+                                          ("held_out_abstaining_sac_residual", "sac")])
 def test_the_abstaining_jobs_are_the_predicted_state_learners_with_margins(job, learner):
     cfg = compose_job(job)
     assert cfg.agent.learner == learner and cfg.agent.observe == "predicted"
@@ -145,18 +147,24 @@ def test_the_dqn_curve_is_paired_by_seed_with_the_best_learner(tmp_path):
     assert np.isclose(continuous_curve._mean({0.0: {0: 1.0, 1: 3.0}}, 0.0), 2.0)
 
 
-def test_the_residual_learner_is_reported_beside_the_best_learner_not_as_it(tmp_path):
-    """The residual SAC starts from the tuned LQR: its own goal line, never "the best learner"."""
+def test_a_residual_best_learner_is_named_beside_the_best_learner_from_scratch(tmp_path):
+    """The residual SAC starts from the tuned LQR: where it is the best learner, the goals also give
+    the best learner that learns the whole force, and its abstaining version is the residual's."""
     write_jobs(tmp_path, {
         "held_out_sac": fake_results("held_out", [95, 50, 40, 30, -20, -300], learner="sac", observe="paper"),
         "held_out_td3_predicted": fake_results("held_out", [89.5, 85, 80, 79, 81, 10], bounds=False),
         "held_out_sac_residual": fake_results("held_out", [99, 95, 94, 90, 79, 0], learner="sac", bounds=False),
+        "held_out_abstaining_sac_residual": fake_results("held_out", [99, 95, 94, 90, 80, -4], column="calibrated",
+                                                         learner="sac", bounds=False),
     })
     md = continuous_curve.write_report(tmp_path, dqn_dir=tmp_path / "none").read_text()
-    assert "is **predicted-state TD3**" in md  # the residual's higher means do not make it the best learner
     label = "residual predicted-state SAC (on the causal LQR)"
-    line = next(x for x in md.splitlines() if x.startswith(f"- **{label} at or above"))
+    assert f"is **{label}** (its zero action is the continuous causal bound's LQR)." in md
     # Seeds 0, 1, 2 at +-s on two records: each seed's mean is the curve's value, so the interval is a point.
-    assert "0 s: 99.0 vs 90.0 (yes)" in line and "0.1 s: 79.0 vs 80.0 (**no**, [79.0, 79.0])" in line
+    assert "0 s: 99.0 vs 90.0 (yes)" in md and "0.1 s: 79.0 vs 80.0 (**no**, [79.0, 79.0])" in md
+    scratch = next(x for x in md.splitlines() if x.startswith("- **The best learner from scratch**"))
+    assert "predicted-state TD3" in scratch and "0.1 s: 81.0 vs 80.0 (yes)" in scratch
+    assert f"**abstaining {label} (the best learner's) does no harm at every delay**" in md
+    assert "**no** at 1 of 6: 1 s (-4.0" in md
     rows = [r.split("|")[1].strip() for r in md.split("## Held out")[1].split("##")[0].splitlines() if r.startswith("| ")]
-    assert label in rows
+    assert label in rows and f"abstaining {label} (calibrated)" in rows

@@ -135,8 +135,6 @@ def test_sac_residual_composes_to_the_predicted_sac_on_the_causal_lqr(hydra_comp
 @pytest.mark.parametrize("overrides, key, why", [
     (["agent=sac_residual", "env.action=continuous", "agent.residual_on=pid"], "agent.residual_on", "one of"),
     (["agent=dqn", "agent.residual_on=causal_lqr"], "agent.residual_on", "continuous learner"),
-    (["agent=sac_residual", "env.action=continuous", "agent.abstain_margins=[0.1]"], "agent.abstain_margins",
-     "residual"),
 ])
 def test_impossible_residual_configs_are_refused_naming_the_key(hydra_compose, overrides, key, why):
     with pytest.raises(ConfigError, match=rf"{key}.*{why}"):
@@ -167,3 +165,43 @@ def test_the_experiment_gives_each_delay_the_causal_bounds_tuned_gain(hydra_comp
         want = np.zeros(2) if bound.gain is None else bound.gain
         np.testing.assert_allclose(np.asarray(params.base_gain), want, rtol=1e-6)
     assert exp.env.residual and np.any(np.asarray(exp.run_params.env.base_gain) != 0)
+
+
+RESIDUAL_SAFE = ["experiment=generalisation", "eval.records=[]", "agent=sac_residual_safe", "env.action=continuous",
+                 "env.episode_steps=120", "grid.seeds=[0]", "grid.delays=[0.0,0.05]", "train.episodes=3",
+                 "agent.hidden=[16,16]", "agent.batch_size=16", "agent.buffer_transitions=360",
+                 "eval.every_episodes=3", "eval.chance_level=false", "eval.lqr=false", "eval.bounds=false",
+                 "figures=false", "agent.validation_motions=2"]
+
+
+def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting(tmp_path):
+    """In a residual env, abstaining everywhere leaves the base LQR acting: its validation score is
+    that LQR's improvement (computed here with the LQR's own rollout), not the zero of doing nothing."""
+    from test_runner_stages import train_in_process
+
+    from jaxrl_delay.run import evaluate, runner
+    from jaxrl_delay.run.experiment import validation_windows
+
+    prep, training = train_in_process(RESIDUAL_SAFE, tmp_path)
+    records = runner.record_params(prep)
+    evaluations = runner.final_evaluation(prep, training, records)
+    runner.calibrate_abstention(prep, training, records, evaluations)
+    cal = next(iter(evaluations.values()))["calibration"]
+    scores = np.asarray(cal["validation_improvement"])
+    exp = prep.exp
+    plain_env = make_env(exp.structure, dataclasses.replace(exp.env_config, residual=False))
+    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, prep.cfg.agent.validation_motions)
+    for i, run in enumerate(exp.runs):
+        params = exp.env_params[run.delay_s]
+        controller = lqr.make_lqr(exp.structure, exp.env_config, force="continuous", r_weight=1.0)
+        controller = dataclasses.replace(controller, gain=np.asarray(params.base_gain, np.float64))
+        want = 0.0
+        for w in windows:
+            p = params.replace(ground_windows=w.astype(params.ground_windows.dtype))
+            u = lqr.lqr_policy_rollout(plain_env, p.replace(base_gain=jnp.zeros_like(p.base_gain)), controller)
+            unc = evaluate.uncontrolled_metrics(plain_env, p)["peak_displacement"]
+            want += 100 * (1 - np.abs(u["displacement"][:, 0]).max() / unc) / len(windows)
+        assert scores[i, 0] == pytest.approx(want, abs=1e-3)
+    assert np.all(scores[:, 0] > 1.0)  # the LQR helps on the validation draws: "never correct" is not zero
+    chosen = np.asarray(cal["chosen"])
+    assert np.array_equal(scores[np.arange(len(chosen)), chosen], scores.max(axis=1))

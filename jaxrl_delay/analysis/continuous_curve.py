@@ -12,10 +12,10 @@ Its jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --conf
   predictor's state;
 * ``held_out_abstaining`` and ``held_out_abstaining_sac``: the abstaining predicted-state TD3 and SAC
   (``agent=td3_safe``, ``agent=sac_safe``), scored by their ``calibrated`` column;
-* ``held_out_sac_residual``: the residual predicted-state SAC (``agent=sac_residual``), whose action
-  corrects the causal bound's continuous LQR. It starts from that LQR, so it is reported beside the
-  learners from scratch and not chosen as "the best learner" of the goals: its own line says whether
-  it reaches the tuned LQR.
+* ``held_out_sac_residual`` and ``held_out_abstaining_sac_residual``: the residual predicted-state SAC
+  (``agent=sac_residual``, ``agent=sac_residual_safe``), whose action corrects the causal bound's
+  continuous LQR, greedy and abstaining (where it abstains, the LQR acts alone). It starts from the
+  controller it is compared with, so the goals name the best learner from scratch beside it.
 
 ``python -m jaxrl_delay.analysis.continuous_curve [FOLDER ...] [--dqn DIR]`` (default:
 ``multirun/continuous_curve`` and the archived ``docs/results/continuous_curve``, where they exist) runs
@@ -44,10 +44,10 @@ from .delay_curve import ReportCallback, parse_folders, regenerate_command, show
 
 STUDY = "continuous_curve"
 # The jobs' folders; job X is run by sweeps/continuous_curve_part/X.yaml (+continuous_curve_part=X).
-ABSTAINING = ("held_out_abstaining", "held_out_abstaining_sac")  # TD3, SAC
-RESIDUAL = ("held_out_sac_residual",)  # its action corrects the causal LQR
+ABSTAINING = ("held_out_abstaining", "held_out_abstaining_sac", "held_out_abstaining_sac_residual")  # TD3, SAC, residual SAC
+RESIDUAL = ("held_out_sac_residual", "held_out_abstaining_sac_residual")  # the action corrects the causal LQR
 LEARNERS = ("sac", "sac_predicted", "td3", "td3_predicted")
-JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), *ABSTAINING, *RESIDUAL,
+JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), *ABSTAINING[:2], *RESIDUAL,
         *(f"in_sample_{learner}" for learner in LEARNERS))
 BOUNDS = {"causal": "causal bound, 11 levels (tuned LQR, exact predictor)",
           "causal_continuous": "causal bound, continuous force (tuned LQR, exact predictor, clipped)",
@@ -70,7 +70,7 @@ def label_of(results: dict, job: str) -> str:
     if results.get("observe") == "predicted":
         name = f"predicted-state {name}"
     if job in RESIDUAL or results.get("residual_on"):
-        return f"residual {name} (on the causal LQR)"
+        name = f"residual {name} (on the causal LQR)"
     return f"abstaining {name}" if job in ABSTAINING else name
 
 
@@ -144,10 +144,11 @@ def _mean(points: dict, delay: float) -> float:
     return float(np.mean(values)) if values else float("nan")
 
 
-def best_learner(held_out: list[dict]) -> dict | None:
-    """The greedy continuous learner from scratch (not a residual on the LQR) with the highest held-out
-    mean over the short delays (0-0.1 s)."""
-    candidates = [c for c in held_out if c["kind"] == "continuous" and not c["abstaining"] and not c.get("residual")]
+def best_learner(held_out: list[dict], from_scratch: bool = False) -> dict | None:
+    """The greedy continuous learner with the highest held-out mean over the short delays (0-0.1 s);
+    ``from_scratch``: among those that learn the whole force (not a residual on the LQR)."""
+    candidates = [c for c in held_out if c["kind"] == "continuous" and not c["abstaining"]
+                  and not (from_scratch and c.get("residual"))]
     if not candidates:
         return None
     return max(candidates, key=lambda c: np.nanmean([_mean(c["points"], d) for d in SHORT_DELAYS]))
@@ -173,7 +174,8 @@ def goal_lines(curves_: dict, bounds: dict) -> list[str]:
     best = best_learner(held)
     if best is None or "causal" not in b or "causal_continuous" not in b:
         return ["The held-out jobs or their bounds are not finished yet.", ""]
-    lines = [f"The best continuous learner held out (the highest mean over 0–0.1 s) is **{best['label']}**.", ""]
+    lines = [f"The best continuous learner held out (the highest mean over 0–0.1 s) is **{best['label']}**"
+             + (" (its zero action is the continuous causal bound's LQR)." if best.get("residual") else "."), ""]
     zero = _interval(list(best["points"][0.0].values()))
     gap = zero.mean - b["causal_continuous"][0.0]
     ok = gap >= -NEAR_CONTINUOUS_BOUND
@@ -182,9 +184,10 @@ def goal_lines(curves_: dict, bounds: dict) -> list[str]:
                  f"{b['causal_continuous'][0.0]:.1f} % ({gap:+.1f} pp).")
     lines.append("- **At or above the 11-level tuned LQR (the causal bound) at 0–0.1 s:** "
                  + short_delay_cells(best, b["causal"]) + ".")
-    for c in (c for c in held if c.get("residual")):
-        lines.append(f"- **{c['label']} at or above the 11-level tuned LQR at 0–0.1 s** (its zero action is the "
-                     f"continuous one): " + short_delay_cells(c, b["causal"]) + ".")
+    scratch = best_learner(held, from_scratch=True)
+    if scratch is not best:
+        lines.append(f"- **The best learner from scratch** (it learns the whole force) is {scratch['label']}: "
+                     + short_delay_cells(scratch, b["causal"]) + ".")
     # The goal is the best learner's abstaining version; every abstaining job gets its verdict.
     mine = f"abstaining {best['label']}"
     abstaining = sorted((c for c in held if c["abstaining"]), key=lambda c: c["label"] != mine)

@@ -421,8 +421,6 @@ def validate_agent(agent):
                 f"must be null or one of {list(RESIDUAL_BASES)}")
         require(str(agent.learner) != "dqn", "agent.residual_on", agent.residual_on,
                 "a residual corrects a continuous force: use a continuous learner (agent=sac, td3, ...)")
-        require(not agent.abstain_margins, "agent.abstain_margins", list(agent.abstain_margins),
-                "abstention is calibrated against zero force, not against a residual's base controller")
     if str(agent.learner) == "bpql":
         require(methods == ["delay_shifted"], "agent.methods", methods,
                 "bpql's critic learns Q(s_(t+d), a_t) from the delay-shifted target: [delay_shifted]")

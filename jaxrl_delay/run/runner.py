@@ -463,16 +463,18 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
 
 def _validation_improvement(prep: Prepared, params, candidates, windows) -> np.ndarray:
     """(runs, candidates): each candidate's mean peak-displacement improvement [%] over the
-    structure's uncontrolled peak on the validation windows; never acting (the first) is 0."""
+    structure's uncontrolled peak on the validation windows. Never acting (the first) is 0, but in a
+    residual env, where it leaves the base law acting, it is scored as every margin is."""
     exp, n = prep.exp, prep.n_runs
     padded = prep.run_params.seed.shape[0]
     reference = next(iter(exp.env_params.values()))
     scores = np.zeros((n, len(candidates)))
+    first = 0 if exp.env_config.residual else 1
     for w in windows:
         unc = evaluate.uncontrolled_metrics(exp.env, reference.replace(ground_windows=w))["peak_displacement"]
         env_batch = prep.run_params.env.replace(ground_windows=jnp.broadcast_to(
             w, (padded,) + w.shape).astype(reference.ground_windows.dtype))
-        for c, margin in enumerate(candidates[1:], start=1):
+        for c, margin in enumerate(candidates[first:], start=first):
             peak = np.asarray(prep.abstaining_fn(params, jnp.full((padded,), margin, jnp.float32),
                                                  env_batch)["peak_displacement"])[:n]
             scores[:, c] += 100.0 * (1.0 - peak / unc) / len(windows)
