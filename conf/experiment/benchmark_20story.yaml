@@ -2,7 +2,7 @@
 # The study on the Ohtori 20-story: the benchmark sample controller's 25 devices and accelerometers at
 # floors 4, 8, 12, 16, 20 plus the ground; TD3 at delays 0, 10, 20, 50 ms, 5 seeds; trained on
 # synthetic motions, scored on the benchmark records beside LQG designed for each delay.
-# Abstaining (issue #19): experiment=benchmark_20story agent.abstain_margins=[0.0,0.0001,0.001,0.01,0.1]
+# Abstaining: agent.abstain_margins=[0.0,0.0001,0.001,0.01,0.1]; a correction to the LQG: agent.residual_on=lqg.
 defaults:
   - override /env: building
   - override /ground_motion: synthetic

@@ -41,6 +41,13 @@ with d_i the story drifts, h_i the story heights, a_j the absolute floor acceler
 story and floor, not only the sensed ones), q_drift and q_acc the peaks of those two maxima over
 the uncontrolled response (so each term is 1 uncontrolled at its peak instant, near 1 when calm),
 and f the force acting on the building (the applied one). Episodes end only by the time limit.
+
+Residual (``residual=True``): the action corrects a base law, an LQG controller running on the
+env's own sensor readings (noise included): each step it updates a Kalman filter's estimate from
+the readings, then commands ``clip(-G [x_hat, commands in flight], -caps, caps)``; the env commands
+``clip(clip(a, -1, 1) caps + base, -caps, caps)``. Its matrices are :class:`BaseLaw`, exported from
+:class:`jaxrl_delay.baselines.lqg.LQGController` (:func:`base_law_from_lqg`), so a zero action
+is that controller, step for step.
 """
 
 from __future__ import annotations
@@ -91,6 +98,7 @@ class BuildingEnvConfig:
     reward_weights: tuple[float, float] = (1.0, 1.0)
     force_penalty: float = 0.0
     observe_pending: bool = False
+    residual: bool = False
 
     def __post_init__(self):
         def bad(field, value, why):
@@ -112,7 +120,7 @@ class BuildingEnvConfig:
             object.__setattr__(self, "accelerometer_floors",
                                _indices("accelerometer_floors", self.accelerometer_floors))
         object.__setattr__(self, "drift_stories", _indices("drift_stories", self.drift_stories))
-        for field in ("observe_ground", "full_state", "observe_pending"):
+        for field in ("observe_ground", "full_state", "observe_pending", "residual"):
             if not isinstance(getattr(self, field), (bool, np.bool_)):
                 bad(field, getattr(self, field), "must be True or False")
             object.__setattr__(self, field, bool(getattr(self, field)))
@@ -196,6 +204,39 @@ class BuildingEnvParams:
     reward_weights: jnp.ndarray  # (2,) drift ratio, absolute acceleration
     force_penalty: jnp.ndarray  # per unit of sum_k |f_k| / cap_k
     noise_rms: jnp.ndarray  # relative to sensor_scale
+    base: "BaseLaw"  # a residual env's base law (zeros otherwise)
+
+
+@struct.dataclass
+class BaseLaw:
+    """A residual env's LQG, as :class:`jaxrl_delay.baselines.lqg.LQGController` runs it (SI units).
+
+    With the readings y [sensor units] and the innovation nu = y - c xs - d f_before: the shifted
+    estimate xs + gain nu, the ground estimate disturbance_gain @ nu [m/s^2], the state estimate
+    xs + gain nu + gamma_g1 ag [u in m, u' in m/s]; the command ``-feedback @ [estimate, commands in
+    flight]`` [N] (the in-flight part zero-padded to d_max_steps x n_devices, soonest first); and the
+    next prior ``phi xs' + gamma_f f_held + gamma_w ag``, f_held [N] the command acting over the step.
+    """
+
+    c: jnp.ndarray  # (n_sensors, 2n)
+    d: jnp.ndarray  # (n_sensors, n_devices)
+    gain: jnp.ndarray  # (2n, n_sensors)
+    disturbance_gain: jnp.ndarray  # (n_sensors,)
+    gamma_g1: jnp.ndarray  # (2n,)
+    phi: jnp.ndarray  # (2n, 2n)
+    gamma_f: jnp.ndarray  # (2n, n_devices)
+    gamma_w: jnp.ndarray  # (2n,)
+    feedback: jnp.ndarray  # (n_devices, 2n + d_max_steps * n_devices) N per unit of state / per N
+
+
+@struct.dataclass
+class BaseLawState:
+    """The base law's memory: the readings at this state, its prior of the shifted state and the
+    command that acted over the last step (zeros in a plain env)."""
+
+    reading: jnp.ndarray  # (n_sensors,) in the sensors' units
+    prior: jnp.ndarray  # (2n,)
+    held: jnp.ndarray  # (n_devices,) N
 
 
 @struct.dataclass
@@ -204,6 +245,7 @@ class BuildingEnvState:
     force_applied: jnp.ndarray  # (n_devices,) N acting on the building at the end of the last step
     line: delay_line.DelayLine  # commands [N], (d_max + 1, n_devices)
     t: jnp.ndarray  # int32 control step
+    base: BaseLawState
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,6 +260,7 @@ class BuildingEnv:
     lagged: bool = False
     noisy: bool = False
     observe_pending: bool = False
+    residual: bool = False  # the action corrects the base law (params.base)
 
     @property
     def action_dim(self) -> int:
@@ -249,8 +292,31 @@ class BuildingEnv:
             force_applied=jnp.zeros((self.n_devices,), dtype),
             line=delay_line.full(self.d_max_steps, jnp.zeros((self.n_devices,), dtype)),
             t=jnp.zeros((), jnp.int32),
+            base=BaseLawState(reading=jnp.zeros((self.n_sensors,), dtype),
+                              prior=jnp.zeros((2 * self.n_floors,), dtype),
+                              held=jnp.zeros((self.n_devices,), dtype)),
         )
-        return self.observation(key, state, params), state
+        obs = self.observation(key, state, params)
+        if self.residual:
+            state = state.replace(base=state.base.replace(reading=self._sensed(obs, params)))
+        return obs, state
+
+    def _sensed(self, obs, params: BuildingEnvParams):
+        """The sensors' readings in their own units, noise included: what the base law measures."""
+        return obs[:self.n_sensors] * params.sensor_scale
+
+    def base_command(self, state: BuildingEnvState, params: BuildingEnvParams):
+        """``(command [N], shifted estimate, ground estimate [m/s^2])`` of the base law at ``state``
+        (one Kalman update from its readings, then the feedback on the estimate and the commands in
+        flight, clipped to the caps)."""
+        law, memory = params.base, state.base
+        innovation = memory.reading - _matvec(law.c, memory.prior) - _matvec(law.d, memory.held)
+        shifted = memory.prior + jnp.dot(law.gain, innovation)
+        ground = jnp.dot(law.disturbance_gain, innovation)
+        estimate = shifted + law.gamma_g1 * ground
+        in_flight = delay_line.pending(state.line, params.delay).reshape(-1)
+        command = -jnp.dot(law.feedback, jnp.concatenate([estimate, in_flight]))
+        return jnp.clip(command, -params.force_caps, params.force_caps), shifted, ground
 
     def _ground_now(self, state: BuildingEnvState, params: BuildingEnvParams):
         # The sample at the start of step t; after the last step, the last window's far end.
@@ -287,6 +353,9 @@ class BuildingEnv:
     def step(self, key, state: BuildingEnvState, action, params: BuildingEnvParams):
         """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
         commanded = self.commanded_force(action, params)
+        if self.residual:  # static: a plain env's program is unchanged
+            base, shifted, ground_estimate = self.base_command(state, params)
+            commanded = jnp.clip(commanded + base, -params.force_caps, params.force_caps)
         line = delay_line.push(state.line, commanded)
         arrived = delay_line.read(line, params.delay)
         window = params.ground_windows[jnp.minimum(state.t, self.episode_steps - 1)]
@@ -301,7 +370,12 @@ class BuildingEnv:
                                      worst_acceleration / params.peak_acceleration])
         usage = jnp.sum(jnp.abs(applied) / params.force_caps)
         reward = jnp.sum(params.reward_weights * closeness) - params.force_penalty * usage
-        new_state = BuildingEnvState(x=x, force_applied=applied, line=line, t=state.t + 1)
+        memory = state.base
+        if self.residual:
+            law = params.base
+            memory = memory.replace(prior=_matvec(law.phi, shifted) + _matvec(law.gamma_f, arrived)
+                                    + law.gamma_w * ground_estimate, held=arrived)
+        new_state = BuildingEnvState(x=x, force_applied=applied, line=line, t=state.t + 1, base=memory)
         info = {
             "displacement": x[:n],
             "velocity": x[n:2 * n],
@@ -312,6 +386,8 @@ class BuildingEnv:
             "ground_acceleration": window[-1],
         }
         obs = self._observe(key, x, applied, window[-1], line, params)
+        if self.residual:
+            new_state = new_state.replace(base=memory.replace(reading=self._sensed(obs, params)))
         truncated = new_state.t >= self.episode_steps
         return obs, new_state, reward, jnp.zeros((), bool), truncated, info
 
@@ -412,11 +488,14 @@ def make_building_params(
     config: BuildingEnvConfig,
     delay_s: float = 0.0,
     dtype=jnp.float32,
+    base_law: dict | None = None,
 ) -> BuildingEnvParams:
     """Validated params of one run: the exact model of ``building`` under ``motion`` with the
     commands delayed by ``delay_s`` [s] (a whole number of control steps, shorter than the
     episode, at most ``d_max_steps``). The reward normalisers and the sensors' scales are the
-    peaks of the uncontrolled response to ``motion``, computed here."""
+    peaks of the uncontrolled response to ``motion``, computed here. ``base_law``: a residual
+    env's base law, :func:`base_law_from_lqg`'s arrays (float64; required with
+    ``config.residual``, refused without)."""
     check_against(building, config)
     delay = config.delay_steps(delay_s)
     lagged = config.actuator_lag_s is not None
@@ -442,6 +521,7 @@ def make_building_params(
     scale = np.where(peaks > 0, peaks, 1.0)
     acc_x, acc_f = acceleration_matrices(building, lagged)
     as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
+    law = _checked_base_law(base_law, building, config, sensor_x.shape[0])
     return BuildingEnvParams(
         phi=as_array(phi),
         gamma_f=as_array(gamma_f),
@@ -462,7 +542,43 @@ def make_building_params(
         reward_weights=as_array(config.reward_weights),
         force_penalty=as_array(config.force_penalty),
         noise_rms=as_array(config.noise_rms),
+        base=BaseLaw(**{k: as_array(v) for k, v in law.items()}),
     )
+
+
+def base_law_from_lqg(controller, d_max_steps: int) -> dict:
+    """The arrays of :class:`BaseLaw` (float64) from a :class:`jaxrl_delay.baselines.lqg.LQGController`
+    designed for this env's sensors, delay and control step: its feedback's in-flight columns are
+    zero-padded from its own delay to ``d_max_steps``."""
+    kf, model, fb = controller.kalman, controller.model, controller.feedback
+    n_x, n_dev = model.gamma_f.shape
+    d = fb.delay_steps
+    if d > d_max_steps:
+        raise ValueError(f"base_law: the LQG is designed for {d} steps of delay, more than d_max_steps = {d_max_steps}")
+    feedback = np.zeros((n_dev, n_x + d_max_steps * n_dev))
+    feedback[:, :n_x + d * n_dev] = fb.gain
+    return {"c": kf.c, "d": kf.d, "gain": kf.gain, "disturbance_gain": kf.disturbance_gain,
+            "gamma_g1": model.gamma_g1, "phi": model.phi, "gamma_f": model.gamma_f, "gamma_w": model.gamma_w,
+            "feedback": feedback}
+
+
+def _checked_base_law(law: dict | None, building: Building, config: BuildingEnvConfig, n_sensors: int) -> dict:
+    n_x, n_dev, d_max = 2 * building.n_floors, building.n_devices, int(config.d_max_steps)
+    shapes = {"c": (n_sensors, n_x), "d": (n_sensors, n_dev), "gain": (n_x, n_sensors),
+              "disturbance_gain": (n_sensors,), "gamma_g1": (n_x,), "phi": (n_x, n_x), "gamma_f": (n_x, n_dev),
+              "gamma_w": (n_x,), "feedback": (n_dev, n_x + d_max * n_dev)}
+    if law is None:
+        if config.residual:
+            raise ValueError("base_law: a residual env (env config residual=True) needs its base law")
+        return {k: np.zeros(shape) for k, shape in shapes.items()}
+    if not config.residual:
+        raise ValueError("base_law: only a residual env (env config residual=True) has a base law")
+    for k, shape in shapes.items():
+        value = np.asarray(law.get(k), np.float64) if k in law else None
+        if value is None or value.shape != shape or not np.all(np.isfinite(value)):
+            raise ValueError(f"base_law[{k!r}]: needs a finite array of shape {shape}, got "
+                             f"{None if value is None else value.shape}")
+    return {k: np.asarray(law[k], np.float64) for k in shapes}
 
 
 def make_building_env(building: Building, config: BuildingEnvConfig) -> BuildingEnv:
@@ -477,4 +593,5 @@ def make_building_env(building: Building, config: BuildingEnvConfig) -> Building
         lagged=config.actuator_lag_s is not None,
         noisy=config.noise_rms > 0,
         observe_pending=config.observe_pending,
+        residual=config.residual,
     )

@@ -49,7 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
-from ..envs.building import BuildingEnvConfig, make_building_env, make_building_params
+from ..envs.building import BuildingEnvConfig, base_law_from_lqg, make_building_env, make_building_params
 from ..learn.trainer import RunParams
 from ..physics import building_response
 from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
@@ -107,6 +107,7 @@ class BuildingExperiment(EpisodeExperiment):
     eval_keys = EVAL_KEYS
     selection = ("peak_drift_ratio", False)  # best of training: the lowest peak drift ratio on the reference
     filters: dict = dataclasses.field(default_factory=dict)  # no filtered method on a building
+    base_laws: dict = dataclasses.field(default_factory=dict)  # residual: {delay [s]: the LQG's BaseLaw arrays}
 
     def describe(self) -> str:
         b = self.building
@@ -264,7 +265,8 @@ def _column_batch(exp: BuildingExperiment, column: Column):
     record_config = dataclasses.replace(exp.env_config, episode_steps=steps)
     per_delay = {}
     for d, reference in exp.env_params.items():
-        per_delay[d] = make_building_params(exp.building, column.motion, record_config, d).replace(
+        per_delay[d] = make_building_params(exp.building, column.motion, record_config, d,
+                                            base_law=exp.base_laws.get(d)).replace(
             sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
             peak_acceleration=reference.peak_acceleration)
     return steps, record_config, jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay] for r in exp.runs])
@@ -357,6 +359,21 @@ def validation_scores(abstaining_fn, learner_params, candidates, windows, env_ba
             "validation_j1": j[0], "validation_j2": j[1]}
 
 
+def lqg_design(building: Building, control_dt: float) -> LQGDesign:
+    """The LQG rows' design: the default weights, the force weight chosen for the building's caps."""
+    design = LQGDesign()
+    return dataclasses.replace(design, r_weight=choose_r_weight(building, control_dt, design))
+
+
+def residual_base_laws(building: Building, sensors: Sensors, config: BuildingEnvConfig, delays) -> dict:
+    """``{delay [s]: BaseLaw arrays}``: a residual env's base law per delay, the LQG of the
+    ``lqg`` rows (:func:`baseline_criteria`) on the env's sensors, designed for that delay, so a
+    zero correction is that row's controller."""
+    design = lqg_design(building, config.control_dt)
+    return {d: base_law_from_lqg(make_lqg(building, sensors, config.control_dt, config.delay_steps(d), design),
+                                 config.d_max_steps) for d in delays}
+
+
 def baseline_criteria(exp: BuildingExperiment) -> dict:
     """``{"lqg": {delay: [J per column]}, "lqr_full_state": ..., "lqg_r_weight": r, "n_sensors": ...,
     "drift_profile": {"lqg": {delay: [profile per column]}, "lqr_full_state": ...}}``: the LQG on the
@@ -365,8 +382,7 @@ def baseline_criteria(exp: BuildingExperiment) -> dict:
     each story, story 1 first."""
     config, b = exp.env_config, exp.building
     dt = config.control_dt
-    design = LQGDesign()
-    design = dataclasses.replace(design, r_weight=choose_r_weight(b, dt, design))
+    design = lqg_design(b, dt)
     full_state = Sensors.full_state()
     out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(design.r_weight),
            "n_sensors": {LQG: n_sensors(b, exp.sensors), LQR_FULL_STATE: n_sensors(b, full_state)},
@@ -421,7 +437,7 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
             actuator_lag_s=e.actuator_lag_s, accelerometer_floors=floors, drift_stories=stories,
             observe_ground=e.observe_ground, full_state=e.full_state, noise_rms=e.noise_rms,
             reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty,
-            observe_pending=cfg.agent.observe == "pending")
+            observe_pending=cfg.agent.observe == "pending", residual=cfg.agent.residual_on is not None)
     except ValueError as err:
         raise ConfigError(str(err)) from None
     refuse_impossible_delays(config, cfg.grid.delays)
@@ -467,8 +483,8 @@ def validate(cfg: Config):
     require(agent.observe in ("paper", "pending"), "agent.observe", str(agent.observe),
             "a building observes paper (the sensors) or pending (plus the commands in flight); "
             "predicted is not available for env=building yet")
-    require(agent.residual_on is None, "agent.residual_on", agent.residual_on,
-            "a residual's base controller is the structural env's LQR (env=structural)")
+    require(agent.residual_on in (None, "lqg"), "agent.residual_on", agent.residual_on,
+            "a building's residual corrects the LQG sample controller: lqg (causal_lqr is env=structural's)")
     require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
             "the filtered method's response filter is probed on env=structural only")
     require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
@@ -540,7 +556,10 @@ def build(cfg: Config) -> BuildingExperiment:
     motion = build_motion(cfg.ground_motion)
     env = make_building_env(building, env_config)
     delays = [float(d) for d in cfg.grid.delays]
-    env_params = {d: make_building_params(building, motion, env_config, d) for d in delays}
+    sensors = _sensors(env_config, building)
+    base_laws = residual_base_laws(building, sensors, env_config, delays) if env_config.residual else {}
+    env_params = {d: make_building_params(building, motion, env_config, d, base_law=base_laws.get(d))
+                  for d in delays}
     if cfg.agent.abstain_margins:
         _check_validation_sampling(env_config, env_params[delays[0]])
     steps = {d: env_config.delay_steps(d) for d in delays}
@@ -554,7 +573,7 @@ def build(cfg: Config) -> BuildingExperiment:
     run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
     columns = load_columns(cfg.env.records_folder, specs)
     exp = BuildingExperiment(cfg, building, env_config, env, motion, learner, tracking, runs, env_params, run_params,
-                             l_max, n_slots, columns, _sensors(env_config, building))
+                             l_max, n_slots, columns, sensors, base_laws=base_laws)
     try:
         exp.train_spec  # its own checks before any compile
     except ValueError as err:

@@ -238,12 +238,13 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     # the mean of 100 (1 - max(J1, J2)), the benchmark's peak drift ratio and acceleration (env=building).
     ("abstain_margins", List[float], ()),
     ("validation_motions", int, 5),
-    # Residual policy learning (null: off; structural env, continuous learners): the action is a correction
-    # added to a base controller's force. causal_lqr: the causal bound's law (the LQR on the exact
-    # predictor's state, its weight tuned per delay on the training record, continuous force).
+    # Residual policy learning (null: off; continuous learners): the action is a correction added to a base
+    # controller's force. causal_lqr (env=structural): the causal bound's law (the LQR on the exact
+    # predictor's state, its weight tuned per delay on the training record, continuous force). lqg
+    # (env=building): the LQG sample controller on the env's sensors, designed for each delay.
     ("residual_on", Optional[str], None),
 ) + _continuous_fields())
-RESIDUAL_BASES = ("causal_lqr",)
+RESIDUAL_BASES = ("causal_lqr", "lqg")
 TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
 
@@ -533,5 +534,7 @@ def validate(cfg: Config):
         raise ConfigError(
             f"agent.train_every: must divide env.episode_steps ({env_config.episode_steps}), got {agent.train_every}"
         )
+    require(cfg.agent.residual_on in (None, "causal_lqr"), "agent.residual_on", cfg.agent.residual_on,
+            "env=structural corrects causal_lqr (lqg is env=building's)")
     budget_slots(cfg, env_config.episode_steps)
     return env_config, agent, tracking
