@@ -106,11 +106,26 @@ CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": B
                      "sac_augmented": config.SACConfig, "sac_predicted": config.SACConfig,
                      "td3_predicted": config.TD3Config, "sac_safe": config.SACConfig,
                      "td3_safe": config.TD3Config, "sac_residual": config.SACConfig,
-                     "sac_residual_safe": config.SACConfig}  # group file -> its learner's config
+                     "sac_residual_safe": config.SACConfig, "td3_abstaining": config.TD3Config}  # group file -> its learner's config
+
+
+BUILDING_AGENTS = {"td3_lqg_residual": "lqg"}  # group file -> its residual base (env=building only)
 
 
 def test_every_agent_group_is_listed_here():
-    assert {p.stem for p in (ROOT / "conf" / "agent").glob("*.yaml")} == set(AGENTS) | set(CONTINUOUS_AGENTS)
+    assert {p.stem for p in (ROOT / "conf" / "agent").glob("*.yaml")} == \
+        set(AGENTS) | set(CONTINUOUS_AGENTS) | set(BUILDING_AGENTS)
+
+
+@pytest.mark.parametrize("agent", sorted(BUILDING_AGENTS))
+def test_building_agents_are_refused_on_the_structural_env_naming_the_key(hydra_compose, agent):
+    from jaxrl_delay.run import building_experiment
+
+    cfg = OmegaConf.to_object(hydra_compose([f"agent={agent}", "env.action=continuous"]))
+    assert cfg.agent.residual_on == BUILDING_AGENTS[agent]
+    with pytest.raises(config.ConfigError, match="agent.residual_on"):
+        config.validate(cfg)
+    building_experiment.validate(OmegaConf.to_object(hydra_compose(["experiment=benchmark_3story", f"agent={agent}"])))
 
 
 @pytest.mark.parametrize("agent", sorted(CONTINUOUS_AGENTS))
@@ -126,6 +141,9 @@ def test_continuous_agents_run_their_learner_on_continuous_envs(hydra_compose, a
     pendulum = OmegaConf.to_object(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}"]))
     if str(cfg.agent.observe) == "predicted":  # the Smith predictor's state needs the structure's model
         with pytest.raises(config.ConfigError, match="agent.observe"):
+            gymnax_experiment.validate(pendulum)
+    elif cfg.agent.abstain_margins:  # validated on synthetic ground motions
+        with pytest.raises(config.ConfigError, match="agent.abstain_margins"):
             gymnax_experiment.validate(pendulum)
     else:
         gymnax_experiment.validate(pendulum)

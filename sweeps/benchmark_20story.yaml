@@ -1,0 +1,16 @@
+# The 20-story study (experiment=benchmark_20story): TD3 on the sensors, TD3 correcting the LQG and
+# the abstaining TD3, each at 0, 10, 20 and 50 ms with 5 seeds, one job per learner:
+#   python -m jaxrl_delay -m --config-dir sweeps --config-name benchmark_20story
+# Each job writes multirun/benchmark_20story/<agent>/ (its J tables in results.md, its drift profile).
+defaults:
+  - config
+  - override /experiment: benchmark_20story
+  - override hydra/launcher: one_at_a_time  # sweeps/hydra/launcher/: joblib, n_jobs=1
+  - _self_
+hydra:
+  sweep:
+    dir: multirun/benchmark_20story
+    subdir: ${agent.name}
+  sweeper:
+    params:
+      agent: td3,td3_lqg_residual,td3_abstaining
