@@ -1,7 +1,9 @@
 # The 20-story study (experiment=benchmark_20story): TD3 on the sensors, TD3 correcting the LQG and
 # the abstaining TD3, each at 0, 10, 20 and 50 ms with 5 seeds, one job per learner:
 #   python -m jaxrl_delay -m --config-dir sweeps --config-name benchmark_20story
-# Each job writes multirun/benchmark_20story/<agent>/ (its J tables in results.md, its drift profile).
+# Each job writes multirun/benchmark_20story/<agent>/ (its J tables in results.md, its drift profile);
+# when the multirun ends, the callback renders building_study.md from every finished job
+# (python -m jaxrl_delay.analysis.building_study multirun/benchmark_20story does the same).
 defaults:
   - config
   - override /experiment: benchmark_20story
@@ -14,3 +16,6 @@ hydra:
   sweeper:
     params:
       agent: td3,td3_lqg_residual,td3_abstaining
+  callbacks:
+    report:
+      _target_: jaxrl_delay.analysis.building_study.Report

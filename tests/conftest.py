@@ -50,3 +50,16 @@ def hydra_compose():
             return OmegaConf.to_object(cfg)
 
         yield typed
+
+
+def run_in_folder(cfg, work: Path) -> dict:
+    """``run_and_report(cfg, work / "run")`` from ``work`` as the working folder (Hydra's outputs
+    and any relative path land there, not in the repository); its results."""
+    from jaxrl_delay.__main__ import run_and_report
+
+    here = os.getcwd()
+    os.chdir(work)
+    try:
+        return run_and_report(cfg, work / "run")
+    finally:
+        os.chdir(here)

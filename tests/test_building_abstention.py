@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import require_records
+from conftest import require_records, run_in_folder
 from jaxrl_delay.physics.ground_motion import GroundMotion, scale
 from jaxrl_delay.run import building_experiment, config, runner
 from jaxrl_delay.run.experiment import validation_windows
@@ -78,16 +77,9 @@ def finished(hydra_compose, tmp_path_factory):
     """The tiny abstaining run end to end, then its trained state from the checkpoint:
     ``(out_dir, results, prep, training)``."""
     require_records()
-    from jaxrl_delay.__main__ import run_and_report
-
     cfg = hydra_compose(TINY)
     work = tmp_path_factory.mktemp("building_abstention")
-    here = os.getcwd()
-    os.chdir(work)
-    try:
-        results = run_and_report(cfg, work / "run")
-    finally:
-        os.chdir(here)
+    results = run_in_folder(cfg, work)
     prep = runner.prepare(cfg, work / "run")
     training = runner.start_training(prep, log=lambda *_: None)
     assert training.episodes_done == prep.exp.n_slots

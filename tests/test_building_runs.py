@@ -2,14 +2,13 @@
 independent host simulation, configs refused naming their key, the study configs composed."""
 
 import json
-import os
 from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 
-from conftest import require_records
+from conftest import require_records, run_in_folder
 from jaxrl_delay.run import building_experiment, config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,17 +20,9 @@ NAMES = STRUCTURAL + ("J11", "J12", "J13", "J14", "J15", "J16")
 def smoke(hydra_compose, tmp_path_factory):
     """The 3-story smoke run from a temporary working folder: ``(cfg, out_dir, results)``."""
     require_records()
-    from jaxrl_delay.__main__ import run_and_report
-
     cfg = hydra_compose(["experiment=benchmark_3story"])
     work = tmp_path_factory.mktemp("building_smoke")
-    here = os.getcwd()
-    os.chdir(work)
-    try:
-        results = run_and_report(cfg, work / "run")
-    finally:
-        os.chdir(here)
-    return cfg, work / "run", results
+    return cfg, work / "run", run_in_folder(cfg, work)
 
 
 def _table(out_dir):

@@ -1,0 +1,74 @@
+"""The building study's report: every number and verdict read from hand-built jobs' results."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from jaxrl_delay.analysis import building_study
+
+COLUMNS = [{"record": "A", "intensity": 1.0, "label": "A x1"}, {"record": "B", "intensity": 1.0, "label": "B x1"}]
+
+
+def j(j1, j2):
+    return {k: 0.5 for k in building_study.CRITERIA} | {"J1": j1, "J2": j2}
+
+
+def job(agent, final, calibrated=None, delays=(0.0, 0.02)):
+    """final[delay] = [(J1, J2) on A, on B] per seed."""
+    runs = [{"method": "one_step", "delay_s": d, "seed": s} for d in delays for s in range(len(final[d]))]
+    crit = {"columns": COLUMNS, "uncontrolled": [j(1, 1)] * 2,
+            "final": [[j(*c) for c in final[r["delay_s"]][r["seed"]]] for r in runs],
+            "baselines": {"lqg": {str(d): [j(0.9, 0.95), j(0.8, 1.02)] for d in delays},
+                          "lqr_full_state": {str(d): [j(0.7, 0.9), j(0.75, 0.9)] for d in delays}}}
+    if calibrated is not None:
+        crit["calibrated"] = [[j(*c) for c in calibrated[r["delay_s"]][r["seed"]]] for r in runs]
+        crit["acting_fraction"] = {"calibrated": [[0.25 * r["seed"], 0.25 * r["seed"]] for r in runs]}
+    return {"kind": "building", "agent": agent, "runs": runs, "criteria": crit, "n_seeds": 2, "episodes": 100,
+            "slot_steps": 2000, "building": {"name": "tiny", "n_floors": 2, "n_devices": 2, "n_sensors": 3,
+                                              "accelerometer_floors": [2], "observe_ground": True}}
+
+
+def write(folder, jobs):
+    for name, results in jobs.items():
+        (folder / name).mkdir()
+        (folder / name / "results.json").write_text(json.dumps(results))
+
+
+def test_goals_and_tables_are_the_maxima_over_records_per_seed(tmp_path):
+    write(tmp_path, {
+        "td3": job("td3", {0.0: [[(1.2, 1.0), (1.4, 0.9)], [(1.1, 1.0), (1.0, 0.9)]], 0.02: [[(2, 2)] * 2] * 2}),
+        "td3_lqg_residual": job("td3_lqg_residual", {0.0: [[(0.85, 1.0), (0.7, 0.9)], [(0.8, 1.0), (0.9, 1.1)]],
+                                                     0.02: [[(1, 1)] * 2] * 2}),
+        "td3_abstaining": job("td3_abstaining", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(1.5, 1.0)] * 2] * 2},
+                              calibrated={0.0: [[(1.0, 1.0)] * 2] * 2,
+                                          0.02: [[(0.99, 1.0), (1.0, 0.97)], [(1.0, 1.0), (1.0, 1.0)]]}),
+    })
+    md = building_study.write_report(tmp_path).read_text()
+    # Per seed, max over A and B: residual J1 = 0.85 and 0.9, mean 0.875; LQG's max over records is 0.9.
+    assert ("the best learner's J1 at or below LQG's:** yes: td3_lqg_residual 0.875" in md
+            and "against LQG's 0.900" in md and "(worst seed 0.900)" in md)
+    assert "td3 1.250" in md  # plain TD3: max(1.2, 1.4) = 1.4 and max(1.1, 1.0) = 1.1
+    assert ("td3_abstaining (abstaining, validated margin) never above 1.0 on J1 or J2** (every seed and record "
+            "x intensity): yes: the largest J1 is 1.0000 and the largest J2 1.0000; it commands a force at "
+            "12.5 % of the steps") in md  # seeds 0 and 1 act at 0 and 25 % of the steps
+    table = list(csv.DictReader(open(tmp_path / "building_study.csv")))
+    lqg = [r for r in table if r["job"] == "lqg" and r["criterion"] == "J2" and r["delay_s"] == "0.0"]
+    assert len(lqg) == 1 and float(lqg[0]["mean"]) == pytest.approx(1.02)  # one baseline row, not one per job
+
+
+def test_a_harmful_abstainer_and_a_worse_learner_are_reported_as_no(tmp_path):
+    write(tmp_path, {"td3_abstaining": job("td3_abstaining", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(1, 1)] * 2] * 2},
+                                           calibrated={0.0: [[(1, 1)] * 2] * 2,
+                                                       0.02: [[(1.0, 1.0), (1.0, 1.003)], [(1, 1)] * 2]})})
+    md = building_study.write_report(tmp_path).read_text()
+    assert "J1 at or below LQG's:** **no**: td3_abstaining 1.200" in md
+    assert "never above 1.0 on J1 or J2** (every seed and record x intensity): **no**" in md
+    assert "largest J2 1.0030" in md
+
+
+def test_a_folder_without_building_jobs_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="no finished building job"):
+        building_study.write_report(tmp_path)
