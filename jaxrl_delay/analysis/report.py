@@ -791,6 +791,7 @@ def figure_drift_profile(path: Path, results: dict) -> bool:
     labels = method_labels(results.get("learner", "dqn"))
     methods = list(dict.fromkeys(r["method"] for r in runs))
     delays = list(dict.fromkeys(float(_run_delay(r)) for r in runs))
+    corrects = " correcting the LQG" if results.get("residual_on") else ""  # agent.residual_on=lqg
     uncontrolled = 100 * np.asarray(profiles["uncontrolled"][column])
     stories = np.arange(1, len(uncontrolled) + 1)
 
@@ -810,7 +811,7 @@ def figure_drift_profile(path: Path, results: dict) -> bool:
             idx = [i for i, r in enumerate(runs) if r["method"] == method and float(_run_delay(r)) == delay]
             seeds = 100 * np.asarray([profiles["final"][i][column] for i in idx])  # (seeds, stories)
             line, = ax.plot(seeds.mean(axis=0), stories, marker="o", ms=3,
-                            label=f"{labels.get(method, method)} (mean, min-max of {len(idx)} seeds)")
+                            label=f"{labels.get(method, method)}{corrects} (mean, min-max of {len(idx)} seeds)")
             ax.fill_betweenx(stories, seeds.min(axis=0), seeds.max(axis=0), color=line.get_color(), alpha=0.2)
         ax.set_title(f"delay {delay * 1000:g} ms", fontsize=9)
         ax.set_xlabel("peak interstory drift ratio [%]")
