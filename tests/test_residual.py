@@ -174,15 +174,15 @@ RESIDUAL_SAFE = ["experiment=generalisation", "eval.records=[]", "agent=sac_resi
                  "figures=false", "agent.validation_motions=2"]
 
 
-def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting(tmp_path):
+def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting(hydra_compose, tmp_path):
     """In a residual env, abstaining everywhere leaves the base LQR acting: its validation score is
     that LQR's improvement (computed here with the LQR's own rollout), not the zero of doing nothing."""
-    from test_runner_stages import train_in_process
+    from test_runner_stages import train_config_in_process
 
     from jaxrl_delay.run import evaluate, runner
     from jaxrl_delay.run.experiment import validation_windows
 
-    prep, training = train_in_process(RESIDUAL_SAFE, tmp_path)
+    prep, training = train_config_in_process(hydra_compose(RESIDUAL_SAFE), tmp_path)
     records = runner.record_params(prep)
     evaluations = runner.final_evaluation(prep, training, records)
     runner.calibrate_abstention(prep, training, records, evaluations)

@@ -29,7 +29,12 @@ def make_cfg(overrides):
 
 
 def train_in_process(overrides, out_dir, callbacks=None):
-    prep = runner.prepare(make_cfg(overrides), out_dir)
+    return train_config_in_process(make_cfg(overrides), out_dir, callbacks)
+
+
+def train_config_in_process(cfg, out_dir, callbacks=None):
+    """Prepare and train the typed config ``cfg`` in this process: ``(prep, training)``."""
+    prep = runner.prepare(cfg, out_dir)
     training = runner.start_training(prep, log=lambda *_: None)
     runner.train(prep, training, callbacks=[runner.evaluate_greedy] if callbacks is None else callbacks,
                  log=lambda *_: None)
