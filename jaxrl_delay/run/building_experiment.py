@@ -196,18 +196,10 @@ def make_abstaining_evaluator(env, abstaining):
     return jax.jit(jax.vmap(episode))
 
 
-def make_history_rollout(env, greedy):
-    """``fn(params, env_batch) -> (states (runs, T, n_x), forces (runs, T, n_devices))`` of the
-    greedy episodes: the state after each step and the force acting over it."""
-    def episode(params, env_params):
-        _, _, states, forces, _ = _rollout(env, greedy, params, env_params)
-        return states, forces
-
-    return jax.jit(jax.vmap(episode))
-
-
-def _make_scored_rollout(env, policy):
-    """:func:`make_history_rollout` plus each run's fraction of steps that command a force."""
+def make_history_rollout(env, policy):
+    """``fn(params, env_batch) -> (states (runs, T, n_x), forces (runs, T, n_devices), acting
+    fractions (runs,))`` of each run's episode under ``policy(params_i, obs)``: the state after each
+    step, the force acting over it, and the fraction of steps that command a force."""
     def episode(params, env_params):
         _, _, states, forces, acting = _rollout(env, policy, params, env_params)
         return states, forces, acting.mean()
@@ -287,7 +279,7 @@ def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int,
     for column, unc in zip(exp.columns, uncontrolled):
         steps, record_config, batch = _column_batch(exp, column)
         if steps not in rollouts:
-            rollouts[steps] = _make_scored_rollout(make_building_env(exp.building, record_config), policy)
+            rollouts[steps] = make_history_rollout(make_building_env(exp.building, record_config), policy)
         states, forces, fractions = jax.device_get(rollouts[steps](params, batch))
         for i in range(n_runs):
             controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt) \
@@ -316,11 +308,6 @@ def learner_criteria(exp: BuildingExperiment, policies: dict, n_runs: int) -> di
         if block != "final":
             out.setdefault(ACTING_FRACTION, {})[block] = acting
     return out
-
-
-def final_criteria(exp: BuildingExperiment, greedy, learner_params, n_runs: int) -> dict:
-    """:func:`learner_criteria` of every final greedy policy alone."""
-    return learner_criteria(exp, {"final": (greedy, learner_params)}, n_runs)
 
 
 def calibrated_policy(abstaining, learner_params, margins):
