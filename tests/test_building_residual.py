@@ -14,7 +14,7 @@ import pytest
 
 from jaxrl_delay.baselines.lqg import LQGDesign, choose_r_weight, make_lqg
 from jaxrl_delay.envs.building import (BuildingEnvConfig, base_law_from_lqg, make_building_env,
-                                       make_building_params)
+                                       make_building_params, without_base_law)
 from jaxrl_delay.physics.building_response import Sensors, run_closed_loop
 from jaxrl_delay.physics.buildings import benchmark_building
 from jaxrl_delay.physics.ground_motion import GroundMotion
@@ -72,6 +72,21 @@ def test_a_correction_adds_to_the_base_law_within_the_caps():
     np.testing.assert_allclose(corrected[0], np.clip(base[0] + 0.25 * caps, -caps, caps), rtol=1e-6)
     full, _ = rollout(env, params, jnp.asarray(np.full((1, BUILDING.n_devices), 5.0, np.float32)))
     np.testing.assert_allclose(full[0], caps, rtol=1e-6)  # the action is clipped, then the sum
+    near = dataclasses.replace(CONFIG, correction_scale=0.1)  # a correction's reach of 10 % of each cap
+    params = make_building_params(BUILDING, motion(), near, 0.0, base_law=base_law_from_lqg(controller, 4))
+    for action, want in ((push, base[0] + 0.025 * caps), (-5 * push, base[0] - 0.1 * caps)):
+        corrected, _ = rollout(make_building_env(BUILDING, near), params, jnp.asarray(action))
+        np.testing.assert_allclose(corrected[0], np.clip(want, -caps, caps), rtol=1e-6)
+
+
+@pytest.mark.parametrize("fields, match", [
+    ({"correction_scale": 0.5, "residual": False}, "env.correction_scale: scales a residual's correction"),
+    ({"correction_scale": 0.0}, r"env.correction_scale: must be in \(0, 1\]"),
+    ({"correction_scale": 1.5}, r"env.correction_scale: must be in \(0, 1\]"),
+])
+def test_a_correction_scale_outside_a_residual_or_the_unit_interval_is_refused(fields, match):
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(CONFIG, **fields)
 
 
 def test_a_plain_env_is_unchanged_and_base_laws_are_checked():
@@ -93,10 +108,32 @@ def test_a_plain_env_is_unchanged_and_base_laws_are_checked():
                                   rollout(residual_env, zero_law, actions)[0])
 
 
+def test_without_its_base_law_a_residual_env_with_zero_action_is_the_uncontrolled_building():
+    """without_base_law zeroes the feedback: a zero action then commands no force, and the states
+    are the plain env's under zero action (a program without the base law in it)."""
+    params = make_building_params(BUILDING, motion(), CONFIG, 0.0, base_law=base_law_from_lqg(lqg(0, r_scale=0.2), 4))
+    zeros = jnp.zeros((STEPS, BUILDING.n_devices))
+
+    def states(env, p):
+        _, state = env.reset(jax.random.PRNGKey(0), p)
+        return np.asarray(jax.lax.scan(lambda s, a: (env.step(jax.random.PRNGKey(1), s, a, p)[1],) * 2,
+                                       state, zeros)[1].x)
+
+    residual_env = make_building_env(BUILDING, CONFIG)
+    off = without_base_law(params)
+    commanded, applied = rollout(residual_env, off, zeros)
+    assert np.all(commanded == 0.0) and np.all(applied == 0.0)
+    assert np.any(rollout(residual_env, params, zeros)[0] != 0.0)  # the law itself acts
+    plain = dataclasses.replace(CONFIG, residual=False)
+    np.testing.assert_array_equal(states(residual_env, off),
+                                  states(make_building_env(BUILDING, plain), make_building_params(BUILDING, motion(), plain)))
+
+
 def test_the_experiment_residual_on_lqg_with_no_correction_is_the_lqg_row(hydra_compose):
     """env=building with agent.residual_on=lqg: each delay's base law is the lqg row's controller, so
     a zero correction rolled out on a held-out record in JAX scores that row's J criteria (host
-    float64 closed loop)."""
+    float64 closed loop); the criteria then score a correction that is zero throughout as that
+    row's own response, exactly."""
     from conftest import require_records
     from jaxrl_delay.run import building_experiment as be
 
@@ -105,14 +142,24 @@ def test_the_experiment_residual_on_lqg_with_no_correction_is_the_lqg_row(hydra_
                          "grid.delays=[0.0,0.02]", "env.records=[El Centro]", "env.intensities=[[1.0]]"])
     exp = be.build(cfg)
     assert exp.env.residual and set(exp.base_laws) == {0.0, 0.02}
-    baselines = be.baseline_criteria(exp)
+    responses = be.baseline_responses(exp)
+    baselines = be.baseline_criteria(exp, responses)
     zero = lambda params, obs: jnp.zeros((exp.env.action_dim,), jnp.float32)  # noqa: E731
     dummy = jnp.zeros((len(exp.runs),))
-    rows = be.learner_criteria(exp, {"final": (zero, dummy)}, len(exp.runs))["final"]
-    for run, by_column in zip(exp.runs, rows):
+    n = len(exp.runs)
+    uncontrolled = [be.uncontrolled_response(exp, c) for c in exp.columns]
+    rolled, _, acting = be.policy_criteria(exp, zero, dummy, n, uncontrolled)  # no base: the JAX rollout itself
+    for run, by_column in zip(exp.runs, rolled):
         want = baselines[be.LQG][str(run.delay)][0]
         for key in ("J1", "J2", "J3", "J4", "J5", "J6", "J11"):
             assert by_column[0][key] == pytest.approx(want[key], rel=2e-3), (run.delay, key)
+    assert acting == [[0.0]] * n  # the base law's force is not the learner's action
+    scored = be.learner_criteria(exp, {"final": (zero, dummy)}, n, base=responses[be.LQG])
+    for run, by_column, profile in zip(exp.runs, scored["final"], scored["drift_profile"]["final"]):
+        assert by_column == baselines[be.LQG][str(run.delay)]
+        assert profile == baselines["drift_profile"][be.LQG][str(run.delay)]
+    with pytest.raises(ValueError, match="base: a residual env's criteria need"):
+        be.learner_criteria(exp, {"final": (zero, dummy)}, n)
 
 
 def test_residual_bases_belong_to_their_env(hydra_compose):
@@ -124,6 +171,9 @@ def test_residual_bases_belong_to_their_env(hydra_compose):
         be.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=causal_lqr"]))
     with pytest.raises(ConfigError, match="agent.residual_on.*causal_lqr"):
         config.validate(hydra_compose(["agent=sac", "env.action=continuous", "agent.residual_on=lqg"]))
-    with pytest.raises(ConfigError, match="agent.abstain_margins"):
-        be.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=lqg",
-                                   "agent.abstain_margins=[0.1]"]))
+    be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_lqg_residual_safe"]))
+    with pytest.raises(ConfigError, match=r"env\.correction_scale: scales a residual's correction.*got 0\.5"):
+        be.validate(hydra_compose(["experiment=benchmark_3story", "env.correction_scale=0.5"]))
+    near = be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_lqg_residual",
+                                      "env.correction_scale=0.1"]))[1]
+    assert near.residual and near.correction_scale == 0.1

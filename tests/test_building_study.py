@@ -64,9 +64,26 @@ def test_a_harmful_abstainer_and_a_worse_learner_are_reported_as_no(tmp_path):
                                            calibrated={0.0: [[(1, 1)] * 2] * 2,
                                                        0.02: [[(1.0, 1.0), (1.0, 1.003)], [(1, 1)] * 2]})})
     md = building_study.write_report(tmp_path).read_text()
-    assert "J1 at or below LQG's:** **no**: td3_abstaining 1.200" in md
+    # The abstaining block (J1 1.0) is a learner too, and the better one here.
+    assert ("J1 at or below LQG's:** **no**: td3_abstaining (abstaining, validated margin) 1.000" in md
+            and "it commands a force at 12.5 % of the steps" in md and "(also: td3_abstaining 1.200)" in md)
     assert "never above 1.0 on J1 or J2** (every seed and record x intensity): **no**" in md
     assert "largest J2 1.0030" in md
+
+
+def test_an_abstaining_residual_that_never_corrects_meets_the_lqg_and_says_so(tmp_path):
+    """Its calibrated block is the LQG's own numbers (J1 0.9 on the worst record): at LQG's, so yes,
+    and the report says it corrects at 0 % of the steps; each job's episodes are named."""
+    results = job("sac_lqg_residual_safe", {0.0: [[(1.1, 1.0)] * 2] * 2, 0.02: [[(1.2, 1.0)] * 2] * 2},
+                  calibrated={d: [[(0.9, 0.95), (0.8, 1.0)]] * 2 for d in (0.0, 0.02)})
+    results["criteria"]["acting_fraction"]["calibrated"] = [[0.0, 0.0]] * 4
+    write(tmp_path, {"sac_lqg_residual_safe": {**results, "residual_on": "lqg", "episodes": 300},
+                     "td3": job("td3", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(2, 2)] * 2] * 2})})
+    md = building_study.write_report(tmp_path).read_text()
+    assert ("J1 at or below LQG's:** yes: sac_lqg_residual_safe (abstaining, validated margin) 0.900" in md
+            and "against LQG's 0.900; it corrects the LQG at 0.0 % of the steps (0 %: every run chose never to "
+            "correct on validation, so it is the LQG)" in md)
+    assert "`sac_lqg_residual_safe` (300 episodes), `td3` (100 episodes)" in md
 
 
 def test_a_folder_without_building_jobs_is_refused(tmp_path):

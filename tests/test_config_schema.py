@@ -109,7 +109,8 @@ CONTINUOUS_AGENTS = {"td3": config.TD3Config, "sac": config.SACConfig, "bpql": B
                      "sac_residual_safe": config.SACConfig, "td3_abstaining": config.TD3Config}  # group file -> its learner's config
 
 
-BUILDING_AGENTS = {"td3_lqg_residual": "lqg"}  # group file -> its residual base (env=building only)
+BUILDING_AGENTS = {"td3_lqg_residual": "lqg", "sac_lqg_residual": "lqg",
+                   "sac_lqg_residual_safe": "lqg"}  # group file -> its residual base (env=building only)
 
 
 def test_every_agent_group_is_listed_here():

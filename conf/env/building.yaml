@@ -23,6 +23,7 @@ episode_steps: 2000
 d_max_steps: null         # null: the grid's longest delay
 reward_weights: [1.0, 1.0]  # peak drift ratio, peak absolute acceleration terms
 force_penalty: 0.0
+correction_scale: 1.0     # agent.residual_on=lqg: the correction's reach, a fraction of each cap
 records: [El Centro, Kobe, Northridge]
 intensities: null         # null: the benchmark's (El Centro 0.5, 1, 1.5; Kobe, Northridge 0.5, 1)
 records_folder: ${records:}

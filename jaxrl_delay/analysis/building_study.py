@@ -3,7 +3,9 @@ benchmark's own numbers.
 
 ``sweeps/benchmark_20story.yaml`` runs one job per learner (``multirun/benchmark_20story/<agent>/``):
 TD3 on the sensors (``td3``), TD3 correcting the LQG (``td3_lqg_residual``) and the abstaining TD3
-(``td3_abstaining``, scored by its ``calibrated`` block). ``python -m jaxrl_delay.analysis.building_study
+(``td3_abstaining``, scored by its ``calibrated`` block); an abstaining residual such as
+``sac_lqg_residual_safe`` gives two learners, its greedy ``final`` block and its ``calibrated`` one,
+which falls back to the LQG where it abstains. ``python -m jaxrl_delay.analysis.building_study
 FOLDER`` runs nothing: it writes ``FOLDER/building_study.md`` and ``.csv`` from the jobs'
 ``results.json`` only.
 
@@ -11,7 +13,7 @@ The headline numbers are the benchmark's: for each criterion, the maximum over t
 x intensities (the column a controller is judged on). A learner's is that maximum per seed, then the
 mean over seeds with its 95 % bootstrap interval, and the worst seed. The goals (held out):
 
-* at 0 ms, the best learner's J1 at or below LQG's;
+* at 0 ms, the best learner's J1 (greedy or abstaining) at or below LQG's;
 * at 20 ms, an abstaining learner never above 1.0 on J1 or J2: on every seed and every column.
 """
 
@@ -54,6 +56,18 @@ def blocks_of(results: dict) -> list[str]:
 def label_of(job: str, results: dict, block: str) -> str:
     name = results.get("agent", job)
     return f"{name} (abstaining, validated margin)" if block == "calibrated" else name
+
+
+def acting_text(results: dict, delay: float) -> str:
+    """How often the calibrated block acts at ``delay``, in words: a residual corrects its base law,
+    anything else commands a force."""
+    fractions = [np.mean(a) for a, r in zip(results["criteria"].get("acting_fraction", {}).get("calibrated", []),
+                                            results["runs"]) if float(r["delay_s"]) == delay]
+    percent = 100 * np.mean(fractions) if fractions else np.nan
+    if results.get("residual_on"):
+        return (f"it corrects the {results['residual_on'].upper()} at {percent:.1f} % of the steps (0 %: every run "
+                f"chose never to correct on validation, so it is the {results['residual_on'].upper()})")
+    return f"it commands a force at {percent:.1f} % of the steps (0 %: every run chose never to act on validation)"
 
 
 def delays_of(results: dict) -> list[float]:
@@ -118,16 +132,17 @@ def goal_lines(jobs: dict[str, dict], all_rows: list[dict]) -> list[str]:
     lines = []
     d0 = GOAL_DELAYS["matches_lqg"]
     lqg = next((r for r in all_rows if r["job"] == "lqg" and r["delay"] == d0 and r["criterion"] == "J1"), None)
-    learners = [r for r in all_rows if r.get("block") == "final" and r["delay"] == d0 and r["criterion"] == "J1"]
+    learners = [r for r in all_rows if r.get("block") and r["delay"] == d0 and r["criterion"] == "J1"]
     if lqg is None or not learners:
         lines.append(f"- **At {d0 * 1000:g} ms, J1 at or below LQG's:** not run (no learner or LQG row at that delay).")
     else:
-        best = min(learners, key=lambda r: r["mean"])
+        best = min(learners, key=lambda r: r["mean"])  # the first of equals: a greedy block before its abstaining one
         verdict = "yes" if best["mean"] <= lqg["mean"] else "**no**"
         others = "; ".join(f"{r['label']} {r['mean']:.3f}" for r in learners if r is not best)
+        how = f"; {acting_text(jobs[best['job']], d0)}" if best["block"] == "calibrated" else ""
         lines.append(f"- **At {d0 * 1000:g} ms, the best learner's J1 at or below LQG's:** {verdict}: {best['label']} "
                      f"{best['mean']:.3f} [{best['low']:.3f}, {best['high']:.3f}] (worst seed {best['worst']:.3f}) "
-                     f"against LQG's {lqg['mean']:.3f}" + (f" (also: {others})." if others else "."))
+                     f"against LQG's {lqg['mean']:.3f}{how}" + (f" (also: {others})." if others else "."))
     d20 = GOAL_DELAYS["no_harm"]
     abstaining = [(job, r) for job, r in jobs.items() if "calibrated" in r["criteria"] and d20 in delays_of(r)]
     if not abstaining:
@@ -135,12 +150,9 @@ def goal_lines(jobs: dict[str, dict], all_rows: list[dict]) -> list[str]:
     for job, results in abstaining:
         worst = {k: float(seed_maxima(results, "calibrated", d20, k).max()) for k in HEADLINE}
         verdict = "yes" if max(worst.values()) <= 1.0 else "**no**"
-        acting = np.mean([np.mean(a) for a, r in zip(results["criteria"].get("acting_fraction", {}).get(
-            "calibrated", []), results["runs"]) if float(r["delay_s"]) == d20] or [np.nan])
         lines.append(f"- **At {d20 * 1000:g} ms, {label_of(job, results, 'calibrated')} never above 1.0 on J1 or J2** "
                      f"(every seed and record x intensity): {verdict}: the largest J1 is {worst['J1']:.4f} and the "
-                     f"largest J2 {worst['J2']:.4f}; it commands a force at {100 * acting:.1f} % of the steps "
-                     "(0 %: every run chose never to act on validation).")
+                     f"largest J2 {worst['J2']:.4f}; {acting_text(results, d20)}.")
     return lines
 
 
@@ -163,12 +175,13 @@ def write_report(folder: Path) -> Path:
     first = next(iter(jobs.values()))
     b = first["building"]
     columns = ", ".join(c["label"] for c in first["criteria"]["columns"])
+    job_list = ", ".join(f"`{name}` ({results['episodes']} episodes)" for name, results in jobs.items())
     lines = [f"# Benchmark building study: {b['name']}", "",
              f"`{b['name']}`: {b['n_floors']} floors, {b['n_devices']} devices, {b['n_sensors']} sensors "
              f"(accelerometers at floors {', '.join(map(str, b['accelerometer_floors'])) or 'none'}"
-             f"{', the ground' if b['observe_ground'] else ''}). Jobs: {', '.join(f'`{j}`' for j in jobs)}; "
-             f"{first['n_seeds']} seeds, {first['episodes']} episodes of {first['slot_steps']} steps on fresh "
-             f"synthetic motions. Held out: {columns}. Each criterion is controlled / uncontrolled for the same "
+             f"{', the ground' if b['observe_ground'] else ''}). Jobs: "
+             f"{job_list} of {first['slot_steps']} "
+             f"steps on fresh synthetic motions, {first['n_seeds']} seeds each. Held out: {columns}. Each criterion is controlled / uncontrolled for the same "
              "record and intensity; a cell is its maximum over those columns, the benchmark's headline, per seed: "
              "the mean over seeds [95 % bootstrap interval] and the worst seed. LQG and full-state LQR are designed "
              "for each delay, noise-free.", "", "## The goals (held out)", "", *goal_lines(jobs, all_rows), ""]

@@ -45,7 +45,8 @@ and f the force acting on the building (the applied one). Episodes end only by t
 Residual (``residual=True``): the action corrects a base law, an LQG controller running on the
 env's own sensor readings (noise included): each step it updates a Kalman filter's estimate from
 the readings, then commands ``clip(-G [x_hat, commands in flight], -caps, caps)``; the env commands
-``clip(clip(a, -1, 1) caps + base, -caps, caps)``. Its matrices are :class:`BaseLaw`, exported from
+``clip(s clip(a, -1, 1) caps + base, -caps, caps)``, s the correction's reach (``correction_scale``,
+a fraction of each cap: 1 lets a correction span the whole force, a smaller one keeps it near the law). Its matrices are :class:`BaseLaw`, exported from
 :class:`jaxrl_delay.baselines.lqg.LQGController` (:func:`base_law_from_lqg`), so a zero action
 is that controller, step for step.
 """
@@ -83,7 +84,8 @@ class BuildingEnvConfig:
     noise_rms [-]: measurement noise relative to each sensor's uncontrolled peak (0: none).
     reward_weights: (w_drift, w_acc) of the normalised peak drift ratio and peak absolute
     acceleration terms. force_penalty: reward lost per unit of sum_k |f_k| / cap_k.
-    observe_pending: append the commands in flight.
+    observe_pending: append the commands in flight. residual: the action corrects the base law;
+    correction_scale (0, 1]: the correction's reach as a fraction of each device's cap (residual only).
     """
 
     control_dt: float = 0.01
@@ -99,6 +101,7 @@ class BuildingEnvConfig:
     force_penalty: float = 0.0
     observe_pending: bool = False
     residual: bool = False
+    correction_scale: float = 1.0
 
     def __post_init__(self):
         def bad(field, value, why):
@@ -142,6 +145,11 @@ class BuildingEnvConfig:
         object.__setattr__(self, "reward_weights", tuple(float(w) for w in weights))
         if not (finite_number(self.force_penalty) and self.force_penalty >= 0):
             bad("force_penalty", self.force_penalty, "must be a number >= 0 (it is a penalty)")
+        if not (finite_number(self.correction_scale) and 0 < self.correction_scale <= 1):
+            bad("correction_scale", self.correction_scale, "must be in (0, 1], a fraction of each device's cap")
+        if self.correction_scale != 1 and not self.residual:
+            bad("correction_scale", self.correction_scale,
+                "scales a residual's correction: set agent.residual_on=lqg, or leave it at 1")
 
     def delay_steps(self, delay_s: float) -> int:
         """A delay [s] as whole control steps, refusing one that is not a whole number of steps,
@@ -204,6 +212,7 @@ class BuildingEnvParams:
     reward_weights: jnp.ndarray  # (2,) drift ratio, absolute acceleration
     force_penalty: jnp.ndarray  # per unit of sum_k |f_k| / cap_k
     noise_rms: jnp.ndarray  # relative to sensor_scale
+    correction_scale: jnp.ndarray  # a residual's correction reach, a fraction of each cap
     base: "BaseLaw"  # a residual env's base law (zeros otherwise)
 
 
@@ -355,7 +364,7 @@ class BuildingEnv:
         commanded = self.commanded_force(action, params)
         if self.residual:  # static: a plain env's program is unchanged
             base, shifted, ground_estimate = self.base_command(state, params)
-            commanded = jnp.clip(commanded + base, -params.force_caps, params.force_caps)
+            commanded = jnp.clip(params.correction_scale * commanded + base, -params.force_caps, params.force_caps)
         line = delay_line.push(state.line, commanded)
         arrived = delay_line.read(line, params.delay)
         window = params.ground_windows[jnp.minimum(state.t, self.episode_steps - 1)]
@@ -542,8 +551,16 @@ def make_building_params(
         reward_weights=as_array(config.reward_weights),
         force_penalty=as_array(config.force_penalty),
         noise_rms=as_array(config.noise_rms),
+        correction_scale=as_array(config.correction_scale),
         base=BaseLaw(**{k: as_array(v) for k, v in law.items()}),
     )
+
+
+def without_base_law(params: BuildingEnvParams) -> BuildingEnvParams:
+    """``params`` with the base law's feedback zeroed: a zero action then commands zero force, so a
+    residual env runs as the uncontrolled building (its estimator still runs, on nothing it acts on).
+    A plain env's params come back unchanged in value."""
+    return params.replace(base=params.base.replace(feedback=jnp.zeros_like(params.base.feedback)))
 
 
 def base_law_from_lqg(controller, d_max_steps: int) -> dict:

@@ -31,6 +31,9 @@ the score of a candidate is the mean over the draws of 100 (1 - max(J1, J2)), J1
 drift ratio and peak absolute acceleration over the zero-force building's on that draw
 (:func:`validation_scores`), so never acting scores 0. The abstaining policies are then scored on
 every record x intensity as the final ones (``criteria["calibrated"]``, :func:`learner_criteria`).
+With a residual (``agent.residual_on=lqg``) abstaining means a zero correction, so the LQG acts
+alone: never correcting is then scored as the LQG, on the draws by rollout and on a record as the
+``lqg`` row's own response.
 
 Samples. The criteria use the control samples t_k = k control_dt, k = 0 .. T-1, of the record's
 T control steps: the state at t_k and the force acting over step k (right after t_k), the
@@ -49,7 +52,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
-from ..envs.building import BuildingEnvConfig, base_law_from_lqg, make_building_env, make_building_params
+from ..envs.building import (BuildingEnvConfig, base_law_from_lqg, make_building_env, make_building_params,
+                             without_base_law)
 from ..learn.trainer import RunParams
 from ..physics import building_response
 from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
@@ -136,6 +140,7 @@ class BuildingExperiment(EpisodeExperiment):
             "accelerometer_floors": [] if c.full_state else [f + 1 for f in floors],
             "drift_stories": [s + 1 for s in c.drift_stories], "observe_ground": c.observe_ground,
             "full_state": c.full_state, "noise_rms": c.noise_rms, "actuator_lag_s": c.actuator_lag_s,
+            "correction_scale": c.correction_scale,
             "n_sensors": int(self.env.n_sensors), "reference_motion": self.motion.name,
             "records": [{"record": col.record, "intensity": col.intensity, "pga": float(col.motion.pga)}
                         for col in self.columns],
@@ -147,15 +152,17 @@ class BuildingExperiment(EpisodeExperiment):
 
 def _rollout(env, greedy, params, env_params):
     """One greedy episode: ``(rewards (T,), step metrics {k: (T,)}, states after each step (T, n_x),
-    forces acting over each step (T, n_devices), whether each step commands a force (T,))``."""
+    forces acting over each step (T, n_devices), whether each step's action is nonzero (T,))``: a
+    plain env's nonzero action commands a force, a residual env's corrects its base law."""
     keys = jax.random.split(jax.random.PRNGKey(EVAL_SEED), env.episode_steps + 1)
     obs, state = env.reset(keys[0], env_params)
 
     def body(carry, key):
         state, obs = carry
-        obs, state, reward, _, _, info = env.step(key, state, greedy(params, obs), env_params)
+        action = greedy(params, obs)
+        obs, state, reward, _, _, info = env.step(key, state, action, env_params)
         return (state, obs), (reward, env.step_metrics(info, env_params), state.x, info["force_applied"],
-                              jnp.any(info["force_commanded"] != 0))
+                              jnp.any(action != 0))
 
     return jax.lax.scan(body, (state, obs), keys[1:])[1]
 
@@ -186,7 +193,8 @@ def with_margin(abstaining):
 def make_abstaining_evaluator(env, abstaining):
     """``fn(learner_params, margin (runs,), env_batch) -> {key: (runs,)}``: :func:`make_peak_evaluator`'s
     peaks of each run's abstaining greedy episode at its own margin (``inf``: never act), and the
-    fraction of its steps that command a force (``acting_fraction``)."""
+    fraction of its steps whose action is nonzero (``acting_fraction``: that command a force, or in
+    a residual env that correct the base law)."""
     policy = with_margin(abstaining)
 
     def episode(params, margin, env_params):
@@ -199,7 +207,7 @@ def make_abstaining_evaluator(env, abstaining):
 def make_history_rollout(env, policy):
     """``fn(params, env_batch) -> (states (runs, T, n_x), forces (runs, T, n_devices), acting
     fractions (runs,))`` of each run's episode under ``policy(params_i, obs)``: the state after each
-    step, the force acting over it, and the fraction of steps that command a force."""
+    step, the force acting over it, and the fraction of steps whose action is nonzero."""
     def episode(params, env_params):
         _, _, states, forces, acting = _rollout(env, policy, params, env_params)
         return states, forces, acting.mean()
@@ -264,14 +272,18 @@ def _column_batch(exp: BuildingExperiment, column: Column):
     return steps, record_config, jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay] for r in exp.runs])
 
 
-def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int, uncontrolled: list) -> tuple:
+def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int, uncontrolled: list,
+                    base: dict | None = None) -> tuple:
     """``(J rows, drift profiles, acting fractions)``, each ``[[one per column] per run]``, of
     ``policy(params_i, obs)`` (``policy_params`` batched over runs) on every record x intensity,
-    against ``uncontrolled`` (the uncontrolled response per column).
+    against ``uncontrolled`` (the uncontrolled response per column). ``base``: a residual env's
+    base-law responses, ``{delay [s]: [the host LQG's response per column]}`` (:func:`baseline_responses`).
 
     A run that applies no force over a whole record is the uncontrolled building there, so it is
-    scored as that response (J1-J6 exactly 1): its float32 rollout's rounding must not put a
-    switched-off policy above 1."""
+    scored as that response (J1-J6 exactly 1); a residual run whose correction is zero over a whole
+    record is its base law there (``tests/test_building_residual.py``), so it is scored as the host
+    LQG's response at its delay, the ``lqg`` row's own: a float32 rollout's rounding must not put a
+    switched-off policy above what it switched off to."""
     dt, lagged = exp.env_config.control_dt, exp.env_config.actuator_lag_s is not None
     params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(policy_params))
     rows, profiles, acting = ([[] for _ in range(n_runs)] for _ in range(3))
@@ -282,15 +294,19 @@ def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int,
             rollouts[steps] = make_history_rollout(make_building_env(exp.building, record_config), policy)
         states, forces, fractions = jax.device_get(rollouts[steps](params, batch))
         for i in range(n_runs):
-            controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt) \
-                if np.any(forces[i]) else unc
+            if not np.any(forces[i]):
+                controlled = unc
+            elif fractions[i] == 0 and base is not None:
+                controlled = base[exp.runs[i].delay][len(rows[i])]
+            else:
+                controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt)
             rows[i].append(_score(exp, controlled, unc, int(exp.env.n_sensors)))
             profiles[i].append(_drift_profile(exp, controlled))
             acting[i].append(float(fractions[i]))
     return rows, profiles, acting
 
 
-def learner_criteria(exp: BuildingExperiment, policies: dict, n_runs: int) -> dict:
+def learner_criteria(exp: BuildingExperiment, policies: dict, n_runs: int, base: dict | None = None) -> dict:
     """The J criteria of the learned policies on every record x intensity. ``policies``:
     ``{block: (policy(params_i, obs), params batched over runs)}``, ``final`` (the greedy policies)
     and, with abstention, ``calibrated`` (each abstaining with its validated margin). Returns
@@ -298,13 +314,17 @@ def learner_criteria(exp: BuildingExperiment, policies: dict, n_runs: int) -> di
     "n_sensors": ..., "drift_profile": {"uncontrolled": [profile per column], block: [[profile per
     column] per run], ...}}``, a profile being the peak drift ratio [-] of each story, story 1 first;
     each block but ``final`` also has ``acting_fraction[block]``: [[the fraction of the record's
-    steps that command a force, per column] per run]."""
+    steps whose action is nonzero, per column] per run]. ``base``: :func:`policy_criteria`'s, required
+    in a residual env."""
+    if exp.env.residual and base is None:
+        raise ValueError("base: a residual env's criteria need its base law's responses (baseline_responses)")
     uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
     out = {"columns": [{"record": c.record, "intensity": c.intensity, "label": c.label} for c in exp.columns],
            UNCONTROLLED: [_score(exp, u, u, 0) for u in uncontrolled], "n_sensors": int(exp.env.n_sensors),
            DRIFT_PROFILE: {UNCONTROLLED: [_drift_profile(exp, u) for u in uncontrolled]}}
     for block, (policy, params) in policies.items():
-        out[block], out[DRIFT_PROFILE][block], acting = policy_criteria(exp, policy, params, n_runs, uncontrolled)
+        out[block], out[DRIFT_PROFILE][block], acting = policy_criteria(exp, policy, params, n_runs, uncontrolled,
+                                                                        base if exp.env.residual else None)
         if block != "final":
             out.setdefault(ACTING_FRACTION, {})[block] = acting
     return out
@@ -318,7 +338,8 @@ def calibrated_policy(abstaining, learner_params, margins):
 # ----------------------------------------------------------------------------- abstention
 
 
-def validation_scores(abstaining_fn, learner_params, candidates, windows, env_batch, n_runs: int) -> dict:
+def validation_scores(abstaining_fn, learner_params, candidates, windows, env_batch, n_runs: int,
+                      residual: bool = False) -> dict:
     """Each candidate margin's score per run on the validation draws, by the benchmark's own rule.
 
     On each draw (``windows``: (draws, T, substeps + 1) ground windows [m/s^2], in place of the
@@ -326,22 +347,28 @@ def validation_scores(abstaining_fn, learner_params, candidates, windows, env_ba
     the abstaining policy's peak drift ratio over the building's under zero force and J2 the same
     of the peak absolute floor acceleration; a candidate's score is the mean over the draws of
     100 (1 - max(J1, J2)). ``abstaining_fn``: :func:`make_abstaining_evaluator`'s. ``candidates[0]``
-    must be inf (never act): its rollout is the zero-force reference itself, so its J1 = J2 = 1 and
-    its score 0, exactly. Returns ``{"validation_score": (runs, candidates), "validation_j1" and
+    must be inf (never act). In a plain env its rollout is the zero-force reference itself, so its
+    J1 = J2 = 1 and its score 0, exactly. In a ``residual`` env never correcting leaves the base law
+    (the LQG) acting, so the zero-force reference is a rollout of its own with the base law switched
+    off (:func:`~jaxrl_delay.envs.building.without_base_law`) and never correcting scores what the LQG
+    scores on the draw. Returns ``{"validation_score": (runs, candidates), "validation_j1" and
     "validation_j2": (runs, candidates, draws)}``.
     """
     if not np.isinf(candidates[0]):
         raise ValueError(f"candidates: the first must be inf (never act), got {candidates[0]!r}")
     padded = env_batch.delay.shape[0]
+    never = jnp.full((padded,), np.inf, jnp.float32)
     j = np.zeros((2, n_runs, len(candidates), len(windows)))
     for k, w in enumerate(windows):
         batch = env_batch.replace(ground_windows=jnp.broadcast_to(w, (padded,) + w.shape).astype(
             env_batch.ground_windows.dtype))
         peaks = [jax.device_get(abstaining_fn(learner_params, jnp.full((padded,), c, jnp.float32), batch))
                  for c in candidates]
+        zero_force = jax.device_get(abstaining_fn(learner_params, never, without_base_law(batch))) \
+            if residual else peaks[0]
         for c, p in enumerate(peaks):
             for i, key in enumerate(("peak_drift_ratio", "peak_absolute_acceleration")):
-                j[i, :, c, k] = np.asarray(p[key], np.float64)[:n_runs] / np.asarray(peaks[0][key], np.float64)[:n_runs]
+                j[i, :, c, k] = np.asarray(p[key], np.float64)[:n_runs] / np.asarray(zero_force[key], np.float64)[:n_runs]
     return {"validation_score": (100.0 * (1.0 - np.maximum(j[0], j[1]))).mean(axis=-1),
             "validation_j1": j[0], "validation_j2": j[1]}
 
@@ -361,32 +388,46 @@ def residual_base_laws(building: Building, sensors: Sensors, config: BuildingEnv
                                  config.d_max_steps) for d in delays}
 
 
-def baseline_criteria(exp: BuildingExperiment) -> dict:
-    """``{"lqg": {delay: [J per column]}, "lqr_full_state": ..., "lqg_r_weight": r, "n_sensors": ...,
-    "drift_profile": {"lqg": {delay: [profile per column]}, "lqr_full_state": ...}}``: the LQG on the
-    env's sensors and the full-state LQR, each designed for the delay, under the env's actuator lag,
-    noise-free (see :mod:`jaxrl_delay.run.benchmark_lqg`); a profile is the peak drift ratio [-] of
-    each story, story 1 first."""
+def _baseline_sensors(exp: BuildingExperiment) -> dict:
+    return {LQG: exp.sensors, LQR_FULL_STATE: Sensors.full_state()}
+
+
+def baseline_responses(exp: BuildingExperiment) -> dict:
+    """``{"lqg": {delay [s]: [BuildingResponse per column]}, "lqr_full_state": ...}``: the LQG on the
+    env's sensors and the full-state LQR, each designed for the delay, simulated on the host in
+    float64 under the env's actuator lag, noise-free (see :mod:`jaxrl_delay.run.benchmark_lqg`), on
+    the criteria's samples."""
     config, b = exp.env_config, exp.building
     dt = config.control_dt
     design = lqg_design(b, dt)
-    full_state = Sensors.full_state()
-    out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(design.r_weight),
-           "n_sensors": {LQG: n_sensors(b, exp.sensors), LQR_FULL_STATE: n_sensors(b, full_state)},
-           DRIFT_PROFILE: {LQG: {}, LQR_FULL_STATE: {}}}
-    uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
+    sensors = _baseline_sensors(exp)
+    out = {LQG: {}, LQR_FULL_STATE: {}}
     for d in exp.env_params:
         steps = config.delay_steps(d)
-        for key, controller, sensors in ((LQG, make_lqg(b, exp.sensors, dt, steps, design), exp.sensors),
-                                         (LQR_FULL_STATE, make_lqr(b, dt, steps, design), full_state)):
-            rows, profiles = [], []
-            for column, unc in zip(exp.columns, uncontrolled):
-                run = simulate_building(b, column.motion, controller, dt, steps, config.actuator_lag_s, sensors)
-                controlled = first_samples(run, unc.n_samples)
-                rows.append(_score(exp, controlled, unc, n_sensors(b, sensors)))
-                profiles.append(_drift_profile(exp, controlled))
-            out[key][str(d)] = rows
-            out[DRIFT_PROFILE][key][str(d)] = profiles
+        for key, controller in ((LQG, make_lqg(b, sensors[LQG], dt, steps, design)),
+                                (LQR_FULL_STATE, make_lqr(b, dt, steps, design))):
+            out[key][d] = [first_samples(simulate_building(b, c.motion, controller, dt, steps, config.actuator_lag_s,
+                                                           sensors[key]), record_steps(c.motion, dt))
+                           for c in exp.columns]
+    return out
+
+
+def baseline_criteria(exp: BuildingExperiment, responses: dict | None = None) -> dict:
+    """``{"lqg": {delay: [J per column]}, "lqr_full_state": ..., "lqg_r_weight": r, "n_sensors": ...,
+    "drift_profile": {"lqg": {delay: [profile per column]}, "lqr_full_state": ...}}`` of
+    :func:`baseline_responses` (``responses``, simulated here when None); a profile is the peak drift
+    ratio [-] of each story, story 1 first."""
+    b = exp.building
+    responses = baseline_responses(exp) if responses is None else responses
+    sensors = _baseline_sensors(exp)
+    out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(lqg_design(b, exp.env_config.control_dt).r_weight),
+           "n_sensors": {key: n_sensors(b, s) for key, s in sensors.items()},
+           DRIFT_PROFILE: {LQG: {}, LQR_FULL_STATE: {}}}
+    uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
+    for key, per_delay in responses.items():
+        for d, controlled in per_delay.items():
+            out[key][str(d)] = [_score(exp, r, unc, n_sensors(b, sensors[key])) for r, unc in zip(controlled, uncontrolled)]
+            out[DRIFT_PROFILE][key][str(d)] = [_drift_profile(exp, r) for r in controlled]
     return out
 
 
@@ -423,7 +464,7 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
             control_dt=float(e.control_dt), episode_steps=e.episode_steps, d_max_steps=delay_line_steps(cfg),
             actuator_lag_s=e.actuator_lag_s, accelerometer_floors=floors, drift_stories=stories,
             observe_ground=e.observe_ground, full_state=e.full_state, noise_rms=e.noise_rms,
-            reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty,
+            reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty, correction_scale=e.correction_scale,
             observe_pending=cfg.agent.observe == "pending", residual=cfg.agent.residual_on is not None)
     except ValueError as err:
         raise ConfigError(str(err)) from None
@@ -492,9 +533,6 @@ def validate(cfg: Config):
     except ValueError as err:
         raise ConfigError(str(err)) from None
     if agent.abstain_margins:
-        # validation_scores takes never acting for the uncontrolled building (J1 = J2 = 1).
-        require(agent.residual_on is None, "agent.abstain_margins", list(agent.abstain_margins),
-                "a building's abstention is scored against zero force, not against a residual's base law")
         _check_validation_draws(env_config)
     return building, env_config, learner, tracking, budget_slots(cfg, env_config.episode_steps), _columns_spec(e)
 

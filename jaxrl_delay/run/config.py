@@ -206,6 +206,7 @@ class BuildingEnvConf:
     d_max_steps: Optional[int] = None  # null: sized to the grid's longest delay
     reward_weights: List[float] = field(default_factory=lambda: [1.0, 1.0])  # drift ratio, absolute acceleration
     force_penalty: float = 0.0  # reward lost per unit of sum_k |f_k| / cap_k
+    correction_scale: float = 1.0  # agent.residual_on=lqg: the correction's reach, a fraction of each cap
     records: List[str] = field(default_factory=lambda: list(BENCHMARK_RECORDS))
     intensities: Optional[List[List[float]]] = None  # one list per record; null: the benchmark's
     records_folder: str = "${records:}"

@@ -434,7 +434,8 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
     peak-displacement improvement (structural env) or by the benchmark's mean 100 (1 - max(J1, J2))
     (a building, :func:`building_experiment.validation_scores`; its records are scored in
     :func:`benchmark_criteria`). Never acting scores exactly 0, so a run whose every margin does
-    harm on validation is switched off.
+    harm on validation is switched off; in a residual env never correcting is scored as its base law
+    (by rollout), so a run whose every margin does worse than the base law leaves it acting alone.
     """
     agent, exp, n = prep.cfg.agent, prep.exp, prep.n_runs
     if not agent.abstain_margins:
@@ -446,7 +447,8 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
     if exp.kind == "building":
         from .building_experiment import validation_scores
 
-        found = validation_scores(prep.abstaining_fn, params, candidates, windows, prep.run_params.env, n)
+        found = validation_scores(prep.abstaining_fn, params, candidates, windows, prep.run_params.env, n,
+                                  residual=exp.env.residual)
         scores = found["validation_score"]
     else:
         scores = _validation_improvement(prep, params, candidates, windows)
@@ -579,8 +581,9 @@ def benchmark_criteria(prep: Prepared, training: Training, calibration: dict | N
     if calibration is not None:
         margins = chosen_margins(calibration)  # (runs,), unpadded: the criteria take the first n_runs
         policies["calibrated"] = building_experiment.calibrated_policy(learner.abstaining, params, margins)
-    out = building_experiment.learner_criteria(exp, policies, prep.n_runs)
-    out["baselines"] = building_experiment.baseline_criteria(exp)
+    baselines = building_experiment.baseline_responses(exp)  # a residual's switched-off correction is the lqg row
+    out = building_experiment.learner_criteria(exp, policies, prep.n_runs, base=baselines[building_experiment.LQG])
+    out["baselines"] = building_experiment.baseline_criteria(exp, baselines)
     return out
 
 
