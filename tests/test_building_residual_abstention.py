@@ -30,7 +30,7 @@ NAMES = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14", "J15", 
 @pytest.fixture(scope="module")
 def finished(hydra_compose, tmp_path_factory):
     """The tiny abstaining residual run end to end, then its trained state from the checkpoint:
-    ``(results, prep, training)``."""
+    ``(results, prep, training, out_dir)``."""
     require_records()
     cfg = hydra_compose(TINY)
     work = tmp_path_factory.mktemp("building_residual_abstention")
@@ -38,7 +38,7 @@ def finished(hydra_compose, tmp_path_factory):
     prep = runner.prepare(cfg, work / "run")
     training = runner.start_training(prep, log=lambda *_: None)
     assert prep.exp.env.residual and training.episodes_done == prep.exp.n_slots
-    return results, prep, training
+    return results, prep, training, work / "run"
 
 
 def _zero_action(env):
@@ -49,7 +49,7 @@ def test_never_correcting_is_scored_as_the_lqg_on_the_validation_draws(finished)
     """The never-correct candidate's J1 and J2 on each draw are the LQG's (a zero action in the
     residual env) over the zero-force building's, the latter from the plain env (no base law in its
     program): below 1, so never correcting no longer scores 0."""
-    results, prep, training = finished
+    results, prep, training, _ = finished
     exp, n = prep.exp, prep.n_runs
     cal = results["evaluations"][next(iter(results["evaluations"]))]["calibration"]
     j1, j2 = np.asarray(cal["validation_j1"]), np.asarray(cal["validation_j2"])
@@ -73,7 +73,7 @@ def test_a_run_that_never_corrects_is_the_lqg_row_on_every_record(finished):
     """Margin inf through the criteria path: every run's J rows and drift profile are the ``lqg``
     row's at its delay, exactly, and it corrects at none of the steps; so are the written calibrated
     rows of every run that chose never to correct."""
-    results, prep, training = finished
+    results, prep, training, _ = finished
     exp, n = prep.exp, prep.n_runs
     responses = be.baseline_responses(exp)
     lqg = be.baseline_criteria(exp, responses)
@@ -93,7 +93,7 @@ def test_a_run_that_never_corrects_is_the_lqg_row_on_every_record(finished):
 
 def test_an_abstaining_residual_that_always_corrects_scores_as_the_final_one(finished):
     """Margin -inf corrects at every step: its held-out J rows are the greedy residual policy's."""
-    results, prep, training = finished
+    results, prep, training, _ = finished
     exp, n = prep.exp, prep.n_runs
     always = be.calibrated_policy(exp.train_spec.learner.abstaining, training.state.learner.params,
                                   np.full(n, -np.inf))
@@ -102,3 +102,10 @@ def test_an_abstaining_residual_that_always_corrects_scores_as_the_final_one(fin
     for mine, final in zip(crit["calibrated"], results["criteria"]["final"]):
         for a, b in zip(mine, final):
             assert a == pytest.approx(b, rel=1e-5, abs=1e-12)
+
+
+def test_the_results_page_says_abstaining_falls_back_to_the_lqg(finished):
+    *_, out = finished
+    md = (out / "results.md").read_text()
+    assert "corrects the LQG only where its critic's advantage over the zero correction" in md
+    assert "never correcting is the LQG row" in md and "| acting_fraction |" in md

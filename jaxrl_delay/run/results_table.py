@@ -29,7 +29,8 @@ column         meaning
 ``metric``     e.g. ``peak_displacement`` [m], ``peak_velocity`` [m/s], ``peak_relative_acceleration``
                [m/s^2], ``peak_force`` [N], ``mean_reward``, ``return``; ``selected_at_slot`` (best: the
                slot it was taken after), ``margin`` (abstaining: the chosen margin, inf = never act, on the
-               first record), ``acting_fraction`` (abstaining: the fraction of steps that command a force); a
+               first record), ``acting_fraction`` (abstaining: the fraction of steps that command a force, or that
+               correct a residual's base law); a
                building's ``peak_drift_ratio`` [-], ``peak_absolute_acceleration`` [m/s^2] on the training
                reference and the benchmark criteria ``J1`` .. ``J6``, ``J11`` .. ``J16`` on its held-out records
 ``value``      the number (SI units), written with ``repr`` so that it reads back exactly
