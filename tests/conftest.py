@@ -52,6 +52,18 @@ def hydra_compose():
         yield typed
 
 
+def run_and_restore(cfg, work: Path) -> tuple:
+    """:func:`run_in_folder`, then the finished run's state restored from its checkpoint:
+    ``(results, prep, training)``, with ``work / "run"`` the run's folder."""
+    from jaxrl_delay.run import runner
+
+    results = run_in_folder(cfg, work)
+    prep = runner.prepare(cfg, work / "run")
+    training = runner.start_training(prep, log=lambda *_: None)
+    assert training.episodes_done == prep.exp.n_slots
+    return results, prep, training
+
+
 def run_in_folder(cfg, work: Path) -> dict:
     """``run_and_report(cfg, work / "run")`` from ``work`` as the working folder (Hydra's outputs
     and any relative path land there, not in the repository); its results."""

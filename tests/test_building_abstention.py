@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import require_records, run_in_folder
+from conftest import require_records, run_and_restore
 from jaxrl_delay.physics.ground_motion import GroundMotion, scale
 from jaxrl_delay.run import building_experiment, config, runner
 from jaxrl_delay.run.experiment import validation_windows
@@ -77,12 +77,8 @@ def finished(hydra_compose, tmp_path_factory):
     """The tiny abstaining run end to end, then its trained state from the checkpoint:
     ``(out_dir, results, prep, training)``."""
     require_records()
-    cfg = hydra_compose(TINY)
     work = tmp_path_factory.mktemp("building_abstention")
-    results = run_in_folder(cfg, work)
-    prep = runner.prepare(cfg, work / "run")
-    training = runner.start_training(prep, log=lambda *_: None)
-    assert training.episodes_done == prep.exp.n_slots
+    results, prep, training = run_and_restore(hydra_compose(TINY), work)
     return work / "run", results, prep, training
 
 

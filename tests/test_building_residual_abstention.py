@@ -11,10 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import require_records, run_in_folder
+from conftest import require_records, run_and_restore
 from jaxrl_delay.envs.building import make_building_env
 from jaxrl_delay.run import building_experiment as be
-from jaxrl_delay.run import runner
 from jaxrl_delay.run.experiment import validation_windows
 
 MARGINS = [0.0, 0.001, 0.01, 0.1]
@@ -32,12 +31,9 @@ def finished(hydra_compose, tmp_path_factory):
     """The tiny abstaining residual run end to end, then its trained state from the checkpoint:
     ``(results, prep, training, out_dir)``."""
     require_records()
-    cfg = hydra_compose(TINY)
     work = tmp_path_factory.mktemp("building_residual_abstention")
-    results = run_in_folder(cfg, work)
-    prep = runner.prepare(cfg, work / "run")
-    training = runner.start_training(prep, log=lambda *_: None)
-    assert prep.exp.env.residual and training.episodes_done == prep.exp.n_slots
+    results, prep, training = run_and_restore(hydra_compose(TINY), work)
+    assert prep.exp.env.residual
     return results, prep, training, work / "run"
 
 
