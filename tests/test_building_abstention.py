@@ -39,6 +39,9 @@ def test_margins_validate_for_a_continuous_learner_on_a_building(hydra_compose):
     (["agent.abstain_margins=[-0.1]"], "agent.abstain_margins"),
     (["agent.abstain_margins=[inf]"], "agent.abstain_margins"),  # never acting is always a candidate
     (["agent.abstain_margins=[0.1]", "agent.validation_motions=0"], "agent.validation_motions"),
+    (["agent.abstain_margins=[0.1]", "agent.validation_intensities=[]"], "agent.validation_intensities"),
+    (["agent.abstain_margins=[0.1]", "agent.validation_intensities=[1.0,0.0]"], "agent.validation_intensities"),
+    (["agent.abstain_margins=[0.1]", "agent.validation_intensities=[0.5,0.5]"], "agent.validation_intensities"),
     # The validation draws are sampled every 0.005 s, which no 0.007 s control step holds whole.
     (["agent.abstain_margins=[0.1]", "env.control_dt=0.007", "grid.delays=[0.0]"], "agent.abstain_margins"),
     (["agent.abstain_margins=[0.1]", "agent=dqn"], "agent.learner"),

@@ -18,11 +18,13 @@ from jaxrl_delay.run.experiment import validation_windows
 
 MARGINS = [0.0, 0.001, 0.01, 0.1]
 # The 3-story shrunk to seconds, as in test_building_abstention: 100-step episodes, two seeds at one
-# delay, one short record at two intensities, two validation draws; TD3 correcting the LQG.
+# delay, one short record at two intensities, two validation draws each at full and half intensity;
+# TD3 correcting the LQG.
 TINY = ["experiment=benchmark_3story", "agent.residual_on=lqg", "env.episode_steps=100", "grid.seeds=[0,1]",
         "grid.delays=[0.02]", "train.episodes=2", "train.chunk_episodes=1", "eval.every_episodes=1",
         "eval.chance_level=false", "env.records=[Kobe]", "env.intensities=[[0.5,1.0]]", "figures=false",
-        f"agent.abstain_margins=[{','.join(map(str, MARGINS))}]", "agent.validation_motions=2"]
+        f"agent.abstain_margins=[{','.join(map(str, MARGINS))}]", "agent.validation_motions=2",
+        "agent.validation_intensities=[1.0,0.5]"]
 NAMES = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14", "J15", "J16")
 
 
@@ -52,7 +54,10 @@ def test_never_correcting_is_scored_as_the_lqg_on_the_validation_draws(finished)
     plain = make_building_env(exp.building, dataclasses.replace(exp.env_config, residual=False))
     padded = prep.run_params.seed.shape[0]
     params = training.state.learner.params
-    for k, w in enumerate(validation_windows(prep.cfg.ground_motion, exp.env_config, 2)):
+    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, 2, (1.0, 0.5))
+    assert j1.shape == (n, len(MARGINS) + 1, 4) and cal["validation_intensities"] == [1.0, 0.5]
+    np.testing.assert_array_equal(np.asarray(windows[2:]), 0.5 * np.asarray(windows[:2]))  # the same draws, halved
+    for k, w in enumerate(windows):
         batch = prep.run_params.env.replace(ground_windows=jnp.broadcast_to(w, (padded,) + w.shape))
         lqg = be.make_peak_evaluator(exp.env, _zero_action(exp.env))(params, batch)
         uncontrolled = be.make_peak_evaluator(plain, _zero_action(plain))(params, batch)

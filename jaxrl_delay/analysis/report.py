@@ -741,18 +741,22 @@ def write_building_report(out_dir: Path, results: dict) -> dict:
              "LQG and full-state LQR: `jaxrl_delay.baselines.lqg`, designed for each delay, noise-free; force "
              f"price r = {crit['baselines']['lqg_r_weight']:.4g}.", ""]
     calibration = next(iter(results["evaluations"].values()), {}).get("calibration")
+    if calibration:
+        times = calibration.get("validation_intensities", [1.0])
+        draws = f"{calibration['validation_motions']} synthetic validation motions" + (
+            "" if times == [1.0] else f" (each at {', '.join(f'{i:g}' for i in times)} times its intensity)")
     if calibration and results.get("residual_on"):
         base = str(results["residual_on"]).upper()
         lines += [f"Abstaining: each run's final policy corrects the {base} only where its critic's advantage over "
                   f"the zero correction is above margin x |Q(zero correction)|, elsewhere the {base} acts alone; the "
-                  f"margin (or never correct) chosen per run on {calibration['validation_motions']} synthetic "
-                  "validation motions from the training distribution (never a record below) by the mean of "
+                  f"margin (or never correct) chosen per run on {draws} from the training distribution "
+                  "(never a record below) by the mean of "
                   f"100 (1 - max(J1, J2)); never correcting is the {base} row. `acting_fraction`: the fraction of "
                   f"the record's control steps that correct the {base}.", ""]
     elif calibration:
         lines += ["Abstaining: each run's final policy commands zero force wherever its critic's advantage over "
                   "zero force is at most margin x |Q(zero force)|, the margin (or never act) chosen per run on "
-                  f"{calibration['validation_motions']} synthetic validation motions from the training distribution "
+                  f"{draws} from the training distribution "
                   "(never a record below) by the mean of 100 (1 - max(J1, J2)); never acting is the uncontrolled "
                   "building (J1-J6 = 1). `acting_fraction`: the fraction of the record's control steps that command "
                   "a force.", ""]

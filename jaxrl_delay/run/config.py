@@ -239,6 +239,9 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     # the mean of 100 (1 - max(J1, J2)), the benchmark's peak drift ratio and acceleration (env=building).
     ("abstain_margins", List[float], ()),
     ("validation_motions", int, 5),
+    # Each validation draw is also played at these multiples of its intensity (the benchmark scores records
+    # at 0.5, 1 and 1.5 times theirs), so a margin must hold up on weaker and stronger shaking too.
+    ("validation_intensities", List[float], (1.0,)),
     # Residual policy learning (null: off; continuous learners): the action is a correction added to a base
     # controller's force. causal_lqr (env=structural): the causal bound's law (the LQR on the exact
     # predictor's state, its weight tuned per delay on the training record, continuous force). lqg
@@ -418,6 +421,10 @@ def validate_agent(agent):
         require(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
                "each margin must be finite and non-negative (never acting is always a candidate)")
     require(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
+    intensities = list(agent.validation_intensities)
+    require(len(intensities) > 0 and all(math.isfinite(i) and i > 0 for i in intensities),
+            "agent.validation_intensities", intensities, "needs positive, finite multiples of the draws' intensity")
+    require(len(set(intensities)) == len(intensities), "agent.validation_intensities", intensities, "has repeats")
     if agent.residual_on is not None:
         require(agent.residual_on in RESIDUAL_BASES, "agent.residual_on", agent.residual_on,
                 f"must be null or one of {list(RESIDUAL_BASES)}")

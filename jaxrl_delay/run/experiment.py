@@ -121,13 +121,16 @@ def synthetic_episode_params(conf, env_config: EnvConfig):
 VALIDATION_KEY = 0x5A1E
 
 
-def validation_windows(conf, env_config: EnvConfig, n: int) -> jnp.ndarray:
-    """``(n, episode_steps, substeps + 1)`` ground windows [m/s^2]: ``n`` Clough-Penzien draws from
-    the synthetic training distribution (scaled to ``ground_motion.scale_to_pga`` if set), on which
-    an abstaining policy's margin is chosen. They are never a record the policy is scored on."""
+def validation_windows(conf, env_config: EnvConfig, n: int, intensities=(1.0,)) -> jnp.ndarray:
+    """``(len(intensities) n, episode_steps, substeps + 1)`` ground windows [m/s^2]: ``n``
+    Clough-Penzien draws from the synthetic training distribution (scaled to
+    ``ground_motion.scale_to_pga`` if set), then each of them times every one of ``intensities``
+    (intensity-major: all draws at the first, then at the second, ...), on which an abstaining
+    policy's margin is chosen. They are never a record the policy is scored on."""
     sampler = window_sampler(env_config)
     keys = jax.random.split(jax.random.PRNGKey(VALIDATION_KEY), n)
-    return jax.vmap(lambda k: scaled_to_pga(sampler(k), conf.scale_to_pga))(keys)
+    draws = jax.vmap(lambda k: scaled_to_pga(sampler(k), conf.scale_to_pga))(keys)
+    return jnp.concatenate([draws if float(i) == 1.0 else float(i) * draws for i in intensities])
 
 
 @dataclasses.dataclass(frozen=True)

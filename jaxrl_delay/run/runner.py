@@ -429,8 +429,9 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
     the final policy with it on every record (the ``calibrated`` column beside ``final``).
 
     The candidates are "never act" first, then the margins from the largest down, so a tie goes to
-    the more cautious one; each is scored on ``agent.validation_motions`` synthetic draws
-    (:func:`experiment.validation_windows`), which no record in ``records`` is: by the mean
+    the more cautious one; each is scored on ``agent.validation_motions`` synthetic draws, each
+    played at every one of ``agent.validation_intensities`` (:func:`experiment.validation_windows`),
+    which no record in ``records`` is: by the mean
     peak-displacement improvement (structural env) or by the benchmark's mean 100 (1 - max(J1, J2))
     (a building, :func:`building_experiment.validation_scores`; its records are scored in
     :func:`benchmark_criteria`). Never acting scores exactly 0, so a run whose every margin does
@@ -443,7 +444,8 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
     candidates = np.array([np.inf, *sorted({float(m) for m in agent.abstain_margins}, reverse=True)])
     params = training.state.learner.params
     padded = prep.run_params.seed.shape[0]
-    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, agent.validation_motions)
+    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, agent.validation_motions,
+                                 tuple(agent.validation_intensities))
     if exp.kind == "building":
         from .building_experiment import validation_scores
 
@@ -460,7 +462,8 @@ def calibrate_abstention(prep: Prepared, training: Training, records: dict, eval
         evaluations[record]["calibrated"] = {k: np.asarray(v)[:n] for k, v in ev.items()}
     evaluations[next(iter(records))]["calibration"] = {
         "candidates": [None if np.isinf(c) else float(c) for c in candidates],  # None: never act
-        "chosen": chosen, **found, "validation_motions": int(agent.validation_motions)}
+        "chosen": chosen, **found, "validation_motions": int(agent.validation_motions),
+        "validation_intensities": [float(i) for i in agent.validation_intensities]}
 
 
 def _validation_improvement(prep: Prepared, params, candidates, windows) -> np.ndarray:
