@@ -6,14 +6,16 @@ against the zero-force building of a program without the base law, and on a held
 from __future__ import annotations
 
 import dataclasses
+import shutil
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import require_records, run_and_restore
+from conftest import require_records, run_and_restore, run_in_folder
 from jaxrl_delay.envs.building import make_building_env
 from jaxrl_delay.run import building_experiment as be
+from jaxrl_delay.run import runner
 from jaxrl_delay.run.experiment import validation_windows
 
 MARGINS = [0.0, 0.001, 0.01, 0.1]
@@ -110,3 +112,25 @@ def test_the_results_page_says_abstaining_falls_back_to_the_lqg(finished):
     md = (out / "results.md").read_text()
     assert "corrects the LQG only where its critic's advantage over the zero correction" in md
     assert "never correcting is the LQG row" in md and "| acting_fraction |" in md
+
+
+def test_a_finished_run_chooses_its_margins_again_from_its_checkpoint(finished, hydra_compose, tmp_path):
+    """The abstention's keys act after training only: the finished run's checkpoint resumes under
+    other validation intensities (no training again), its final policies score as before, and its
+    validation scores at full intensity are the first run's; a training key still refuses it."""
+    results, prep, _, out = finished
+    (tmp_path / "run").mkdir()
+    shutil.copy(out / runner.CHECKPOINT, tmp_path / "run")  # a new folder: finished results are never recomputed
+    cfg = hydra_compose([o for o in TINY if not o.startswith("agent.validation_intensities")])  # [1.0]
+    again = runner.prepare(cfg, tmp_path / "run")
+    assert again.fingerprint == prep.fingerprint
+    assert runner.start_training(again, log=lambda *_: None).episodes_done == prep.exp.n_slots
+    assert list(cfg.agent.validation_intensities) == [1.0]
+    rerun = run_in_folder(cfg, tmp_path)
+    assert rerun["criteria"]["final"] == results["criteria"]["final"]
+    first, second = (r["evaluations"][next(iter(r["evaluations"]))]["calibration"] for r in (results, rerun))
+    assert second["validation_intensities"] == [1.0]
+    np.testing.assert_array_equal(np.asarray(second["validation_j1"]), np.asarray(first["validation_j1"])[:, :, :2])
+    other = runner.prepare(hydra_compose([*TINY, "agent.tau=0.01"]), tmp_path / "run")
+    with pytest.raises(RuntimeError, match="written by a different config"):
+        runner.start_training(other, log=lambda *_: None)

@@ -108,9 +108,17 @@ class Chunk:
     seconds: float
 
 
+# The abstention's keys act only after training (calibrate_abstention), so a finished run's
+# checkpoint resumes under new ones: its margins are chosen again without training again.
+AFTER_TRAINING_AGENT_KEYS = ("abstain_margins", "validation_motions", "validation_intensities")
+
+
 def _fingerprint(cfg: dict) -> str:
-    """What must match for a checkpoint to be resumed (everything but output-only keys)."""
+    """What must match for a checkpoint to be resumed: everything but output-only keys and the
+    agent's :data:`AFTER_TRAINING_AGENT_KEYS`."""
     data = {k: v for k, v in cfg.items() if k not in ("figures", "resume", "paper_reference", "tracking")}
+    if isinstance(data.get("agent"), dict):
+        data["agent"] = {k: v for k, v in data["agent"].items() if k not in AFTER_TRAINING_AGENT_KEYS}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
