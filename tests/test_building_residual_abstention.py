@@ -134,3 +134,18 @@ def test_a_finished_run_chooses_its_margins_again_from_its_checkpoint(finished, 
     other = runner.prepare(hydra_compose([*TINY, "agent.tau=0.01"]), tmp_path / "run")
     with pytest.raises(RuntimeError, match="written by a different config"):
         runner.start_training(other, log=lambda *_: None)
+
+
+def test_a_finished_run_is_scored_again_on_other_records_from_its_checkpoint(finished, hydra_compose, tmp_path):
+    """A building trains on synthetic motions only, so its held-out records are an after-training
+    key: the checkpoint resumes under other records (here the fault-parallel Kobe component, which
+    no benchmark column is) and the policies are scored there."""
+    results, prep, _, out = finished
+    (tmp_path / "run").mkdir()
+    shutil.copy(out / runner.CHECKPOINT, tmp_path / "run")
+    cfg = hydra_compose([*TINY, "env.records=[Kobe FP]", "env.intensities=[[0.5]]"])
+    assert runner.prepare(cfg, tmp_path / "run").fingerprint == prep.fingerprint
+    rerun = run_in_folder(cfg, tmp_path)
+    assert [c["label"] for c in rerun["criteria"]["columns"]] == ["Kobe FP x0.5"]
+    assert rerun["building"]["records"][0]["pga"] != results["building"]["records"][0]["pga"]
+    assert all(len(row) == 1 and 0 < row[0]["J1"] < 10 for row in rerun["criteria"]["final"])

@@ -100,6 +100,22 @@ RECORDS: tuple[RecordSpec, ...] = (
 )
 DELAY_RECORD = ("El Centro", 1.0)
 
+# Records a building run may also be scored on (env.records), outside the benchmark's set: the other
+# components in the same files and the paper's Landers station, e.g. to confirm on records that no
+# choice of configuration was made on.
+OTHER_RECORDS: tuple[RecordSpec, ...] = (
+    RecordSpec("Kobe FP", "FDZ_kobe_JMA_FN_FP.txt",
+               lambda path: read_text(path, dt=0.005, units="cm/s2", column=1, name="Kobe 1995 JMA FP"),
+               (0.5, 1.0), "Kobe 1995, JMA station, column 1 (fault-parallel), cm/s^2 at 0.005 s"),
+    RecordSpec("Northridge FP", "FDZ_northridge_sylmar_FN_FP.txt",
+               lambda path: read_text(path, dt=0.005, units="cm/s2", column=1, name="Northridge 1994 Sylmar FP"),
+               (0.5, 1.0), "Northridge 1994, Sylmar station, column 1 (fault-parallel), cm/s^2 at 0.005 s"),
+    RecordSpec("Landers LCN260", "RSN879_LANDERS_LCN260.AT2", read_at2, (0.5, 1.0),
+               "Landers 1992, Lucerne station, 260 deg (the paper's record), PEER NGA-West2 AT2"),
+    RecordSpec("Landers LCN345", "RSN879_LANDERS_LCN345.AT2", read_at2, (0.5, 1.0),
+               "Landers 1992, Lucerne station, 345 deg, PEER NGA-West2 AT2"),
+)
+
 RECORD_NOTES = (
     "Hachinohe 1968, the benchmark's fourth record, has no openly licensed file here and is left out.",
     "The Kobe and Northridge files are the fault-normal rotations (their headers relate the first column to "

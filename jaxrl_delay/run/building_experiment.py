@@ -474,9 +474,9 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
 
 def _columns_spec(e) -> list[tuple]:
     """``[(RecordSpec, intensities)]`` of ``env.records`` / ``env.intensities`` (nothing read)."""
-    from .benchmark_lqg import RECORDS
+    from .benchmark_lqg import OTHER_RECORDS, RECORDS
 
-    specs = {spec.label: spec for spec in RECORDS}
+    specs = {spec.label: spec for spec in RECORDS + OTHER_RECORDS}
     records = list(e.records)
     require(len(records) > 0, "env.records", records, "needs at least one record")
     require(len(set(records)) == len(records), "env.records", records, "has repeats")

@@ -108,17 +108,20 @@ class Chunk:
     seconds: float
 
 
-# The abstention's keys act only after training (calibrate_abstention), so a finished run's
-# checkpoint resumes under new ones: its margins are chosen again without training again.
-AFTER_TRAINING_AGENT_KEYS = ("abstain_margins", "validation_motions", "validation_intensities")
+# Keys that act only after training, so a finished run's checkpoint resumes under new ones: the
+# abstention's (calibrate_abstention chooses the margins again) and a building's held-out records
+# (scored again; a building trains on synthetic motions only).
+AFTER_TRAINING_KEYS = {"agent": ("abstain_margins", "validation_motions", "validation_intensities"),
+                       "env": ("records", "intensities", "records_folder")}
 
 
 def _fingerprint(cfg: dict) -> str:
     """What must match for a checkpoint to be resumed: everything but output-only keys and the
-    agent's :data:`AFTER_TRAINING_AGENT_KEYS`."""
+    :data:`AFTER_TRAINING_KEYS`."""
     data = {k: v for k, v in cfg.items() if k not in ("figures", "resume", "paper_reference", "tracking")}
-    if isinstance(data.get("agent"), dict):
-        data["agent"] = {k: v for k, v in data["agent"].items() if k not in AFTER_TRAINING_AGENT_KEYS}
+    for group, keys in AFTER_TRAINING_KEYS.items():
+        if isinstance(data.get(group), dict):
+            data[group] = {k: v for k, v in data[group].items() if k not in keys}
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
