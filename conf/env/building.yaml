@@ -24,6 +24,6 @@ d_max_steps: null         # null: the grid's longest delay
 reward_weights: [1.0, 1.0]  # peak drift ratio, peak absolute acceleration terms
 force_penalty: 0.0
 correction_scale: 1.0     # agent.residual_on=lqg: the correction's reach, a fraction of each cap
-records: [El Centro, Kobe, Northridge]
+records: [El Centro, Kobe, Northridge]  # the benchmark's; also Kobe FP, Northridge FP, Landers LCN260, Landers LCN345
 intensities: null         # null: the benchmark's (El Centro 0.5, 1, 1.5; Kobe, Northridge 0.5, 1)
 records_folder: ${records:}
