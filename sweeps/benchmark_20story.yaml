@@ -4,6 +4,9 @@
 # Each job writes multirun/benchmark_20story/<agent>/ (its J tables in results.md, its drift profile);
 # when the multirun ends, the callback renders building_study.md from every finished job
 # (python -m jaxrl_delay.analysis.building_study multirun/benchmark_20story does the same).
+# The abstaining SAC correcting the LQG is a fourth job in the same folder (docs/findings.md):
+#   ... --config-name benchmark_20story agent=sac_lqg_residual_safe train.episodes=300 \
+#       env.correction_scale=0.1 'env.reward_weights=[1.0,0.0]'
 defaults:
   - config
   - override /experiment: benchmark_20story
