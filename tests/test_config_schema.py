@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # The learner's name, and TD3's and SAC's own fields (checked against their classes below).
 CONTINUOUS_ONLY = {"learner", "tau", "policy_delay", "exploration_noise", "target_noise", "noise_clip",
                    "init_temperature", "learn_temperature", "target_entropy"}
-SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "residual_on", "id"} | CONTINUOUS_ONLY
+SCHEMA_ONLY = {"name", "methods", "observe", "abstain_margins", "validation_motions", "validation_intensities",
+               "residual_on", "id"} | CONTINUOUS_ONLY
 LIBRARY_ONLY = {"observe_pending", "observe_predicted", "residual"}  # set through agent.observe, agent.residual_on
 DIFFERENT_DEFAULT = {"d_max_steps"}  # null in the schema: sized to the grid's longest delay
 
