@@ -288,7 +288,7 @@ def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int,
     params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(policy_params))
     rows, profiles, acting = ([[] for _ in range(n_runs)] for _ in range(3))
     rollouts = {}  # one program per record length
-    for column, unc in zip(exp.columns, uncontrolled):
+    for c, (column, unc) in enumerate(zip(exp.columns, uncontrolled)):
         steps, record_config, batch = _column_batch(exp, column)
         if steps not in rollouts:
             rollouts[steps] = make_history_rollout(make_building_env(exp.building, record_config), policy)
@@ -297,7 +297,7 @@ def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int,
             if not np.any(forces[i]):
                 controlled = unc
             elif fractions[i] == 0 and base is not None:
-                controlled = base[exp.runs[i].delay][len(rows[i])]
+                controlled = base[exp.runs[i].delay][c]
             else:
                 controlled = response_from_rollout(exp.building, states[i], forces[i], lagged, dt)
             rows[i].append(_score(exp, controlled, unc, int(exp.env.n_sensors)))

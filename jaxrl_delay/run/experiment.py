@@ -130,7 +130,7 @@ def validation_windows(conf, env_config: EnvConfig, n: int, intensities=(1.0,)) 
     sampler = window_sampler(env_config)
     keys = jax.random.split(jax.random.PRNGKey(VALIDATION_KEY), n)
     draws = jax.vmap(lambda k: scaled_to_pga(sampler(k), conf.scale_to_pga))(keys)
-    return jnp.concatenate([draws if float(i) == 1.0 else float(i) * draws for i in intensities])
+    return jnp.concatenate([float(i) * draws for i in intensities])  # x 1.0 is exact: the draws themselves
 
 
 @dataclasses.dataclass(frozen=True)
