@@ -150,7 +150,6 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
     (["env.accelerometer_floors=[1,4]"], "env.accelerometer_floors"),
     (["env.accelerometer_floors=[0]"], "env.accelerometer_floors"),
     (["env.drift_stories=[5]"], "env.drift_stories"),
-    (["agent.observe=predicted"], "agent.observe"),
     (["agent.abstain_margins=[-0.1]"], "agent.abstain_margins"),  # allowed on a building, but not negative
     (["agent.methods=[filtered]"], "agent.methods"),
     (["grid.delays=[0.0,0.015]"], "grid.delays"),
@@ -172,6 +171,14 @@ def test_pending_observation_appends_the_commands_in_flight(hydra_compose):
     env = building_experiment.make_building_env(building, env_config)
     assert env_config.observe_pending and env_config.d_max_steps == 2
     assert env.observation_size == env.n_sensors + 2 * building.n_devices
+
+
+def test_predicted_observation_appends_the_predicted_state(hydra_compose):
+    cfg = hydra_compose(["experiment=benchmark_3story", "agent=sac_predicted"])
+    building, env_config, *_ = building_experiment.validate(cfg)
+    env = building_experiment.make_building_env(building, env_config)
+    assert env_config.observe_predicted and not env_config.observe_pending and not env_config.residual
+    assert env.observation_size == env.n_sensors + 2 * building.n_floors
 
 
 @pytest.mark.parametrize("experiment, building, devices, floors", [

@@ -729,6 +729,9 @@ def write_building_report(out_dir: Path, results: dict) -> dict:
         sensors += f", drift sensors in stories {', '.join(map(str, b['drift_stories']))}"
     if b["observe_ground"]:
         sensors += ", the ground acceleration"
+    beyond = {"pending": ", plus the commands in flight",
+              "predicted": ", plus the state predicted through the delay from the LQG's Kalman estimate"}
+    sensors += beyond.get(results["observe"], "")
     lines = [f"# Results: {results['name']}", "",
              f"Building `{b['name']}` ({b['n_floors']} floors, {b['n_devices']} devices, caps "
              f"{sorted(set(b['force_caps']))} N, weight {b['weight']:.4g} N); the learner ({results['learner']}, "

@@ -26,11 +26,20 @@ One environment step is one control step of ``control_dt`` seconds:
 Observation (in this order): the sensors, each divided by its peak in the uncontrolled response
 to the run's ground motion (so they are O(1)), then, with ``observe_pending``, the commands in
 flight (d_max_steps x n_devices, soonest first, each over its device's cap, zero beyond the
-delay). The sensors are either the absolute accelerations [m/s^2] of ``accelerometer_floors``
+delay), then, with ``observe_predicted``, the predicted state (below). The sensors are either the absolute accelerations [m/s^2] of ``accelerometer_floors``
 and the drifts [m] of ``drift_stories`` or, with ``full_state``, the state x (u [m], u' [m/s], and
 with a lag the actuator forces over their caps); ``observe_ground`` appends the ground
 acceleration [m/s^2]. ``noise_rms`` adds white Gaussian noise of that RMS to each normalised
 sensor reading, i.e. noise relative to the sensor's uncontrolled peak, drawn from the step's key.
+
+Predicted state (``observe_predicted``): the estimate of x = [u, u'] (2n,) carried ``delay`` steps
+ahead through the commands in flight with zero ground motion ahead: ``phi^d x_hat +
+sum_j phi^(d-1-j) gamma_f c_j``, where the command just issued acts, each entry over its
+uncontrolled peak. x_hat is the Kalman estimate of the LQG sample controller's filter on the env's
+own readings (noise included; the same filter a residual's base law runs, see below), updated with
+this step's readings, so the learner sees the state the LQG's feedback acts on (that feedback is
+the delay-free gain on this prediction). Its model is the lag-free design model of
+:mod:`jaxrl_delay.baselines.lqg`. With zero delay it is the estimate itself.
 
 Reward of a step::
 
@@ -84,7 +93,9 @@ class BuildingEnvConfig:
     noise_rms [-]: measurement noise relative to each sensor's uncontrolled peak (0: none).
     reward_weights: (w_drift, w_acc) of the normalised peak drift ratio and peak absolute
     acceleration terms. force_penalty: reward lost per unit of sum_k |f_k| / cap_k.
-    observe_pending: append the commands in flight. residual: the action corrects the base law;
+    observe_pending: append the commands in flight. observe_predicted: append the predicted state
+    (the estimator's arrays are then given to :func:`make_building_params`). residual: the action
+    corrects the base law;
     correction_scale (0, 1]: the correction's reach as a fraction of each device's cap (residual only).
     """
 
@@ -100,6 +111,7 @@ class BuildingEnvConfig:
     reward_weights: tuple[float, float] = (1.0, 1.0)
     force_penalty: float = 0.0
     observe_pending: bool = False
+    observe_predicted: bool = False
     residual: bool = False
     correction_scale: float = 1.0
 
@@ -123,7 +135,7 @@ class BuildingEnvConfig:
             object.__setattr__(self, "accelerometer_floors",
                                _indices("accelerometer_floors", self.accelerometer_floors))
         object.__setattr__(self, "drift_stories", _indices("drift_stories", self.drift_stories))
-        for field in ("observe_ground", "full_state", "observe_pending", "residual"):
+        for field in ("observe_ground", "full_state", "observe_pending", "observe_predicted", "residual"):
             if not isinstance(getattr(self, field), (bool, np.bool_)):
                 bad(field, getattr(self, field), "must be True or False")
             object.__setattr__(self, field, bool(getattr(self, field)))
@@ -213,7 +225,10 @@ class BuildingEnvParams:
     force_penalty: jnp.ndarray  # per unit of sum_k |f_k| / cap_k
     noise_rms: jnp.ndarray  # relative to sensor_scale
     correction_scale: jnp.ndarray  # a residual's correction reach, a fraction of each cap
-    base: "BaseLaw"  # a residual env's base law (zeros otherwise)
+    base: "BaseLaw"  # a residual env's base law, a predicting env's estimator (zeros otherwise)
+    predict_phi: jnp.ndarray  # (2n, 2n) the design model's phi^delay (unused unless observe_predicted)
+    predict_pending: jnp.ndarray  # (d_max * n_devices, 2n) commands in flight (soonest first) -> the prediction, per N
+    state_scale: jnp.ndarray  # (2n,) the uncontrolled peaks of u [m] and u' [m/s], the prediction's unit
 
 
 @struct.dataclass
@@ -269,7 +284,13 @@ class BuildingEnv:
     lagged: bool = False
     noisy: bool = False
     observe_pending: bool = False
+    observe_predicted: bool = False  # append the predicted state (params.base's estimator)
     residual: bool = False  # the action corrects the base law (params.base)
+
+    @property
+    def estimates(self) -> bool:
+        """Whether the env runs the base law's Kalman filter (a residual, or a predicted observation)."""
+        return self.residual or self.observe_predicted
 
     @property
     def action_dim(self) -> int:
@@ -282,7 +303,8 @@ class BuildingEnv:
 
     @property
     def observation_size(self) -> int:
-        return self.n_sensors + (self.d_max_steps * self.n_devices if self.observe_pending else 0)
+        return (self.n_sensors + (self.d_max_steps * self.n_devices if self.observe_pending else 0)
+                + (2 * self.n_floors if self.observe_predicted else 0))
 
     @property
     def delay_free_size(self) -> int:
@@ -306,7 +328,7 @@ class BuildingEnv:
                               held=jnp.zeros((self.n_devices,), dtype)),
         )
         obs = self.observation(key, state, params)
-        if self.residual:
+        if self.estimates:
             state = state.replace(base=state.base.replace(reading=self._sensed(obs, params)))
         return obs, state
 
@@ -318,14 +340,18 @@ class BuildingEnv:
         """``(command [N], shifted estimate, ground estimate [m/s^2])`` of the base law at ``state``
         (one Kalman update from its readings, then the feedback on the estimate and the commands in
         flight, clipped to the caps)."""
-        law, memory = params.base, state.base
-        innovation = memory.reading - _matvec(law.c, memory.prior) - _matvec(law.d, memory.held)
-        shifted = memory.prior + jnp.dot(law.gain, innovation)
-        ground = jnp.dot(law.disturbance_gain, innovation)
-        estimate = shifted + law.gamma_g1 * ground
+        shifted, ground, estimate = _kalman_update(params.base, state.base, state.base.reading)
         in_flight = delay_line.pending(state.line, params.delay).reshape(-1)
-        command = -jnp.dot(law.feedback, jnp.concatenate([estimate, in_flight]))
+        command = -jnp.dot(params.base.feedback, jnp.concatenate([estimate, in_flight]))
         return jnp.clip(command, -params.force_caps, params.force_caps), shifted, ground
+
+    def predicted_state(self, reading, line, memory: BaseLawState, params: BuildingEnvParams):
+        """The state [u [m], u' [m/s]] (2n,) predicted for the step at which a command issued now
+        acts: the Kalman estimate from ``reading`` (the sensors in their units) carried through the
+        commands in flight with zero ground ahead (module docstring)."""
+        _, _, estimate = _kalman_update(params.base, memory, reading)
+        in_flight = delay_line.pending(line, params.delay).reshape(-1)
+        return jnp.dot(params.predict_phi, estimate) + jnp.dot(in_flight, params.predict_pending)
 
     def _ground_now(self, state: BuildingEnvState, params: BuildingEnvParams):
         # The sample at the start of step t; after the last step, the last window's far end.
@@ -335,21 +361,26 @@ class BuildingEnv:
 
     def observation(self, key, state: BuildingEnvState, params: BuildingEnvParams):
         """The observation of ``state`` (what :meth:`step` returns with it), noise from ``key``."""
-        return self._observe(key, state.x, state.force_applied, self._ground_now(state, params), state.line, params)
+        return self._observe(key, state.x, state.force_applied, self._ground_now(state, params), state.line,
+                             state.base, params)
 
     def _readings(self, matrix_x, matrix_f, x, force):
         out = _matvec(matrix_x, x)
         return out if self.lagged else out + _matvec(matrix_f, force)
 
-    def _observe(self, key, x, force, ground, line, params: BuildingEnvParams):
+    def _observe(self, key, x, force, ground, line, memory: BaseLawState, params: BuildingEnvParams):
+        """``memory``: the estimator's prior for this state (used with ``observe_predicted`` only)."""
         sensors = (self._readings(params.sensor_x, params.sensor_f, x, force) + params.sensor_g * ground) \
             / params.sensor_scale
         if self.noisy:
             sensors = sensors + params.noise_rms * jax.random.normal(key, sensors.shape, sensors.dtype)
-        if not self.observe_pending:
-            return sensors
-        pending = delay_line.pending(line, params.delay) / params.force_caps  # (d_max, n_devices)
-        return jnp.concatenate([sensors, pending.reshape(-1)])
+        parts = [sensors]
+        if self.observe_pending:
+            parts.append((delay_line.pending(line, params.delay) / params.force_caps).reshape(-1))  # soonest first
+        if self.observe_predicted:
+            reading = sensors * params.sensor_scale
+            parts.append(self.predicted_state(reading, line, memory, params) / params.state_scale)
+        return parts[0] if len(parts) == 1 else jnp.concatenate(parts)
 
     def commanded_force(self, action, params: BuildingEnvParams):
         """``clip(action, -1, 1) * caps`` [N] for an action of shape ``(n_devices,)``."""
@@ -380,7 +411,9 @@ class BuildingEnv:
         usage = jnp.sum(jnp.abs(applied) / params.force_caps)
         reward = jnp.sum(params.reward_weights * closeness) - params.force_penalty * usage
         memory = state.base
-        if self.residual:
+        if self.estimates:
+            if not self.residual:  # the filter's update for this step, as base_command makes it
+                shifted, ground_estimate, _ = _kalman_update(params.base, state.base, state.base.reading)
             law = params.base
             memory = memory.replace(prior=_matvec(law.phi, shifted) + _matvec(law.gamma_f, arrived)
                                     + law.gamma_w * ground_estimate, held=arrived)
@@ -394,8 +427,8 @@ class BuildingEnv:
             "force_commanded": commanded,
             "ground_acceleration": window[-1],
         }
-        obs = self._observe(key, x, applied, window[-1], line, params)
-        if self.residual:
+        obs = self._observe(key, x, applied, window[-1], line, memory, params)
+        if self.estimates:
             new_state = new_state.replace(base=memory.replace(reading=self._sensed(obs, params)))
         truncated = new_state.t >= self.episode_steps
         return obs, new_state, reward, jnp.zeros((), bool), truncated, info
@@ -409,6 +442,15 @@ class BuildingEnv:
             "absolute_acceleration": jnp.max(jnp.abs(info["absolute_acceleration"])),
             "force": jnp.max(jnp.abs(info["force_applied"])),
         }
+
+
+def _kalman_update(law: BaseLaw, memory: BaseLawState, reading):
+    """``(shifted estimate, ground estimate [m/s^2], state estimate)`` after one Kalman update of
+    ``memory``'s prior with ``reading`` (the sensors in their units)."""
+    innovation = reading - _matvec(law.c, memory.prior) - _matvec(law.d, memory.held)
+    shifted = memory.prior + jnp.dot(law.gain, innovation)
+    ground = jnp.dot(law.disturbance_gain, innovation)
+    return shifted, ground, shifted + law.gamma_g1 * ground
 
 
 _COLUMN_SUM_MAX = 8
@@ -504,7 +546,8 @@ def make_building_params(
     episode, at most ``d_max_steps``). The reward normalisers and the sensors' scales are the
     peaks of the uncontrolled response to ``motion``, computed here. ``base_law``: a residual
     env's base law, :func:`base_law_from_lqg`'s arrays (float64; required with
-    ``config.residual``, refused without)."""
+    ``config.residual`` or ``config.observe_predicted``, whose prediction runs its Kalman filter,
+    and refused without them)."""
     check_against(building, config)
     delay = config.delay_steps(delay_s)
     lagged = config.actuator_lag_s is not None
@@ -531,6 +574,9 @@ def make_building_params(
     acc_x, acc_f = acceleration_matrices(building, lagged)
     as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
     law = _checked_base_law(base_law, building, config, sensor_x.shape[0])
+    n_x = 2 * building.n_floors
+    predict_phi, predict_pending = prediction_operators(law["phi"], law["gamma_f"], delay, int(config.d_max_steps))
+    state_peaks = np.abs(x[:, :n_x]).max(axis=0)
     return BuildingEnvParams(
         phi=as_array(phi),
         gamma_f=as_array(gamma_f),
@@ -553,7 +599,24 @@ def make_building_params(
         noise_rms=as_array(config.noise_rms),
         correction_scale=as_array(config.correction_scale),
         base=BaseLaw(**{k: as_array(v) for k, v in law.items()}),
+        predict_phi=as_array(predict_phi),
+        predict_pending=as_array(predict_pending),
+        state_scale=as_array(np.where(state_peaks > 0, state_peaks, 1.0)),
     )
+
+
+def prediction_operators(phi, gamma_f, delay: int, d_max: int):
+    """Host float64 ``(phi^delay, G)``: the state ``delay`` steps ahead is ``phi^delay x + c @ G``
+    (zero ground ahead), ``c`` the commands in flight flattened soonest first, each slot's
+    ``n_devices`` block ``G[j] = (phi^(delay-1-j) gamma_f)^T`` [per N] for j < delay, zero beyond."""
+    phi, gamma_f = np.asarray(phi, np.float64), np.asarray(gamma_f, np.float64)
+    n_x, n_dev = gamma_f.shape
+    g = np.zeros((d_max, n_dev, n_x))
+    power = np.eye(n_x)  # phi^k, k = 0 .. delay-1
+    for k in range(delay):
+        g[delay - 1 - k] = (power @ gamma_f).T
+        power = phi @ power
+    return power, g.reshape(d_max * n_dev, n_x)
 
 
 def without_base_law(params: BuildingEnvParams) -> BuildingEnvParams:
@@ -584,12 +647,15 @@ def _checked_base_law(law: dict | None, building: Building, config: BuildingEnvC
     shapes = {"c": (n_sensors, n_x), "d": (n_sensors, n_dev), "gain": (n_x, n_sensors),
               "disturbance_gain": (n_sensors,), "gamma_g1": (n_x,), "phi": (n_x, n_x), "gamma_f": (n_x, n_dev),
               "gamma_w": (n_x,), "feedback": (n_dev, n_x + d_max * n_dev)}
+    needs = config.residual or config.observe_predicted
     if law is None:
-        if config.residual:
-            raise ValueError("base_law: a residual env (env config residual=True) needs its base law")
+        if needs:
+            raise ValueError("base_law: a residual env (residual=True) needs its base law, a predicting env "
+                             "(observe_predicted=True) its estimator")
         return {k: np.zeros(shape) for k, shape in shapes.items()}
-    if not config.residual:
-        raise ValueError("base_law: only a residual env (env config residual=True) has a base law")
+    if not needs:
+        raise ValueError("base_law: only a residual env (residual=True) or a predicting env "
+                         "(observe_predicted=True) has a base law")
     for k, shape in shapes.items():
         value = np.asarray(law.get(k), np.float64) if k in law else None
         if value is None or value.shape != shape or not np.all(np.isfinite(value)):
@@ -610,5 +676,6 @@ def make_building_env(building: Building, config: BuildingEnvConfig) -> Building
         lagged=config.actuator_lag_s is not None,
         noisy=config.noise_rms > 0,
         observe_pending=config.observe_pending,
+        observe_predicted=config.observe_predicted,
         residual=config.residual,
     )

@@ -4,7 +4,9 @@ The building is :func:`jaxrl_delay.physics.buildings.benchmark_building` (``env.
 ``env.devices_per_story``, ``env.force_cap`` [N]) and the env is :mod:`jaxrl_delay.envs.building`:
 one action in [-1, 1] per device, the sensors' readings, the commands delayed by ``grid.delays``
 [s] (whole control steps), optionally a first-order actuator lag. ``agent.observe=pending``
-appends the commands in flight. Only continuous learners (TD3, SAC, BPQL) act on it.
+appends the commands in flight, ``agent.observe=predicted`` the state predicted through them from
+the LQG's Kalman estimate on the env's sensors (:mod:`jaxrl_delay.envs.building`). Only continuous
+learners (TD3, SAC, BPQL) act on it.
 
 Protocol (held out). Every training episode is a fresh synthetic Clough-Penzien draw
 (:func:`experiment.synthetic_episode_params`, ``ground_motion=synthetic``); the draw of
@@ -382,10 +384,14 @@ def lqg_design(building: Building, control_dt: float) -> LQGDesign:
 def residual_base_laws(building: Building, sensors: Sensors, config: BuildingEnvConfig, delays) -> dict:
     """``{delay [s]: BaseLaw arrays}``: a residual env's base law per delay, the LQG of the
     ``lqg`` rows (:func:`baseline_criteria`) on the env's sensors, designed for that delay, so a
-    zero correction is that row's controller."""
+    zero correction is that row's controller. A plain env with ``observe_predicted`` gets the same
+    filter with the feedback zeroed: it estimates and predicts, and commands nothing itself."""
     design = lqg_design(building, config.control_dt)
-    return {d: base_law_from_lqg(make_lqg(building, sensors, config.control_dt, config.delay_steps(d), design),
+    laws = {d: base_law_from_lqg(make_lqg(building, sensors, config.control_dt, config.delay_steps(d), design),
                                  config.d_max_steps) for d in delays}
+    if not config.residual:
+        laws = {d: {**law, "feedback": np.zeros_like(law["feedback"])} for d, law in laws.items()}
+    return laws
 
 
 def _baseline_sensors(exp: BuildingExperiment) -> dict:
@@ -465,7 +471,8 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
             actuator_lag_s=e.actuator_lag_s, accelerometer_floors=floors, drift_stories=stories,
             observe_ground=e.observe_ground, full_state=e.full_state, noise_rms=e.noise_rms,
             reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty, correction_scale=e.correction_scale,
-            observe_pending=cfg.agent.observe == "pending", residual=cfg.agent.residual_on is not None)
+            observe_pending=cfg.agent.observe == "pending", observe_predicted=cfg.agent.observe == "predicted",
+            residual=cfg.agent.residual_on is not None)
     except ValueError as err:
         raise ConfigError(str(err)) from None
     refuse_impossible_delays(config, cfg.grid.delays)
@@ -508,9 +515,6 @@ def validate(cfg: Config):
     require(e.id == BUILDING_ENV_ID, "env.id", e.id, f"env=building runs {BUILDING_ENV_ID}")
     require(str(agent.learner) != "dqn", "agent.learner", str(agent.learner),
             "a building takes one continuous force per device: use a continuous learner (agent=td3, sac, ...)")
-    require(agent.observe in ("paper", "pending"), "agent.observe", str(agent.observe),
-            "a building observes paper (the sensors) or pending (plus the commands in flight); "
-            "predicted is not available for env=building yet")
     require(agent.residual_on in (None, "lqg"), "agent.residual_on", agent.residual_on,
             "a building's residual corrects the LQG sample controller: lqg (causal_lqr is env=structural's)")
     require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
@@ -582,7 +586,8 @@ def build(cfg: Config) -> BuildingExperiment:
     env = make_building_env(building, env_config)
     delays = [float(d) for d in cfg.grid.delays]
     sensors = _sensors(env_config, building)
-    base_laws = residual_base_laws(building, sensors, env_config, delays) if env_config.residual else {}
+    base_laws = residual_base_laws(building, sensors, env_config, delays) \
+        if env_config.residual or env_config.observe_predicted else {}
     env_params = {d: make_building_params(building, motion, env_config, d, base_law=base_laws.get(d))
                   for d in delays}
     if cfg.agent.abstain_margins:
