@@ -57,6 +57,17 @@ def test_goals_and_tables_are_the_maxima_over_records_per_seed(tmp_path):
     table = list(csv.DictReader(open(tmp_path / "building_study.csv")))
     lqg = [r for r in table if r["job"] == "lqg" and r["criterion"] == "J2" and r["delay_s"] == "0.0"]
     assert len(lqg) == 1 and float(lqg[0]["mean"]) == pytest.approx(1.02)  # one baseline row, not one per job
+    assert not [r for r in table if r["job"] == "causal_bound"]  # these jobs ran without eval.bounds
+
+
+def test_the_causal_bound_is_a_baseline_row_when_a_job_has_it(tmp_path):
+    results = job("td3", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(1.5, 1.0)] * 2] * 2})
+    results["criteria"]["baselines"]["causal_bound"] = {str(d): [j(0.6, 0.9), j(0.65, 0.8)] for d in (0.0, 0.02)}
+    write(tmp_path, {"td3": results})
+    building_study.write_report(tmp_path)
+    table = list(csv.DictReader(open(tmp_path / "building_study.csv")))
+    bound = {r["delay_s"]: float(r["mean"]) for r in table if r["job"] == "causal_bound" and r["criterion"] == "J1"}
+    assert bound == {"0.0": pytest.approx(0.65), "0.02": pytest.approx(0.65)}  # its maximum over the records
 
 
 def test_a_harmful_abstainer_and_a_worse_learner_are_reported_as_no(tmp_path):

@@ -9,5 +9,5 @@ name: benchmark_3story
 env: {building: ohtori_3story, episode_steps: 200}
 grid: {seeds: [0, 1], delays: [0.0, 0.02]}
 train: {episodes: 4, chunk_episodes: 2}
-eval: {every_episodes: 2}
+eval: {every_episodes: 2, bounds: false}  # the causal bound (eval.bounds=true) adds about a minute here
 agent: {hidden: [32, 32], batch_size: 64, train_every: 4, buffer_transitions: 2000}

@@ -1,5 +1,5 @@
-"""A benchmark-building study's report: every learner job beside LQG and the full-state LQR, on the
-benchmark's own numbers.
+"""A benchmark-building study's report: every learner job beside LQG, the full-state LQR and (with
+``eval.bounds``) the causal bound, on the benchmark's own numbers.
 
 ``sweeps/benchmark_20story.yaml`` runs one job per learner (``multirun/benchmark_20story/<agent>/``):
 TD3 on the sensors (``td3``), TD3 correcting the LQG (``td3_lqg_residual``) and the abstaining TD3
@@ -34,7 +34,8 @@ from .delay_curve import ReportCallback
 STUDY = "building_study"
 CRITERIA = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14")
 HEADLINE = ("J1", "J2")  # the goals' criteria: peak drift ratio, peak absolute acceleration
-BASELINES = {"lqg": "LQG (the sample controller, on the sensors)", "lqr_full_state": "full-state LQR"}
+BASELINES = {"lqg": "LQG (the sample controller, on the sensors)", "lqr_full_state": "full-state LQR",
+             "causal_bound": "causal bound (full-state LQR tuned in hindsight per column)"}  # eval.bounds
 GOAL_DELAYS = {"matches_lqg": 0.0, "no_harm": 0.02}  # s
 
 

@@ -658,7 +658,8 @@ def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return,
 # ----------------------------------------------------------------------------- a building's run
 
 BUILDING_BASELINES = {"lqg": "LQG on the env's sensors, designed for the delay",
-                      "lqr_full_state": "full-state LQR, designed for the delay"}
+                      "lqr_full_state": "full-state LQR, designed for the delay",
+                      "causal_bound": "causal bound: full-state LQR tuned on each record in hindsight (in-sample)"}
 COUNT_CRITERIA = ("J15", "J16")
 
 
@@ -818,7 +819,8 @@ def figure_drift_profile(path: Path, results: dict) -> bool:
         # On top, dashed: a controller that barely acts lies on it and must not hide it.
         ax.plot(uncontrolled, stories, color="0.35", ls="--", marker="o", ms=3, zorder=4, label="uncontrolled")
         for key, label, color, marker in (("lqg", "LQG", "tab:green", "s"),
-                                          ("lqr_full_state", "full-state LQR", "tab:purple", "^")):
+                                          ("lqr_full_state", "full-state LQR", "tab:purple", "^"),
+                                          ("causal_bound", "causal bound (in hindsight)", "tab:olive", "x")):
             rows = baselines.get(key, {}).get(str(delay))
             if rows:
                 ax.plot(100 * np.asarray(rows[column]), stories, color=color, marker=marker, ms=3, label=label)

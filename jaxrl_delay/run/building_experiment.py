@@ -53,6 +53,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..baselines.building_bounds import causal_bound
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
 from ..envs.building import (BuildingEnvConfig, base_law_from_lqg, make_building_env, make_building_params,
                              without_base_law)
@@ -74,6 +75,7 @@ DRIFT_PROFILE = "drift_profile"  # the criteria block's per-story peak drift rat
 ACTING_FRACTION = "acting_fraction"  # an abstaining block's fraction of steps that command a force, per column
 LQG = "lqg"
 LQR_FULL_STATE = "lqr_full_state"
+CAUSAL_BOUND = "causal_bound"  # eval.bounds: the hindsight-tuned full-state LQR (baselines.building_bounds)
 UNCONTROLLED = "uncontrolled"
 
 
@@ -434,6 +436,33 @@ def baseline_criteria(exp: BuildingExperiment, responses: dict | None = None) ->
         for d, controlled in per_delay.items():
             out[key][str(d)] = [_score(exp, r, unc, n_sensors(b, sensors[key])) for r, unc in zip(controlled, uncontrolled)]
             out[DRIFT_PROFILE][key][str(d)] = [_drift_profile(exp, r) for r in controlled]
+    if exp.cfg.eval.bounds:
+        out.update(causal_bound_criteria(exp, uncontrolled, out[DRIFT_PROFILE]))
+    return out
+
+
+def causal_bound_criteria(exp: BuildingExperiment, uncontrolled: list, profiles: dict) -> dict:
+    """``{"causal_bound": {delay: [J per column]}, "causal_bound_design": {delay: [label per
+    column]}}`` (and its drift profiles added to ``profiles``): per record x intensity and delay,
+    the full-state LQR with the exact predictor whose weights are tuned on that very column for the
+    smallest J1, doing nothing included (:func:`jaxrl_delay.baselines.building_bounds.causal_bound`;
+    in-sample, so an optimistic reference, never a policy)."""
+    b, config = exp.building, exp.env_config
+    dt = config.control_dt
+    rule, states = lqg_design(b, dt), n_sensors(b, Sensors.full_state())
+    out = {CAUSAL_BOUND: {}, "causal_bound_design": {}}
+    profiles[CAUSAL_BOUND] = {}
+    for d in exp.env_params:
+        rows, designs, drift = [], [], []
+        for column, unc in zip(exp.columns, uncontrolled):
+            steps = record_steps(column.motion, dt)
+            bound = causal_bound(b, column.motion, rule, lambda r: _score(exp, first_samples(r, steps), unc, states),
+                                 dt, config.delay_steps(d), config.actuator_lag_s, nothing=_score(exp, unc, unc, 0))
+            rows.append(bound.scores)
+            designs.append("nothing" if bound.candidate is None else bound.candidate.label)
+            drift.append(_drift_profile(exp, unc if bound.response is None else first_samples(bound.response, steps)))
+        out[CAUSAL_BOUND][str(d)], out["causal_bound_design"][str(d)] = rows, designs
+        profiles[CAUSAL_BOUND][str(d)] = drift
     return out
 
 

@@ -320,6 +320,7 @@ class EvalConf:
     lqr: bool = True
     lqr_r_weight: Optional[float] = None
     bounds: bool = True  # the clairvoyant and the tuned causal bound on the peak displacement, per record and delay
+    # (env=building: the causal bound, the full-state LQR tuned on each record x intensity for the smallest J1)
 
 
 @dataclass

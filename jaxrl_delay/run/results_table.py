@@ -12,7 +12,8 @@ column         meaning
 ``observe``    what the learner observes: ``paper``, ``pending`` (plus the commands in flight) or ``predicted``
 ``method``     the target (``one_step``, ``n_step``, ``delay_shifted``, ``filtered``), or a reference row:
                ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal`` (force levels), ``causal_continuous`` (clipped force);
-               a building's ``lqg`` (on the env's sensors) and ``lqr_full_state``, each designed for the delay
+               a building's ``lqg`` (on the env's sensors) and ``lqr_full_state``, each designed for the delay,
+               and with ``eval.bounds`` its ``causal_bound`` (the full-state LQR tuned on each record in hindsight)
 ``delay``      the action delay, in ``delay_unit``
 ``delay_unit`` ``s`` (structural env) or ``steps`` (gymnax env)
 ``seed``       the run's seed; empty for reference rows
@@ -106,7 +107,7 @@ def rows(results: dict) -> list[dict]:
     return out
 
 
-CRITERIA_METHODS = ("lqg", "lqr_full_state")  # a building's model-based rows, each designed for the delay
+CRITERIA_METHODS = ("lqg", "lqr_full_state", "causal_bound")  # a building's model-based rows, each for the delay
 
 
 def criteria_rows(results: dict, common: dict, learner: str, runs: list[dict], unit: str, delays: list) -> list[dict]:
