@@ -67,6 +67,25 @@ def test_doing_nothing_is_a_candidate(uncontrolled):
     assert on_force.scores == nothing
 
 
+def test_a_candidate_whose_riccati_equation_fails_is_left_out(uncontrolled, monkeypatch):
+    from jaxrl_delay.baselines import building_bounds
+
+    def make_lqr_failing_at_high_r(building, dt, delay, design):
+        if design.r_weight > 5 * RULE.r_weight:
+            raise ValueError("Reordering of (A, B) failed: the problem is very ill-conditioned.")
+        return make_lqr(building, dt, delay, design)
+
+    monkeypatch.setattr(building_bounds, "make_lqr", make_lqr_failing_at_high_r)
+    bound = causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2,
+                         candidates=[Candidate(1.0), Candidate(10.0)])
+    assert np.isnan(bound.tried[1]) and bound.candidate == Candidate(1.0) and bound.scores["J1"] == bound.tried[0]
+    with pytest.raises(ValueError, match="no candidate's Riccati equation"):
+        causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=[Candidate(10.0)])
+    monkeypatch.setattr(building_bounds, "make_lqr", lambda *a: (_ for _ in ()).throw(ValueError("design.q: bad")))
+    with pytest.raises(ValueError, match="design.q"):  # any other error is not swallowed
+        causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=[Candidate(1.0)])
+
+
 def test_candidates_are_checked():
     with pytest.raises(ValueError, match="r_factor"):
         Candidate(0.0)

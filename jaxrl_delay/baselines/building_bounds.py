@@ -71,7 +71,9 @@ CANDIDATES = tuple(Candidate(f, drift_only) for drift_only in (False, True) for 
 @dataclasses.dataclass(frozen=True)
 class BuildingCausalBound:
     """The tuned candidate on one record: its response (None for "do nothing"), its criteria, which
-    candidate (None: do nothing) and every candidate's criterion value, in ``CANDIDATES`` order."""
+    candidate (None: do nothing) and every candidate's criterion value, in ``CANDIDATES`` order
+    (NaN for a candidate whose Riccati equation SciPy cannot solve: it is left out, see
+    :func:`causal_bound`)."""
 
     response: BuildingResponse | None
     scores: dict
@@ -96,13 +98,24 @@ def causal_bound(
     ``rule``: the design rule with its force price resolved (the LQG rows' design). ``score``: the
     caller's criteria of a response (it trims and normalises, so the bound is scored exactly as the
     rows beside it). ``nothing``: the criteria of doing nothing (the uncontrolled building), which
-    wins unless a candidate's ``criterion`` is below it; None leaves it out."""
+    wins unless a candidate's ``criterion`` is below it; None leaves it out.
+
+    A candidate whose discrete Riccati equation ``scipy.linalg.solve_discrete_are`` cannot solve
+    (it happens for the largest force prices with drift weights alone at 50 ms on the 9- and
+    20-story: an ill-conditioned pencil) is left out, its value NaN; the bound is then over the
+    others. If every candidate fails and ``nothing`` is None, it raises."""
     if not candidates:
         raise ValueError("causal_bound: candidates is empty")
     best = BuildingCausalBound(None, nothing, None, ()) if nothing is not None else None
     tried = []
     for candidate in candidates:
-        controller = make_lqr(building, control_dt, delay_steps, candidate.design(rule))
+        try:
+            controller = make_lqr(building, control_dt, delay_steps, candidate.design(rule))
+        except (ValueError, np.linalg.LinAlgError) as err:
+            if "Riccati" not in str(err) and "Schur" not in str(err) and "ill-conditioned" not in str(err):
+                raise
+            tried.append(float("nan"))
+            continue
         response = simulate_building(building, motion, controller, control_dt, delay_steps, actuator_lag_s,
                                      Sensors.full_state())
         scores = score(response)
@@ -112,4 +125,6 @@ def causal_bound(
         tried.append(value)
         if best is None or value < float(best.scores[criterion]):
             best = BuildingCausalBound(response, scores, candidate, ())
+    if best is None:
+        raise ValueError(f"causal_bound: no candidate's Riccati equation could be solved at delay {delay_steps}")
     return dataclasses.replace(best, tried=tuple(tried))
