@@ -226,7 +226,7 @@ class _Plan:
 
 
 def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: float = 0.01, delay_steps: int = 0,
-                      tolerance: float = 1e-9) -> BuildingClairvoyantBound:
+                      tolerance: float = 1e-9, ipm_seconds: float = 90.0) -> BuildingClairvoyantBound:
     """The clairvoyant bound on J1: the device plan within each device's cap, zero over the first
     ``delay_steps`` control steps, that minimises the peak interstory drift ratio over every story
     and control sample of ``motion``.
@@ -301,9 +301,11 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
     t0 = time.perf_counter()
     tight = {"primal_feasibility_tolerance": tolerance, "dual_feasibility_tolerance": tolerance}
     messages = []
-    # HiGHS's interior point (with crossover) is 6x faster than its dual simplex here (3-story, Kobe
-    # 3000 steps: 45 s against 290 s, the same optimum); the simplex with tight tolerances is the fallback.
-    for method, options in (("highs-ipm", {}), ("highs-ds", tight)):
+    # Neither HiGHS method is always the faster: on the 3-story its interior point (with crossover)
+    # solved Kobe (3000 steps) in 45 s against the dual simplex's 290 s, but had not solved El Centro
+    # (5370 steps) after 12 min, which the simplex solved in 244 s. So the interior point gets
+    # ``ipm_seconds`` first, then the simplex with tight tolerances solves it from scratch.
+    for method, options in (("highs-ipm", {"time_limit": float(ipm_seconds)}), ("highs-ds", tight)):
         res = linprog(cost, A_ub=a_ub.tocsc(), b_ub=np.r_[-y, y], A_eq=a_eq.tocsc(), b_eq=np.zeros(a_eq.shape[0]),
                       bounds=bounds, method=method, options=options)
         if res.status == 0 and res.x is not None:

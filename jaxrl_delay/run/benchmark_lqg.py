@@ -1,14 +1,18 @@
 """The LQG sample controller's evaluation criteria on the benchmark buildings.
 
-    python -m jaxrl_delay.run.benchmark_lqg OUT_DIR [--records DIR]
+    python -m jaxrl_delay.run.benchmark_lqg OUT_DIR [--records DIR] [--clairvoyant NAME ...]
 
 For each building of :func:`benchmark_cases` and each record and intensity of :data:`RECORDS`
 (read from ``--records``, default :func:`jaxrl_delay.run.config.records_dir`), simulates the
 uncontrolled building, the LQG controller on the case's sensors and the full-state LQR (both
-:mod:`jaxrl_delay.baselines.lqg`, delay 0), and scores them with
+:mod:`jaxrl_delay.baselines.lqg`, delay 0) and the causal bound (the full-state LQR tuned in
+hindsight on each column, :mod:`jaxrl_delay.baselines.building_bounds`), and scores them with
 :func:`jaxrl_delay.physics.criteria.criteria` against the uncontrolled run. On
 :data:`DELAY_RECORD` it also runs LQG at the delays :data:`DELAYS_S`, both designed for the
-delay (the commands in flight in the model) and the delay-free design left as it is.
+delay (the commands in flight in the model) and the delay-free design left as it is, and the
+causal bound at each delay. ``--clairvoyant`` adds the clairvoyant bound on J1
+(:func:`jaxrl_delay.baselines.building_bounds.clairvoyant_bound`, one linear programme per column
+and delay) for the named buildings: minutes per programme on the 3-story, so it is opt-in.
 
 Writes ``OUT_DIR/benchmark_lqg.md`` (per building the J tables of
 :func:`~jaxrl_delay.physics.criteria.criteria_table` and one line of J1/J2 per delay series) and
@@ -28,6 +32,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..baselines.building_bounds import causal_bound, clairvoyant_bound
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
 from ..files import write_text_atomic
 from ..physics.building_response import Sensors, n_sensors, simulate_building
@@ -45,6 +50,8 @@ CSV_COLUMNS = ("building", "controller", "delay_s", "record", "intensity", "crit
 LQG = "LQG"
 LQR = "LQR (full state)"
 LQG_DELAY_FREE = "LQG (delay-free design)"
+CAUSAL_BOUND = "Causal bound (full-state LQR tuned in hindsight)"
+CLAIRVOYANT = "Clairvoyant bound (J1 only)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,12 +154,16 @@ def load_records(folder: Path) -> dict[str, GroundMotion]:
 
 @dataclasses.dataclass
 class CaseResult:
-    """One building's results: ``scores[(controller, delay_s)][(record, intensity)] = criteria``."""
+    """One building's results: ``scores[(controller, delay_s)][(record, intensity)] = criteria``;
+    ``bound_designs[delay_s][(record, intensity)]``: the causal bound's tuned candidate (its label,
+    or "nothing"); ``clairvoyant``: the clairvoyant bounds, if asked for."""
 
     case: BuildingCase
     design: LQGDesign
     scores: dict
     uncontrolled_peaks: dict
+    bound_designs: dict
+    clairvoyant: dict = dataclasses.field(default_factory=dict)  # {(delay_s, (record, intensity)): bound}
 
 
 def _score(case: BuildingCase, controlled, uncontrolled, sensors: Sensors) -> dict:
@@ -160,7 +171,7 @@ def _score(case: BuildingCase, controlled, uncontrolled, sensors: Sensors) -> di
     return criteria(controlled, uncontrolled, np.diag(b.mass), b.story_heights, n_sensors(b, sensors))
 
 
-def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion]) -> CaseResult:
+def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion], clairvoyant: bool = False) -> CaseResult:
     building = case.building
     design = case.design
     if design.r_weight is None:
@@ -168,8 +179,19 @@ def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion]) -> CaseR
     lqg = make_lqg(building, case.sensors, CONTROL_DT, 0, design)
     lqr = make_lqr(building, CONTROL_DT, 0, design)
     full_state = Sensors.full_state()
-    scores: dict = {(LQG, 0.0): {}, (LQR, 0.0): {}}
+    scores: dict = {(LQG, 0.0): {}, (LQR, 0.0): {}, (CAUSAL_BOUND, 0.0): {}}
+    bound_designs: dict = {0.0: {}}
+    clairvoyant_j1: dict = {}
     uncontrolled_runs, peaks = {}, {}
+
+    def bound(key, motion, uncontrolled, delay_s, steps):
+        tuned = causal_bound(building, motion, design, lambda r: _score(case, r, uncontrolled, full_state),
+                             CONTROL_DT, steps,
+                             nothing=criteria(uncontrolled, uncontrolled, np.diag(building.mass),
+                                              building.story_heights, 0))
+        scores.setdefault((CAUSAL_BOUND, delay_s), {})[key] = tuned.scores
+        bound_designs.setdefault(delay_s, {})[key] = "nothing" if tuned.candidate is None else tuned.candidate.label
+
     for spec in RECORDS:
         for intensity in spec.intensities:
             key = (spec.label, intensity)
@@ -182,6 +204,9 @@ def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion]) -> CaseR
             scores[(LQG, 0.0)][key] = _score(case, with_lqg, uncontrolled, case.sensors)
             with_lqr = simulate_building(building, motion, lqr, CONTROL_DT, sensors=full_state)
             scores[(LQR, 0.0)][key] = _score(case, with_lqr, uncontrolled, full_state)
+            bound(key, motion, uncontrolled, 0.0, 0)
+            if clairvoyant:
+                clairvoyant_j1[(0.0, key)] = clairvoyant_bound(building, motion, CONTROL_DT, 0)
     motion, uncontrolled = uncontrolled_runs[DELAY_RECORD]
     for delay_s in DELAYS_S:
         steps = int(round(delay_s / CONTROL_DT))
@@ -189,7 +214,10 @@ def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion]) -> CaseR
             controller = make_lqg(building, case.sensors, CONTROL_DT, design_delay, design)
             run = simulate_building(building, motion, controller, CONTROL_DT, steps, sensors=case.sensors)
             scores.setdefault((label, delay_s), {})[DELAY_RECORD] = _score(case, run, uncontrolled, case.sensors)
-    return CaseResult(case, design, scores, peaks)
+        bound(DELAY_RECORD, motion, uncontrolled, delay_s, steps)
+        if clairvoyant:
+            clairvoyant_j1[(delay_s, DELAY_RECORD)] = clairvoyant_bound(building, motion, CONTROL_DT, steps)
+    return CaseResult(case, design, scores, peaks, bound_designs, clairvoyant_j1)
 
 
 # --------------------------------------------------------------------------------------
@@ -202,15 +230,39 @@ def _delay_line(result: CaseResult, label: str) -> str:
     cells = []
     for delay_s in DELAYS_S:
         j = result.scores[(label, delay_s)][DELAY_RECORD]
-        cells.append(f"{delay_s * 1000:g} ms: J1 {j['J1']:#.3g}, J2 {j['J2']:#.3g}")
+        tuned = f" ({result.bound_designs[delay_s][DELAY_RECORD]})" if label == CAUSAL_BOUND else ""
+        cells.append(f"{delay_s * 1000:g} ms: J1 {j['J1']:#.3g}, J2 {j['J2']:#.3g}{tuned}")
     return f"- {label}, {record} x{intensity:g}: " + "; ".join(cells)
 
 
+def _clairvoyant_lines(result: CaseResult) -> list[str]:
+    if not result.clairvoyant:
+        return []
+    at_zero = {key: b for (delay_s, key), b in result.clairvoyant.items() if delay_s == 0.0}
+    cells = [f"{record} x{intensity:g}: {b.j1:#.3g}" for (record, intensity), b in at_zero.items()]
+    record, intensity = DELAY_RECORD
+    late = [f"{delay_s * 1000:g} ms: {b.j1:#.3g}" for (delay_s, key), b in result.clairvoyant.items() if delay_s > 0]
+    gap = max(b.gap for b in result.clairvoyant.values())
+    seconds = sum(b.solve_time_s for b in result.clairvoyant.values())
+    return [f"### {CLAIRVOYANT}", "",
+            f"- J1, delay 0: {'; '.join(cells)}; max over records {max(b.j1 for b in at_zero.values()):#.3g}.",
+            f"- J1, {record} x{intensity:g}: {'; '.join(late)}.",
+            f"- Certified optimal to within {gap:.1e} (J1); {seconds:.0f} s of HiGHS in all.", ""]
+
+
+def _tuned_line(result: CaseResult) -> str:
+    designs = result.bound_designs[0.0]
+    return "- Tuned design per column: " + "; ".join(f"{record} x{intensity:g}: {label}"
+                                                     for (record, intensity), label in designs.items())
+
+
 def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion]) -> str:
+    named = [r.case.name for r in results if r.clairvoyant]
+    flag = f" OUT --clairvoyant {' '.join(named)}" if named else " OUT"
     lines = [
         "# The LQG sample controller on the benchmark buildings",
         "",
-        "Written by `python -m jaxrl_delay.run.benchmark_lqg`. Criteria of Ohtori et al. (2004) "
+        f"Written by `python -m jaxrl_delay.run.benchmark_lqg{flag}`. Criteria of Ohtori et al. (2004) "
         "(`jaxrl_delay.physics.criteria`), each structural criterion normalised by this project's own "
         "uncontrolled simulation of the same record and intensity; J7-J10 (plastic hinges) do not apply "
         "to the linear models. The buildings are the lumped linear shear models of "
@@ -228,6 +280,15 @@ def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion])
         f"- Delays ({', '.join(f'{d * 1000:g} ms' for d in DELAYS_S)}): **LQG** is designed for the "
         "delay (the commands in flight in its model, an exact predictor); **LQG (delay-free design)** is "
         "the delay-0 controller run under the delay.",
+        f"- **{CAUSAL_BOUND}** (`jaxrl_delay.baselines.building_bounds`): per column, the best J1 over "
+        "full-state LQRs for that delay with 7 force prices (0.03 to 30 times r, extended below 0.03 by "
+        "half-decades while J1 improves) and two weightings (the rule's, or drift ratios alone), doing "
+        "nothing included. The weights are chosen on the very record "
+        "they are scored on, so it is an optimistic reference for linear control with the exact model and "
+        "state, not a controller; its other criteria are those of the design that wins on J1.",
+        f"- **{CLAIRVOYANT}** (`--clairvoyant`, where listed): the force plan for the record known in advance, "
+        "within the caps and zero until the delay has passed, with the smallest peak drift ratio: a linear "
+        "programme, its plan re-simulated, certified by its duals. No causal controller can beat it.",
         "",
         "Records (from the shared records folder):",
         "",
@@ -264,11 +325,19 @@ def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion])
             "",
             *criteria_table(result.scores[(LQR, 0.0)]),
             "",
+            f"### {CAUSAL_BOUND}, delay 0",
+            "",
+            *criteria_table(result.scores[(CAUSAL_BOUND, 0.0)]),
+            "",
+            _tuned_line(result),
+            "",
             "### Under a delay",
             "",
             _delay_line(result, LQG),
             _delay_line(result, LQG_DELAY_FREE),
+            _delay_line(result, CAUSAL_BOUND),
             "",
+            *_clairvoyant_lines(result),
         ]
     return "\n".join(lines)
 
@@ -287,13 +356,21 @@ def render_csv(results: list[CaseResult]) -> str:
                 for name in (c.name for c in CRITERIA):
                     writer.writerow([result.case.name, controller, repr(float(delay_s)), record,
                                      repr(float(intensity)), name, _csv_value(name, values[name])])
+        for (delay_s, (record, intensity)), bound in result.clairvoyant.items():
+            writer.writerow([result.case.name, CLAIRVOYANT, repr(float(delay_s)), record, repr(float(intensity)),
+                             "J1", repr(float(bound.j1))])
     return buffer.getvalue()
 
 
-def run(out_dir: Path, records_folder: Path | None = None) -> tuple[Path, Path]:
-    """Evaluate every case and write the markdown and CSV files; returns their paths."""
+def run(out_dir: Path, records_folder: Path | None = None, clairvoyant: tuple[str, ...] = ()) -> tuple[Path, Path]:
+    """Evaluate every case (with the clairvoyant bound on the buildings named in ``clairvoyant``)
+    and write the markdown and CSV files; returns their paths."""
+    cases = benchmark_cases()
+    unknown = sorted(set(clairvoyant) - {case.name for case in cases})
+    if unknown:
+        raise ValueError(f"--clairvoyant: unknown building(s) {unknown}; choose from {[c.name for c in cases]}")
     motions = load_records(Path(records_dir() if records_folder is None else records_folder))
-    results = [evaluate_case(case, motions) for case in benchmark_cases()]
+    results = [evaluate_case(case, motions, case.name in clairvoyant) for case in cases]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     markdown, table = out_dir / MARKDOWN, out_dir / CSV
@@ -306,10 +383,12 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out_dir", type=Path, help="folder for benchmark_lqg.md and benchmark_lqg.csv")
     parser.add_argument("--records", type=Path, default=None, help="records folder (default: records_dir())")
+    parser.add_argument("--clairvoyant", nargs="*", default=[], metavar="BUILDING",
+                        help="buildings to add the clairvoyant bound to (minutes per record on the 3-story)")
     args = parser.parse_args(argv)
     try:
-        paths = run(args.out_dir, args.records)
-    except FileNotFoundError as err:
+        paths = run(args.out_dir, args.records, tuple(args.clairvoyant))
+    except (FileNotFoundError, ValueError) as err:
         sys.exit(str(err))
     for path in paths:
         print(path)
