@@ -92,8 +92,8 @@ def test_an_abstaining_residual_that_never_corrects_meets_the_lqg_and_says_so(tm
                      "td3": job("td3", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(2, 2)] * 2] * 2})})
     md = building_study.write_report(tmp_path).read_text()
     assert ("J1 at or below LQG's:** yes: sac_lqg_residual_safe (abstaining, validated margin) 0.900" in md
-            and "against LQG's 0.900; it corrects the LQG at 0.0 % of the steps (0 %: every run chose never to "
-            "correct on validation, so it is the LQG)" in md)
+            and "against LQG's 0.900; it never corrects the LQG (every run chose never to correct on validation, "
+            "so it is the LQG)" in md)
     assert "`sac_lqg_residual_safe` (300 episodes), `td3` (100 episodes)" in md
 
 

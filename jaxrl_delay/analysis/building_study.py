@@ -65,10 +65,12 @@ def acting_text(results: dict, delay: float) -> str:
     fractions = [np.mean(a) for a, r in zip(results["criteria"].get("acting_fraction", {}).get("calibrated", []),
                                             results["runs"]) if float(r["delay_s"]) == delay]
     percent = 100 * np.mean(fractions) if fractions else np.nan
-    if results.get("residual_on"):
-        return (f"it corrects the {results['residual_on'].upper()} at {percent:.1f} % of the steps (0 %: every run "
-                f"chose never to correct on validation, so it is the {results['residual_on'].upper()})")
-    return f"it commands a force at {percent:.1f} % of the steps (0 %: every run chose never to act on validation)"
+    base = (results.get("residual_on") or "").upper()
+    if percent == 0:
+        return (f"it never corrects the {base} (every run chose never to correct on validation, so it is the {base})"
+                if base else "it never commands a force (every run chose never to act on validation)")
+    return f"it corrects the {base} at {percent:.1f} % of the steps" if base else \
+        f"it commands a force at {percent:.1f} % of the steps"
 
 
 def delays_of(results: dict) -> list[float]:
