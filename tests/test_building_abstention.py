@@ -45,7 +45,6 @@ def test_margins_validate_for_a_continuous_learner_on_a_building(hydra_compose):
     # The validation draws are sampled every 0.005 s, which no 0.007 s control step holds whole.
     (["agent.abstain_margins=[0.1]", "env.control_dt=0.007", "grid.delays=[0.0]"], "agent.abstain_margins"),
     (["agent.abstain_margins=[0.1]", "agent=dqn"], "agent.learner"),
-    (["agent.abstain_margins=[0.1]", "agent.observe=predicted"], "agent.observe"),
     (["agent.abstain_margins=[0.1]", "agent.residual_on=causal_lqr"], "agent.(residual_on|abstain_margins)"),
     (["agent.abstain_margins=[0.1]", "agent.methods=[filtered]"], "agent.methods"),
 ])

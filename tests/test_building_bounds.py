@@ -5,6 +5,8 @@ LQG and full-state LQR rows and is never above either's design, nor above 1."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -122,7 +124,8 @@ def test_a_run_with_bounds_writes_the_causal_bound_rows(hydra_compose, tmp_path)
         (bound,), (design,) = baselines["causal_bound"][delay], baselines["causal_bound_design"][delay]
         (lqr,) = baselines["lqr_full_state"][delay]
         assert bound["J1"] <= min(lqr["J1"], 1.0)
-        assert design == "nothing" or design in {c.label for c in CANDIDATES}
+        # a grid design, or one of its extension below the grid (r x0.00949, ...)
+        assert design == "nothing" or re.fullmatch(r"r x[0-9.e+-]+(, drift only)?", design)
         assert len(baselines["drift_profile"]["causal_bound"][delay][0]) == BUILDING.n_floors
         assert max(baselines["drift_profile"]["causal_bound"][delay][0]) == pytest.approx(
             bound["J1"] * max(results["criteria"]["drift_profile"]["uncontrolled"][0]), rel=1e-9)

@@ -179,6 +179,9 @@ def test_predicted_observation_appends_the_predicted_state(hydra_compose):
     env = building_experiment.make_building_env(building, env_config)
     assert env_config.observe_predicted and not env_config.observe_pending and not env_config.residual
     assert env.observation_size == env.n_sensors + 2 * building.n_floors
+    # The abstaining learner may observe it too (its zero-force rollout keeps the estimator running).
+    building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_predicted",
+                                                "agent.abstain_margins=[0.0,0.1]"]))
 
 
 @pytest.mark.parametrize("experiment, building, devices, floors", [

@@ -304,8 +304,10 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
     # Neither HiGHS method is always the faster: on the 3-story its interior point (with crossover)
     # solved Kobe (3000 steps) in 45 s against the dual simplex's 290 s, but had not solved El Centro
     # (5370 steps) after 12 min, which the simplex solved in 244 s. So the interior point gets
-    # ``ipm_seconds`` first, then the simplex with tight tolerances solves it from scratch.
-    for method, options in (("highs-ipm", {"time_limit": float(ipm_seconds)}), ("highs-ds", tight)):
+    # ``ipm_seconds`` first, then the simplex with tight tolerances solves it from scratch; HiGHS's
+    # defaults, and the interior point without a limit, are the last resorts.
+    tries = (("highs-ipm", {"time_limit": float(ipm_seconds)}), ("highs-ds", tight), ("highs-ds", {}), ("highs-ipm", {}))
+    for method, options in tries:
         res = linprog(cost, A_ub=a_ub.tocsc(), b_ub=np.r_[-y, y], A_eq=a_eq.tocsc(), b_eq=np.zeros(a_eq.shape[0]),
                       bounds=bounds, method=method, options=options)
         if res.status == 0 and res.x is not None:
