@@ -123,7 +123,7 @@ def causal_bound(
     ``extend``: when the best candidate has the smallest force price of its weighting, cheaper
     prices are tried, a half-decade at a time, while each improves on the last, down to
     :data:`SMALLEST_R_FACTOR` (with every force clipped to its cap, a cheaper force can go on
-    helping: on the 20-story the best price is near 0.003 r, below the grid).
+    helping: on the four buildings the best price lies between 3e-6 r and 0.03 r, record by record).
 
     A candidate whose discrete Riccati equation ``scipy.linalg.solve_discrete_are`` cannot solve
     (it happens for the largest force prices with drift weights alone at 50 ms on the 9- and
