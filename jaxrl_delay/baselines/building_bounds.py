@@ -247,7 +247,7 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
     substeps = substeps_for(motion.dt, control_dt)
     windows = ground_windows(motion, control_dt, substeps)
     model = control_step_model(building, control_dt, substeps)
-    n_samples, n2, caps = windows.shape[0] + 1, 2 * building.n_floors, building.force_caps
+    n_samples, caps = windows.shape[0] + 1, building.force_caps
     c = np.hstack([building.interstory_drift_matrix() / building.story_heights[:, None],
                    np.zeros((building.n_floors, building.n_floors))])  # drift ratios from x = [u, u']
     y_unc = recurse(model.phi, windows @ model.gamma_g.T) @ c.T  # (T, stories)
@@ -271,6 +271,24 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
                if unc == 0 else "the uncontrolled peak occurs before the first force arrives")
         return result(np.zeros((n_samples, building.n_devices)), unc, 0.0, f"no LP needed: {why}")
 
+    t0 = time.perf_counter()
+    plan, lam, status = _solve_drift_lp(building, model, c, y_unc[d + 1:] / unc, unc, pre / unc, tolerance,
+                                        ipm_seconds)
+    seconds = time.perf_counter() - t0
+    forces = np.zeros((n_samples, building.n_devices))
+    forces[d:-1] = plan * caps
+    lower = max(pre, _dual_bound(model.phi, model.gamma_f, c, y_unc[d + 1:], lam, caps))
+    return result(forces, lower, seconds, status)
+
+
+def _solve_drift_lp(building: Building, model, c, y, unc: float, floor: float, tolerance: float,
+                    ipm_seconds: float):
+    """Solve the clairvoyant LP for the uncontrolled drift ratios ``y`` (steps, stories) of the
+    samples the plan reaches, over their peak ``unc`` (``floor``: the pre-arrival limit, in that
+    unit); returns (plan (steps, devices) over the caps, the duals lambda
+    (steps, stories) of the peak's rows, HiGHS's status line)."""
+    n_forced, n_out = y.shape
+    n2, caps = 2 * building.n_floors, building.force_caps
     modal = _modal_coordinates(model.phi, c.sum(axis=0))
     if modal is None:
         omega_1 = 2 * np.pi * float(building.natural_frequencies_hz[0])
@@ -278,9 +296,8 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
         phi_s = np.linalg.solve(v, model.phi @ v)
     else:
         v, phi_s = modal
-    gamma_s = np.linalg.solve(v, model.gamma_f * caps) / unc  # per unit of force / cap
+    gamma_s = np.linalg.solve(v, model.gamma_f * caps) / unc  # per unit of force over its cap, in units of unc
     c_s = c @ v
-    n_out = c.shape[0]
     eye = sp.identity(n_forced, format="csr")
     below = sp.eye(n_forced, k=-1, format="csr")
     n_force_vars = n_forced * building.n_devices
@@ -291,14 +308,12 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
     zeros = sp.csr_matrix((n_forced * n_out, n_force_vars))
     minus_one = sp.csr_matrix(-np.ones((n_forced * n_out, 1)))
     a_ub = sp.vstack([sp.hstack([zeros, out, minus_one]), sp.hstack([zeros, -out, minus_one])])
-    y = (y_unc[d + 1:] / unc).ravel()
     cost = np.zeros(a_eq.shape[1])
     cost[-1] = 1.0
     bounds = np.empty((cost.size, 2))
     bounds[:n_force_vars] = (-1.0, 1.0)
     bounds[n_force_vars:-1] = (-np.inf, np.inf)
-    bounds[-1] = (pre / unc, np.inf)
-    t0 = time.perf_counter()
+    bounds[-1] = (floor, np.inf)
     tight = {"primal_feasibility_tolerance": tolerance, "dual_feasibility_tolerance": tolerance}
     messages = []
     # Neither HiGHS method is always the faster: on the 3-story its interior point (with crossover)
@@ -308,20 +323,17 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
     # defaults, and the interior point without a limit, are the last resorts.
     tries = (("highs-ipm", {"time_limit": float(ipm_seconds)}), ("highs-ds", tight), ("highs-ds", {}), ("highs-ipm", {}))
     for method, options in tries:
-        res = linprog(cost, A_ub=a_ub.tocsc(), b_ub=np.r_[-y, y], A_eq=a_eq.tocsc(), b_eq=np.zeros(a_eq.shape[0]),
-                      bounds=bounds, method=method, options=options)
+        res = linprog(cost, A_ub=a_ub.tocsc(), b_ub=np.r_[-y.ravel(), y.ravel()], A_eq=a_eq.tocsc(),
+                      b_eq=np.zeros(a_eq.shape[0]), bounds=bounds, method=method, options=options)
         if res.status == 0 and res.x is not None:
             break
         messages.append(f"{method}: {res.message}")
     else:
         raise RuntimeError("clairvoyant_bound: HiGHS did not solve the building's LP: " + "; ".join(messages))
-    seconds = time.perf_counter() - t0
-    forces = np.zeros((n_samples, building.n_devices))
-    forces[d:-1] = np.clip(res.x[:n_force_vars].reshape(n_forced, -1), -1.0, 1.0) * caps
+    plan = np.clip(res.x[:n_force_vars].reshape(n_forced, -1), -1.0, 1.0)
     mu = np.asarray(res.ineqlin.marginals)
     lam = (-mu[: n_forced * n_out] + mu[n_forced * n_out:]).reshape(n_forced, n_out)
-    lower = max(pre, _dual_bound(model.phi, model.gamma_f, c, y_unc[d + 1:], lam, caps))
-    return result(forces, lower, seconds, f"{method}: {res.message}")
+    return plan, lam, f"{method}: {res.message}"
 
 
 def _dual_bound(phi, gamma_f, c, y_unc, lam, caps) -> float:

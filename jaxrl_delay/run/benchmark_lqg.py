@@ -256,18 +256,9 @@ def _tuned_line(result: CaseResult) -> str:
                                                      for (record, intensity), label in designs.items())
 
 
-def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion]) -> str:
-    named = [r.case.name for r in results if r.clairvoyant]
-    flag = f" OUT --clairvoyant {' '.join(named)}" if named else " OUT"
-    lines = [
-        "# The LQG sample controller on the benchmark buildings",
-        "",
-        f"Written by `python -m jaxrl_delay.run.benchmark_lqg{flag}`. Criteria of Ohtori et al. (2004) "
-        "(`jaxrl_delay.physics.criteria`), each structural criterion normalised by this project's own "
-        "uncontrolled simulation of the same record and intensity; J7-J10 (plastic hinges) do not apply "
-        "to the linear models. The buildings are the lumped linear shear models of "
-        "`jaxrl_delay.physics.buildings`, not the benchmark's own finite-element models.",
-        "",
+def _method_lines() -> list[str]:
+    """The page's bullets on the simulation, the controllers and the bounds."""
+    return [
         f"- Control step {CONTROL_DT:g} s; the device forces are held over each step and clipped to each "
         "device's cap; no actuator dynamics, no measurement noise in the simulation.",
         "- Controllers (`jaxrl_delay.baselines.lqg`): **LQG**, a discrete LQR on a steady-state Kalman "
@@ -289,6 +280,22 @@ def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion])
         f"- **{CLAIRVOYANT}** (`--clairvoyant`, where listed): the force plan for the record known in advance, "
         "within the caps and zero until the delay has passed, with the smallest peak drift ratio: a linear "
         "programme, its plan re-simulated, certified by its duals. No causal controller can beat it.",
+    ]
+
+
+def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion]) -> str:
+    named = [r.case.name for r in results if r.clairvoyant]
+    flag = f" OUT --clairvoyant {' '.join(named)}" if named else " OUT"
+    lines = [
+        "# The LQG sample controller on the benchmark buildings",
+        "",
+        f"Written by `python -m jaxrl_delay.run.benchmark_lqg{flag}`. Criteria of Ohtori et al. (2004) "
+        "(`jaxrl_delay.physics.criteria`), each structural criterion normalised by this project's own "
+        "uncontrolled simulation of the same record and intensity; J7-J10 (plastic hinges) do not apply "
+        "to the linear models. The buildings are the lumped linear shear models of "
+        "`jaxrl_delay.physics.buildings`, not the benchmark's own finite-element models.",
+        "",
+        *_method_lines(),
         "",
         "Records (from the shared records folder):",
         "",
