@@ -43,12 +43,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from ..physics.building_response import (Sensors, control_step_model, ground_windows, simulate_building,
-                                         substeps_for)
+from ..physics.building_response import Sensors, control_step_model, simulate_building, substeps_for
 from ..physics.buildings import Building
-from ..physics.criteria import BuildingResponse
+from ..physics.criteria import BuildingResponse, story_drift_ratio_peaks
 from ..physics.ground_motion import GroundMotion
-from ..physics.simulation import recurse
 from .bounds import _modal_coordinates
 from .lqg import LQGDesign, make_lqr
 
@@ -244,24 +242,18 @@ def clairvoyant_bound(building: Building, motion: GroundMotion, control_dt: floa
     if isinstance(delay_steps, bool) or int(delay_steps) != delay_steps or delay_steps < 0:
         raise ValueError(f"delay_steps: must be a whole number of control steps >= 0, got {delay_steps!r}")
     d = int(delay_steps)
-    substeps = substeps_for(motion.dt, control_dt)
-    windows = ground_windows(motion, control_dt, substeps)
-    model = control_step_model(building, control_dt, substeps)
-    n_samples, caps = windows.shape[0] + 1, building.force_caps
-    c = np.hstack([building.interstory_drift_matrix() / building.story_heights[:, None],
-                   np.zeros((building.n_floors, building.n_floors))])  # drift ratios from x = [u, u']
-    y_unc = recurse(model.phi, windows @ model.gamma_g.T) @ c.T  # (T, stories)
+    model = control_step_model(building, control_dt, substeps_for(motion.dt, control_dt))
+    n, caps = building.n_floors, building.force_caps
+    drift_ratio = building.interstory_drift_matrix() / building.story_heights[:, None]  # from u
+    c = np.hstack([drift_ratio, np.zeros((n, n))])  # from x = [u, u']
+    y_unc = simulate_building(building, motion, None, control_dt).displacement @ drift_ratio.T  # (T, stories)
     unc = float(np.abs(y_unc).max())
     pre = float(np.abs(y_unc[: d + 1]).max())  # samples 0..d: before the first force's effect
-    uncontrolled = simulate_building(building, motion, None, control_dt)
+    n_samples = y_unc.shape[0]
 
     def result(forces, lower, seconds, status):
         response = simulate_building(building, motion, _Plan(forces), control_dt, 0, None, Sensors.full_state())
-        drift = np.diff(response.displacement, axis=1, prepend=0.0) / building.story_heights
-        j1 = float(np.abs(drift).max()) / unc
-        base = np.diff(uncontrolled.displacement, axis=1, prepend=0.0) / building.story_heights
-        if not np.isclose(float(np.abs(base).max()), unc, rtol=1e-9):
-            raise RuntimeError("clairvoyant_bound: the LP's uncontrolled drift differs from simulate_building's")
+        j1 = float(story_drift_ratio_peaks(response, building.story_heights).max()) / unc
         return BuildingClairvoyantBound(j1, min(j1, lower / unc), pre / unc, forces, response, d, float(control_dt),
                                         seconds, status)
 

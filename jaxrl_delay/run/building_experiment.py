@@ -386,14 +386,12 @@ def lqg_design(building: Building, control_dt: float) -> LQGDesign:
 def residual_base_laws(building: Building, sensors: Sensors, config: BuildingEnvConfig, delays) -> dict:
     """``{delay [s]: BaseLaw arrays}``: a residual env's base law per delay, the LQG of the
     ``lqg`` rows (:func:`baseline_criteria`) on the env's sensors, designed for that delay, so a
-    zero correction is that row's controller. A plain env with ``observe_predicted`` gets the same
-    filter with the feedback zeroed: it estimates and predicts, and commands nothing itself."""
+    zero correction is that row's controller. A plain env with ``observe_predicted`` runs only its
+    filter, to estimate and predict: its feedback commands nothing (the env adds the base command
+    only when it is a residual)."""
     design = lqg_design(building, config.control_dt)
-    laws = {d: base_law_from_lqg(make_lqg(building, sensors, config.control_dt, config.delay_steps(d), design),
+    return {d: base_law_from_lqg(make_lqg(building, sensors, config.control_dt, config.delay_steps(d), design),
                                  config.d_max_steps) for d in delays}
-    if not config.residual:
-        laws = {d: {**law, "feedback": np.zeros_like(law["feedback"])} for d, law in laws.items()}
-    return laws
 
 
 def _baseline_sensors(exp: BuildingExperiment) -> dict:
@@ -428,7 +426,8 @@ def baseline_criteria(exp: BuildingExperiment, responses: dict | None = None) ->
     b = exp.building
     responses = baseline_responses(exp) if responses is None else responses
     sensors = _baseline_sensors(exp)
-    out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(lqg_design(b, exp.env_config.control_dt).r_weight),
+    design = lqg_design(b, exp.env_config.control_dt)
+    out = {LQG: {}, LQR_FULL_STATE: {}, "lqg_r_weight": float(design.r_weight),
            "n_sensors": {key: n_sensors(b, s) for key, s in sensors.items()},
            DRIFT_PROFILE: {LQG: {}, LQR_FULL_STATE: {}}}
     uncontrolled = [uncontrolled_response(exp, c) for c in exp.columns]
@@ -437,19 +436,19 @@ def baseline_criteria(exp: BuildingExperiment, responses: dict | None = None) ->
             out[key][str(d)] = [_score(exp, r, unc, n_sensors(b, sensors[key])) for r, unc in zip(controlled, uncontrolled)]
             out[DRIFT_PROFILE][key][str(d)] = [_drift_profile(exp, r) for r in controlled]
     if exp.cfg.eval.bounds:
-        out.update(causal_bound_criteria(exp, uncontrolled, out[DRIFT_PROFILE]))
+        out.update(causal_bound_criteria(exp, design, uncontrolled, out[DRIFT_PROFILE]))
     return out
 
 
-def causal_bound_criteria(exp: BuildingExperiment, uncontrolled: list, profiles: dict) -> dict:
+def causal_bound_criteria(exp: BuildingExperiment, rule: LQGDesign, uncontrolled: list, profiles: dict) -> dict:
     """``{"causal_bound": {delay: [J per column]}, "causal_bound_design": {delay: [label per
     column]}}`` (and its drift profiles added to ``profiles``): per record x intensity and delay,
     the full-state LQR with the exact predictor whose weights are tuned on that very column for the
     smallest J1, doing nothing included (:func:`jaxrl_delay.baselines.building_bounds.causal_bound`;
-    in-sample, so an optimistic reference, never a policy)."""
+    in-sample, so an optimistic reference, never a policy). ``rule``: the LQG rows' design."""
     b, config = exp.building, exp.env_config
     dt = config.control_dt
-    rule, states = lqg_design(b, dt), n_sensors(b, Sensors.full_state())
+    states = n_sensors(b, Sensors.full_state())
     out = {CAUSAL_BOUND: {}, "causal_bound_design": {}}
     profiles[CAUSAL_BOUND] = {}
     for d in exp.env_params:
