@@ -54,7 +54,7 @@ def measure(part: str, writer: str) -> dict:
     from jaxrl_delay.run.config import register
 
     register()
-    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "jaxrl_delay" / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose(config_name="config", overrides=[*PARTS[part], "eval.records=[]"]))
     with tempfile.TemporaryDirectory() as tmp:
         prep = runner.prepare(cfg, tmp)

@@ -83,7 +83,7 @@ def experiment(args, learner: str, width: int, seeds: int):
     from jaxrl_delay.run.gymnax_experiment import build
 
     register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(ROOT / "jaxrl_delay" / "conf"), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
             "env=gymnax", "env.id=Pendulum-v1", f"agent={learner}", f"agent.hidden=[{width},{width}]",
             f"grid.delays=[{args.delay}]", f"grid.seeds=[{','.join(map(str, range(seeds)))}]",

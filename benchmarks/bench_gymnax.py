@@ -72,7 +72,7 @@ def experiment(args, seeds: int):
 
     total = 10_000 + args.steps
     register()
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(ROOT / "jaxrl_delay" / "conf"), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[
             "experiment=classic_control", "env.id=CartPole-v1", "agent=dqn", f"grid.delays=[{args.delay}]",
             f"grid.seeds=[{','.join(map(str, range(seeds)))}]", f"train.env_steps={total}", "figures=false"])

@@ -10,12 +10,20 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "data" / "records"
 LUCERNE_260 = RECORDS / "RSN879_LANDERS_LCN260.AT2"
+# The records the package does not ship (jaxrl_delay/data/records/README.md says where to get them).
+PEER_RECORDS = ("RSN879_LANDERS_LCN260.AT2", "RSN879_LANDERS_LCN345.AT2", "RSN6_IMPVALL.I_I-ELC180.AT2", "elCentro.AT2")
 
 
-def require_records():
-    if not RECORDS.is_dir():
-        pytest.skip(f"real ground-motion records not found at {RECORDS} (../shared/data/records is absent)")
-    return sorted(RECORDS.glob("*.AT2"))
+def require_records(names=PEER_RECORDS):
+    """Skip the test unless every record file in ``names`` is found (jaxrl_delay.data.find:
+    $JAXRL_DELAY_RECORDS, the shipped records, ../shared/data/records beside the clone); the reason
+    says where to get the first one missing. Returns the files found, sorted."""
+    from jaxrl_delay import data
+
+    for name in names:
+        if data.find(name) is None:
+            pytest.skip(f"needs a record the package does not ship: {data.missing_message(name)}")
+    return sorted(data.find(name) for name in names)
 
 
 @pytest.fixture(scope="session")
@@ -25,12 +33,10 @@ def records():
 
 @pytest.fixture(scope="session")
 def lucerne():
-    require_records()
-    if not LUCERNE_260.exists():
-        pytest.skip(f"{LUCERNE_260} is absent")
+    (path,) = require_records([LUCERNE_260.name])
     from jaxrl_delay.physics.ground_motion import read_at2
 
-    return read_at2(LUCERNE_260)
+    return read_at2(path)
 
 
 @pytest.fixture(scope="module")

@@ -827,6 +827,10 @@ def _read_source(source: str, **kw) -> GroundMotion:
         return default_motion()
     path = Path(os.fspath(source)).expanduser()
     if not path.is_file():
+        from .. import data
+
+        if data.searched_by_default(path):  # a record named by file name (${record:NAME}): say where to get it
+            raise data.RecordNotFound(data.missing_message(path.name))
         raise FileNotFoundError(f"ground-motion file not found: {str(path)!r} (source={source!r})")
     if path.suffix.lower() == ".at2":
         if kw:

@@ -1,16 +1,18 @@
 """The LQG sample controller's evaluation criteria on the benchmark buildings.
 
-    python -m jaxrl_delay.run.benchmark_lqg OUT_DIR [--records DIR] [--clairvoyant NAME ...]
+    python -m jaxrl_delay.run.benchmark_lqg OUT_DIR [--records DIR] [--clairvoyant NAME ...] [--overwrite]
 
 For each building of :func:`benchmark_cases` and each record and intensity of :data:`RECORDS`
-(read from ``--records``, default :func:`jaxrl_delay.run.config.records_dir`), simulates the
+(read from ``--records``, else each looked up by file name with :func:`jaxrl_delay.data.locate`:
+El Centro is a PEER NGA-West2 file the user supplies, Kobe and Northridge ship), simulates the
 uncontrolled building, the LQG controller on the case's sensors and the full-state LQR (both
-:mod:`jaxrl_delay.baselines.lqg`, delay 0) and the causal bound (the full-state LQR tuned in
-hindsight on each column, :mod:`jaxrl_delay.baselines.building_bounds`), and scores them with
+:mod:`jaxrl_delay.baselines.lqg`, delay 0) and the hindsight LQR (the full-state LQR chosen in
+hindsight on each column, :mod:`jaxrl_delay.baselines.building_bounds`: an optimistic per-record
+selection, not a controller), and scores them with
 :func:`jaxrl_delay.physics.criteria.criteria` against the uncontrolled run. On
 :data:`DELAY_RECORD` it also runs LQG at the delays :data:`DELAYS_S`, both designed for the
 delay (the commands in flight in the model) and the delay-free design left as it is, and the
-causal bound at each delay. ``--clairvoyant`` adds the clairvoyant bound on J1
+hindsight LQR at each delay. ``--clairvoyant`` adds the clairvoyant bound on J1
 (:func:`jaxrl_delay.baselines.building_bounds.clairvoyant_bound`, one linear programme per column
 and delay) for the named buildings: minutes per programme on the 3-story, so it is opt-in.
 
@@ -32,14 +34,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..baselines.building_bounds import causal_bound, clairvoyant_bound
+from .. import data
+from ..baselines.building_bounds import clairvoyant_bound, hindsight_lqr
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
 from ..files import write_text_atomic
 from ..physics.building_response import Sensors, n_sensors, simulate_building
 from ..physics.buildings import Building, benchmark_building
 from ..physics.criteria import CRITERIA, criteria, criteria_table
 from ..physics.ground_motion import GroundMotion, read_at2, read_text, scale
-from .config import records_dir
 
 CONTROL_DT = 0.01  # s
 DELAYS_S = (0.01, 0.02, 0.05)
@@ -50,7 +52,7 @@ CSV_COLUMNS = ("building", "controller", "delay_s", "record", "intensity", "crit
 LQG = "LQG"
 LQR = "LQR (full state)"
 LQG_DELAY_FREE = "LQG (delay-free design)"
-CAUSAL_BOUND = "Causal bound (full-state LQR tuned in hindsight)"
+LQR_HINDSIGHT = "LQR in hindsight (full-state LQR chosen per record)"
 CLAIRVOYANT = "Clairvoyant bound (J1 only)"
 
 
@@ -131,20 +133,15 @@ RECORD_NOTES = (
 )
 
 
-def load_records(folder: Path) -> dict[str, GroundMotion]:
-    """``{label: motion}`` for :data:`RECORDS` from ``folder``; errors name the missing path."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FileNotFoundError(
-            f"benchmark_lqg: the records folder {folder} is absent (set JAXRL_DELAY_RECORDS or pass --records)"
-        )
-    motions = {}
-    for spec in RECORDS:
-        path = folder / spec.filename
-        if not path.is_file():
-            raise FileNotFoundError(f"benchmark_lqg: record {spec.label!r} not found at {path}")
-        motions[spec.label] = spec.read(path)
-    return motions
+def load_records(folder: Path | None = None) -> dict[str, GroundMotion]:
+    """``{label: motion}`` for :data:`RECORDS`, from ``folder`` when given, else each looked up by
+    file name (:func:`jaxrl_delay.data.locate`); every file is found before any is read, and a
+    missing one raises :class:`jaxrl_delay.data.RecordNotFound` naming the folders and where to get it."""
+    try:
+        paths = {spec.label: data.locate(spec.filename, folder, spec.label) for spec in RECORDS}
+    except data.RecordNotFound as err:
+        raise data.RecordNotFound(f"benchmark_lqg: {err} (or pass --records DIR)") from None
+    return {spec.label: spec.read(paths[spec.label]) for spec in RECORDS}
 
 
 # --------------------------------------------------------------------------------------
@@ -155,7 +152,7 @@ def load_records(folder: Path) -> dict[str, GroundMotion]:
 @dataclasses.dataclass
 class CaseResult:
     """One building's results: ``scores[(controller, delay_s)][(record, intensity)] = criteria``;
-    ``bound_designs[delay_s][(record, intensity)]``: the causal bound's tuned candidate (its label,
+    ``bound_designs[delay_s][(record, intensity)]``: the hindsight LQR's chosen candidate (its label,
     or "nothing"); ``clairvoyant``: the clairvoyant bounds, if asked for."""
 
     case: BuildingCase
@@ -179,17 +176,17 @@ def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion], clairvoy
     lqg = make_lqg(building, case.sensors, CONTROL_DT, 0, design)
     lqr = make_lqr(building, CONTROL_DT, 0, design)
     full_state = Sensors.full_state()
-    scores: dict = {(LQG, 0.0): {}, (LQR, 0.0): {}, (CAUSAL_BOUND, 0.0): {}}
+    scores: dict = {(LQG, 0.0): {}, (LQR, 0.0): {}, (LQR_HINDSIGHT, 0.0): {}}
     bound_designs: dict = {0.0: {}}
     clairvoyant_j1: dict = {}
     uncontrolled_runs, peaks = {}, {}
 
     def bound(key, motion, uncontrolled, delay_s, steps):
-        tuned = causal_bound(building, motion, design, lambda r: _score(case, r, uncontrolled, full_state),
-                             CONTROL_DT, steps,
-                             nothing=criteria(uncontrolled, uncontrolled, np.diag(building.mass),
-                                              building.story_heights, 0))
-        scores.setdefault((CAUSAL_BOUND, delay_s), {})[key] = tuned.scores
+        tuned = hindsight_lqr(building, motion, design, lambda r: _score(case, r, uncontrolled, full_state),
+                              CONTROL_DT, steps,
+                              nothing=criteria(uncontrolled, uncontrolled, np.diag(building.mass),
+                                               building.story_heights, 0))
+        scores.setdefault((LQR_HINDSIGHT, delay_s), {})[key] = tuned.scores
         bound_designs.setdefault(delay_s, {})[key] = "nothing" if tuned.candidate is None else tuned.candidate.label
 
     for spec in RECORDS:
@@ -230,7 +227,7 @@ def _delay_line(result: CaseResult, label: str) -> str:
     cells = []
     for delay_s in DELAYS_S:
         j = result.scores[(label, delay_s)][DELAY_RECORD]
-        tuned = f" ({result.bound_designs[delay_s][DELAY_RECORD]})" if label == CAUSAL_BOUND else ""
+        tuned = f" ({result.bound_designs[delay_s][DELAY_RECORD]})" if label == LQR_HINDSIGHT else ""
         cells.append(f"{delay_s * 1000:g} ms: J1 {j['J1']:#.3g}, J2 {j['J2']:#.3g}{tuned}")
     return f"- {label}, {record} x{intensity:g}: " + "; ".join(cells)
 
@@ -252,12 +249,12 @@ def _clairvoyant_lines(result: CaseResult) -> list[str]:
 
 def _tuned_line(result: CaseResult) -> str:
     designs = result.bound_designs[0.0]
-    return "- Tuned design per column: " + "; ".join(f"{record} x{intensity:g}: {label}"
+    return "- Design chosen per column: " + "; ".join(f"{record} x{intensity:g}: {label}"
                                                      for (record, intensity), label in designs.items())
 
 
 def _method_lines() -> list[str]:
-    """The page's bullets on the simulation, the controllers and the bounds."""
+    """The page's bullets on the simulation, the controllers, the hindsight selection and the bound."""
     return [
         f"- Control step {CONTROL_DT:g} s; the device forces are held over each step and clipped to each "
         "device's cap; no actuator dynamics, no measurement noise in the simulation.",
@@ -271,12 +268,13 @@ def _method_lines() -> list[str]:
         f"- Delays ({', '.join(f'{d * 1000:g} ms' for d in DELAYS_S)}): **LQG** is designed for the "
         "delay (the commands in flight in its model, an exact predictor); **LQG (delay-free design)** is "
         "the delay-0 controller run under the delay.",
-        f"- **{CAUSAL_BOUND}** (`jaxrl_delay.baselines.building_bounds`): per column, the best J1 over "
+        f"- **{LQR_HINDSIGHT}** (`jaxrl_delay.baselines.building_bounds`): per column, the best J1 over "
         "full-state LQRs for that delay with 7 force prices (0.03 to 30 times r, extended below 0.03 by "
         "half-decades while J1 improves) and two weightings (the rule's, or drift ratios alone), doing "
         "nothing included. The weights are chosen on the very record "
-        "they are scored on, so it is an optimistic reference for linear control with the exact model and "
-        "state, not a controller; its other criteria are those of the design that wins on J1.",
+        "they are scored on, so it is an optimistic per-record selection in hindsight for linear control "
+        "with the exact model and state, not a controller and not a bound; its other criteria are those of "
+        "the design that wins on J1.",
         f"- **{CLAIRVOYANT}** (`--clairvoyant`, where listed): the force plan for the record known in advance, "
         "within the caps and zero until the delay has passed, with the smallest peak drift ratio: a linear "
         "programme, its plan re-simulated, certified by its duals. No causal controller can beat it.",
@@ -332,9 +330,9 @@ def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion])
             "",
             *criteria_table(result.scores[(LQR, 0.0)]),
             "",
-            f"### {CAUSAL_BOUND}, delay 0",
+            f"### {LQR_HINDSIGHT}, delay 0",
             "",
-            *criteria_table(result.scores[(CAUSAL_BOUND, 0.0)]),
+            *criteria_table(result.scores[(LQR_HINDSIGHT, 0.0)]),
             "",
             _tuned_line(result),
             "",
@@ -342,7 +340,7 @@ def render_markdown(results: list[CaseResult], motions: dict[str, GroundMotion])
             "",
             _delay_line(result, LQG),
             _delay_line(result, LQG_DELAY_FREE),
-            _delay_line(result, CAUSAL_BOUND),
+            _delay_line(result, LQR_HINDSIGHT),
             "",
             *_clairvoyant_lines(result),
         ]
@@ -376,7 +374,7 @@ def run(out_dir: Path, records_folder: Path | None = None, clairvoyant: tuple[st
     unknown = sorted(set(clairvoyant) - {case.name for case in cases})
     if unknown:
         raise ValueError(f"--clairvoyant: unknown building(s) {unknown}; choose from {[c.name for c in cases]}")
-    motions = load_records(Path(records_dir() if records_folder is None else records_folder))
+    motions = load_records(records_folder)
     results = [evaluate_case(case, motions, case.name in clairvoyant) for case in cases]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -389,10 +387,15 @@ def run(out_dir: Path, records_folder: Path | None = None, clairvoyant: tuple[st
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out_dir", type=Path, help="folder for benchmark_lqg.md and benchmark_lqg.csv")
-    parser.add_argument("--records", type=Path, default=None, help="records folder (default: records_dir())")
+    parser.add_argument("--records", type=Path, default=None,
+                        help=f"a folder that holds every record (default: each looked up by file name in "
+                             f"${data.ENV_VAR}, the shipped records, ...)")
     parser.add_argument("--clairvoyant", nargs="*", default=[], metavar="BUILDING",
                         help="buildings to add the clairvoyant bound to (minutes per record on the 3-story)")
+    parser.add_argument("--overwrite", action="store_true", help=f"replace an existing {MARKDOWN} in OUT_DIR")
     args = parser.parse_args(argv)
+    if (args.out_dir / MARKDOWN).exists() and not args.overwrite:
+        sys.exit(f"benchmark_lqg: {args.out_dir} already holds {MARKDOWN}; choose another folder or pass --overwrite")
     try:
         paths = run(args.out_dir, args.records, tuple(args.clairvoyant))
     except (FileNotFoundError, ValueError) as err:

@@ -47,13 +47,12 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..baselines.building_bounds import causal_bound
+from ..baselines.building_bounds import hindsight_lqr
 from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
 from ..envs.building import (BuildingEnvConfig, base_law_from_lqg, make_building_env, make_building_params,
                              without_base_law)
@@ -75,7 +74,7 @@ DRIFT_PROFILE = "drift_profile"  # the criteria block's per-story peak drift rat
 ACTING_FRACTION = "acting_fraction"  # an abstaining block's fraction of steps that command a force, per column
 LQG = "lqg"
 LQR_FULL_STATE = "lqr_full_state"
-CAUSAL_BOUND = "causal_bound"  # eval.bounds: the hindsight-tuned full-state LQR (baselines.building_bounds)
+LQR_HINDSIGHT = "lqr_hindsight"  # eval.bounds: the full-state LQR chosen per record in hindsight (baselines.building_bounds)
 UNCONTROLLED = "uncontrolled"
 
 
@@ -436,32 +435,32 @@ def baseline_criteria(exp: BuildingExperiment, responses: dict | None = None) ->
             out[key][str(d)] = [_score(exp, r, unc, n_sensors(b, sensors[key])) for r, unc in zip(controlled, uncontrolled)]
             out[DRIFT_PROFILE][key][str(d)] = [_drift_profile(exp, r) for r in controlled]
     if exp.cfg.eval.bounds:
-        out.update(causal_bound_criteria(exp, design, uncontrolled, out[DRIFT_PROFILE]))
+        out.update(hindsight_lqr_criteria(exp, design, uncontrolled, out[DRIFT_PROFILE]))
     return out
 
 
-def causal_bound_criteria(exp: BuildingExperiment, rule: LQGDesign, uncontrolled: list, profiles: dict) -> dict:
-    """``{"causal_bound": {delay: [J per column]}, "causal_bound_design": {delay: [label per
+def hindsight_lqr_criteria(exp: BuildingExperiment, rule: LQGDesign, uncontrolled: list, profiles: dict) -> dict:
+    """``{"lqr_hindsight": {delay: [J per column]}, "lqr_hindsight_design": {delay: [label per
     column]}}`` (and its drift profiles added to ``profiles``): per record x intensity and delay,
-    the full-state LQR with the exact predictor whose weights are tuned on that very column for the
-    smallest J1, doing nothing included (:func:`jaxrl_delay.baselines.building_bounds.causal_bound`;
-    in-sample, so an optimistic reference, never a policy). ``rule``: the LQG rows' design."""
+    the full-state LQR with the exact predictor whose weights are chosen on that very column for the
+    smallest J1, doing nothing included (:func:`jaxrl_delay.baselines.building_bounds.hindsight_lqr`:
+    an optimistic per-record selection in hindsight, not a controller). ``rule``: the LQG rows' design."""
     b, config = exp.building, exp.env_config
     dt = config.control_dt
     states = n_sensors(b, Sensors.full_state())
-    out = {CAUSAL_BOUND: {}, "causal_bound_design": {}}
-    profiles[CAUSAL_BOUND] = {}
+    out = {LQR_HINDSIGHT: {}, LQR_HINDSIGHT + "_design": {}}
+    profiles[LQR_HINDSIGHT] = {}
     for d in exp.env_params:
         rows, designs, drift = [], [], []
         for column, unc in zip(exp.columns, uncontrolled):
             steps = record_steps(column.motion, dt)
-            bound = causal_bound(b, column.motion, rule, lambda r: _score(exp, first_samples(r, steps), unc, states),
-                                 dt, config.delay_steps(d), config.actuator_lag_s, nothing=_score(exp, unc, unc, 0))
-            rows.append(bound.scores)
-            designs.append("nothing" if bound.candidate is None else bound.candidate.label)
-            drift.append(_drift_profile(exp, unc if bound.response is None else first_samples(bound.response, steps)))
-        out[CAUSAL_BOUND][str(d)], out["causal_bound_design"][str(d)] = rows, designs
-        profiles[CAUSAL_BOUND][str(d)] = drift
+            chosen = hindsight_lqr(b, column.motion, rule, lambda r: _score(exp, first_samples(r, steps), unc, states),
+                                   dt, config.delay_steps(d), config.actuator_lag_s, nothing=_score(exp, unc, unc, 0))
+            rows.append(chosen.scores)
+            designs.append("nothing" if chosen.candidate is None else chosen.candidate.label)
+            drift.append(_drift_profile(exp, unc if chosen.response is None else first_samples(chosen.response, steps)))
+        out[LQR_HINDSIGHT][str(d)], out[LQR_HINDSIGHT + "_design"][str(d)] = rows, designs
+        profiles[LQR_HINDSIGHT][str(d)] = drift
     return out
 
 
@@ -544,7 +543,7 @@ def validate(cfg: Config):
     require(str(agent.learner) != "dqn", "agent.learner", str(agent.learner),
             "a building takes one continuous force per device: use a continuous learner (agent=td3, sac, ...)")
     require(agent.residual_on in (None, "lqg"), "agent.residual_on", agent.residual_on,
-            "a building's residual corrects the LQG sample controller: lqg (causal_lqr is env=structural's)")
+            "a building's residual corrects the LQG sample controller: lqg (lqr_tuned is env=structural's)")
     require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
             "the filtered method's response filter is probed on env=structural only")
     require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
@@ -586,14 +585,17 @@ def _check_validation_draws(env_config: BuildingEnvConfig) -> None:
 
 
 def load_columns(folder, specs) -> list[Column]:
-    """The held-out records read from ``folder`` (``env.records_folder``), scaled to each intensity."""
-    folder = Path(folder)
-    require(folder.is_dir(), "env.records_folder", str(folder),
-            "the benchmark records folder is absent (set JAXRL_DELAY_RECORDS or env.records_folder)")
+    """The held-out records, scaled to each intensity: each read from ``folder``
+    (``env.records_folder``) when it is set, else looked up by file name
+    (:func:`jaxrl_delay.data.locate`: ``$JAXRL_DELAY_RECORDS``, the shipped records, ...)."""
+    from .. import data
+
     columns = []
     for spec, intensities in specs:
-        path = folder / spec.filename
-        require(path.is_file(), "env.records", spec.label, f"its file {path} is absent")
+        try:
+            path = data.locate(spec.filename, folder, spec.label)
+        except data.RecordNotFound as err:
+            raise ConfigError(f"env.records: {err}") from None
         try:
             motion = spec.read(path)
         except (OSError, ValueError) as err:
@@ -606,6 +608,7 @@ def build(cfg: Config) -> BuildingExperiment:
     """Validate ``cfg`` (env=building), read the held-out records and build every run; raises
     ConfigError naming the key."""
     building, env_config, learner, tracking, n_slots, specs = validate(cfg)
+    columns = load_columns(cfg.env.records_folder, specs)  # read before anything is built or compiled
     try:
         synthetic_episode_params(cfg.ground_motion, env_config)
     except ValueError as err:
@@ -629,7 +632,6 @@ def build(cfg: Config) -> BuildingExperiment:
         spec = method_spec(method, steps[d], cfg.target, learner.gamma, None, l_max)
         params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
     run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
-    columns = load_columns(cfg.env.records_folder, specs)
     exp = BuildingExperiment(cfg, building, env_config, env, motion, learner, tracking, runs, env_params, run_params,
                              l_max, n_slots, columns, sensors, base_laws=base_laws)
     try:

@@ -37,6 +37,7 @@ import math
 import os
 import types
 import typing
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, List, Optional, Union
@@ -44,6 +45,7 @@ from typing import Any, List, Optional, Union
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
+from .. import data
 from ..envs.structural import EnvConfig
 from ..learn.dqn import DQNConfig
 from ..learn.learners import NAMES as LEARNER_NAMES
@@ -209,7 +211,7 @@ class BuildingEnvConf:
     correction_scale: float = 1.0  # agent.residual_on=lqg: the correction's reach, a fraction of each cap
     records: List[str] = field(default_factory=lambda: list(BENCHMARK_RECORDS))
     intensities: Optional[List[List[float]]] = None  # one list per record; null: the benchmark's
-    records_folder: str = "${records:}"
+    records_folder: Optional[str] = None  # a folder that holds every env.records file; null: each looked up by name
 
 
 def _continuous_fields():
@@ -243,12 +245,13 @@ AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
     # at 0.5, 1 and 1.5 times theirs), so a margin must hold up on weaker and stronger shaking too.
     ("validation_intensities", List[float], (1.0,)),
     # Residual policy learning (null: off; continuous learners): the action is a correction added to a base
-    # controller's force. causal_lqr (env=structural): the causal bound's law (the LQR on the exact
-    # predictor's state, its weight tuned per delay on the training record, continuous force). lqg
+    # controller's force. lqr_tuned (env=structural): the tuned LQR's law (the LQR on the exact
+    # predictor's state, its force price tuned per delay on the training record, continuous force). lqg
     # (env=building): the LQG sample controller on the env's sensors, designed for each delay.
     ("residual_on", Optional[str], None),
 ) + _continuous_fields())
-RESIDUAL_BASES = ("causal_lqr", "lqg")
+RESIDUAL_BASES = ("lqr_tuned", "lqg")
+LEGACY_RESIDUAL_BASES = {"causal_lqr": "lqr_tuned"}  # old value -> its name now (accepted with a warning)
 TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
 
@@ -319,8 +322,9 @@ class EvalConf:
     chance_level: bool = True  # evaluate as many untrained networks as checkpoints, same best-of
     lqr: bool = True
     lqr_r_weight: Optional[float] = None
-    bounds: bool = True  # the clairvoyant and the tuned causal bound on the peak displacement, per record and delay
-    # (env=building: the causal bound, the full-state LQR tuned on each record x intensity for the smallest J1)
+    bounds: bool = True  # the clairvoyant bound and the tuned LQR (a baseline) on the peak displacement, per record
+    # and delay (env=building: lqr_hindsight, the full-state LQR chosen on each record x intensity in hindsight for
+    # the smallest J1: an optimistic per-record selection, not a controller)
 
 
 @dataclass
@@ -341,13 +345,13 @@ class Config:
     paper_reference: bool = True  # print the paper's reported numbers beside ours
 
 
-REPOSITORY = Path(__file__).resolve().parents[2]
-
-
 def records_dir() -> str:
-    """Where ``${records:}`` in a config points: ``$JAXRL_DELAY_RECORDS``, else the ``shared/data/records``
-    folder beside this repository; never relative to where the command runs."""
-    return os.environ.get("JAXRL_DELAY_RECORDS") or str(REPOSITORY.parent / "shared" / "data" / "records")
+    """Where ``${records:}`` in a config points, the folder of the records the package does not ship:
+    ``$JAXRL_DELAY_RECORDS``, else (in a source checkout) ``../shared/data/records`` beside the clone,
+    else the package's own records; never relative to where the command runs. A config names a
+    record by file name with ``${record:NAME}`` (:func:`jaxrl_delay.data.default_path`: looked up in
+    every folder of :func:`jaxrl_delay.data.search_folders`)."""
+    return str(data.user_folder())
 
 
 def run_name(env_id: str) -> str:
@@ -363,6 +367,7 @@ def register() -> None:
     cs.store(group="env", name="gymnax_schema", node=GymnaxEnvConf)
     cs.store(group="env", name="building_schema", node=BuildingEnvConf)
     OmegaConf.register_new_resolver("records", records_dir, replace=True)
+    OmegaConf.register_new_resolver("record", data.default_path, replace=True)
     OmegaConf.register_new_resolver("run_name", run_name, replace=True)
 
 
@@ -411,7 +416,18 @@ def validate_gymnax_grid(grid: GridConf, episode_limit: int):
                f"a delay must be shorter than the episode limit ({episode_limit} steps)")
 
 
+def upgrade_residual_base(agent):
+    """Rename an old ``agent.residual_on`` value (:data:`LEGACY_RESIDUAL_BASES`) in place, warning with the new one."""
+    old = agent.residual_on
+    if old in LEGACY_RESIDUAL_BASES:
+        new = LEGACY_RESIDUAL_BASES[old]
+        warnings.warn(f"agent.residual_on={old} is renamed agent.residual_on={new} (the tuned LQR is a baseline, "
+                      f"not a bound); {old} is accepted until the next release", FutureWarning, stacklevel=3)
+        agent.residual_on = new
+
+
 def validate_agent(agent):
+    upgrade_residual_base(agent)
     methods = list(agent.methods)
     require(len(methods) > 0, "agent.methods", methods, "needs at least one method")
     require(len(set(methods)) == len(methods), "agent.methods", methods, "has duplicates")
@@ -543,7 +559,7 @@ def validate(cfg: Config):
         raise ConfigError(
             f"agent.train_every: must divide env.episode_steps ({env_config.episode_steps}), got {agent.train_every}"
         )
-    require(cfg.agent.residual_on in (None, "causal_lqr"), "agent.residual_on", cfg.agent.residual_on,
-            "env=structural corrects causal_lqr (lqg is env=building's)")
+    require(cfg.agent.residual_on in (None, "lqr_tuned"), "agent.residual_on", cfg.agent.residual_on,
+            "env=structural corrects lqr_tuned (lqg is env=building's)")
     budget_slots(cfg, env_config.episode_steps)
     return env_config, agent, tracking

@@ -21,8 +21,8 @@ What is written where (``out_dir`` is the run directory the runner writes into):
 
 The writer libraries are imported only when their flag is on, so a default install (and the
 disabled tracker) imports neither. tensorboardX comes with the ``tracking`` extra
-(``pip install jaxrl_delay[tracking]``); wandb is heavier and installed on its own
-(``pip install wandb``). This module does not import jax.
+(``pip install "jaxrl_delay[tracking]"``); wandb is heavier and has its own extra
+(``pip install "jaxrl_delay[wandb]"``). This module does not import jax.
 """
 
 from __future__ import annotations
@@ -179,7 +179,7 @@ class Tracker:
             if err.name != "wandb":
                 raise
             raise TrackingDependencyError(
-                "tracking.wandb=true needs the wandb package, which is not installed: pip install wandb"
+                "tracking.wandb=true needs the wandb package, which is not installed: pip install \"jaxrl_delay[wandb]\""
             ) from None
         # wandb silently falls back to a temporary directory when `dir` does not exist.
         self.out_dir.mkdir(parents=True, exist_ok=True)

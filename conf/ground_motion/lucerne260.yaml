@@ -1,2 +1,0 @@
-# The paper's record (PEER NGA RSN879, Landers 1992, Lucerne 260). Point this at your own copy.
-source: ${records:}/RSN879_LANDERS_LCN260.AT2

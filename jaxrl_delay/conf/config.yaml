@@ -1,0 +1,86 @@
+# jaxrl_delay: the main job. Every key is checked against jaxrl_delay/run/config.py (the schema).
+defaults:
+  - schema
+  - env: structural
+  - structure: paper_matched
+  - ground_motion: default
+  - agent: paper
+  - grid: paper
+  - _self_
+  - optional experiment: null
+
+name: ${run_name:${env.id}}  # paper_matched for env=structural, else the env's id
+
+hydra:
+  help:
+    app_name: jaxrl_delay
+    template: |-
+      jaxrl_delay: reinforcement learning under action-effect delays, as one JAX program.
+
+      Trains every (target method x delay x seed) of a grid in one vmapped program, evaluates the
+      greedy policies, and writes results.csv (one long-form row per run x evaluation set x policy x
+      metric), results.md, figures and the resolved config into the run folder.
+
+      python -m jaxrl_delay [group=option] [key=value ...]      one run (outputs/<name>/<overrides>/)
+      python -m jaxrl_delay -m [key=a,b ...]                    a sweep (multirun/<name>/...)
+      python -m jaxrl_delay experiment=smoke                     the whole pipeline in about a minute
+
+      Config groups (group=option):
+        env            the environment: structural (a structure under an earthquake, delays in s; the
+                       default; env.action=continuous for TD3 and SAC), building (a benchmark building
+                       with several devices and chosen sensors, TD3 and SAC, scored on the benchmark's
+                       J criteria; delays in s) or gymnax (any gymnax env with a
+                       discrete or Box action space: env.id=CartPole-v1, Acrobot-v1, Pendulum-v1,
+                       MountainCarContinuous-v0, ...; delays in env steps; env.noop_action acts while the
+                       line fills)
+        agent          the learner and its target methods. DQN: paper (one-step and filtered side by
+                       side), dqn, nstep, delay_shifted, filtered, delay_aware (observes the commands in
+                       flight), delay_predicted (the Smith predictor's state), safe (abstains where it
+                       cannot help), delay_curve. Continuous actions: td3, sac, sac_augmented
+                       (observes the actions in flight), bpql (its critic on the delay-free state),
+                       td3_predicted, sac_predicted (the Smith predictor's state), td3_safe,
+                       sac_safe (abstain where they cannot help), sac_residual (a correction to
+                       the tuned LQR)
+        structure      env=structural: paper, paper_matched, three_story, custom_sdof
+        ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
+                       (env=building trains on synthetic)
+        grid           the vmapped axes: grid.seeds, grid.delays
+        experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
+                       delay_curve_held_out, continuous_curve, continuous_curve_held_out (TD3 and
+                       SAC on a continuous force), benchmark_3story, benchmark_8story,
+                       benchmark_20story (env=building), classic_control; with -m, a whole study:
+                       classic_control_cartpole, classic_control_acrobot, pendulum_delay (one job
+                       per learner)
+      Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
+      held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
+      scaling), tracking (TensorBoard, W&B).
+
+      Ready sweeps and studies (jaxrl_delay/sweeps, on the search path from any folder):
+        python -m jaxrl_delay -m --config-name study      (or delay_curve, safe_learner, continuous_curve)
+
+      Records: the Kobe and Northridge files (Apache-2.0) ship with the package. The others are
+      looked up by file name in $$JAXRL_DELAY_RECORDS (set it to the folder that holds them); download
+      them from PEER NGA-West2 (https://ngawest2.berkeley.edu, free registration) under these names:
+        RSN879_LANDERS_LCN260.AT2     Landers 1992, Lucerne, RSN879, LCN260 (ground_motion=lucerne260)
+        RSN879_LANDERS_LCN345.AT2     Landers 1992, Lucerne, RSN879, LCN345
+        RSN6_IMPVALL.I_I-ELC180.AT2   El Centro 1940, RSN6, ELC180 (env=building's El Centro)
+        elCentro.AT2                  El Centro 1940 N-S (github.com/NHERI-SimCenter/EE-UQ,
+                                      example1/peerEvent/elCentro.AT2)
+      A run that needs a missing record stops before it compiles and says which one.
+
+      == Options of each group ==
+      $APP_CONFIG_GROUPS
+      == The config (override any key: key=value) ==
+      $CONFIG
+      Hydra's own options: python -m jaxrl_delay --hydra-help
+  run:
+    # Deterministic per command: rerunning the same command finds its checkpoint and resumes.
+    dir: outputs/${name}/${hydra.job.override_dirname}
+  sweep:
+    dir: multirun/${name}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, figures, hydra.launcher, hydra/launcher, hydra.sweeper.params]

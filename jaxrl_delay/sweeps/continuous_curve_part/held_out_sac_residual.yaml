@@ -1,0 +1,10 @@
+# @package _global_
+# Continuous-curve job `held_out_sac_residual`: the residual predicted-state SAC held out
+# (agent=sac_residual: its action corrects the tuned LQR), at 11 delays.
+defaults:
+  - _self_
+  - override /experiment: continuous_curve_held_out
+  - override /agent: sac_residual
+name: held_out_sac_residual  # the job's folder (hydra.sweep.subdir) and its results' name
+eval:
+  bounds: false  # the tuned LQR and clairvoyant rows are the plain SAC job's (the same structure, records and delays)

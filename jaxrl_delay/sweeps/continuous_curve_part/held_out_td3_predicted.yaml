@@ -1,0 +1,9 @@
+# @package _global_
+# Continuous-curve job `held_out_td3_predicted`: agent=td3_predicted, held out: trained on synthetic motions, scored on three real records, at 11 delays.
+defaults:
+  - _self_
+  - override /experiment: continuous_curve_held_out
+  - override /agent: td3_predicted
+name: held_out_td3_predicted  # the job's folder (hydra.sweep.subdir) and its results' name
+eval:
+  bounds: false  # the tuned LQR and clairvoyant rows are the plain SAC job's (the same structure, records and delays)

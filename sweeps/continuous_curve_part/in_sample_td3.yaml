@@ -1,9 +1,0 @@
-# @package _global_
-# Continuous-curve job `in_sample_td3`: agent=td3, in-sample: trained and scored on Lucerne 260, at 11 delays.
-defaults:
-  - _self_
-  - override /experiment: continuous_curve
-  - override /agent: td3
-name: in_sample_td3  # the job's folder (hydra.sweep.subdir) and its results' name
-eval:
-  bounds: false  # the bounds are the plain SAC job's (the same structure, records and delays)
