@@ -13,6 +13,7 @@ host devices) before jax is first imported::
 from __future__ import annotations
 
 import importlib
+import warnings
 
 __version__ = "0.1.0"
 
@@ -33,16 +34,23 @@ _EXPORTS = {
     "learn.contract": ["Learner"],
     "learn.trainer": ["TrainSpec", "RunParams", "make_train", "make_batched"],
     "baselines.lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
-    "baselines.bounds": ["clairvoyant_bound", "causal_bound", "score_lqr"],
+    "baselines.bounds": ["clairvoyant_bound", "tuned_lqr", "score_lqr"],
     "envs.contract": ["Environment", "HasStepMetrics", "HasCommandWindow", "action_dim_of"],
     "envs.gymnax_delay": ["DelayedAction", "DelayedObservation"],  # these two modules need the gymnax extra
     "envs.gymnax_envs": ["make", "StructuralControl", "GymnaxTask"],
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)
+# Old names kept for one release: each use warns and names the new one.
+_RENAMED = {"causal_bound": "tuned_lqr"}  # the tuned LQR is a baseline, not a bound
 
 
 def __getattr__(name):
+    if name in _RENAMED:
+        new = _RENAMED[name]
+        warnings.warn(f"jaxrl_delay.{name} is renamed jaxrl_delay.{new} (the tuned LQR is a baseline, "
+                      f"not a bound); {name} goes in the next release", DeprecationWarning, stacklevel=2)
+        return __getattr__(new)
     if name in _WHERE:
         value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
         globals()[name] = value

@@ -1,5 +1,6 @@
 """A benchmark-building study's report: every learner job beside LQG, the full-state LQR and (with
-``eval.bounds``) the causal bound, on the benchmark's own numbers.
+``eval.bounds``) the LQR in hindsight (the full-state LQR chosen per record in hindsight: an
+optimistic per-record selection, not a controller), on the benchmark's own numbers.
 
 ``sweeps/benchmark_20story.yaml`` runs one job per learner (``multirun/benchmark_20story/<agent>/``):
 TD3 on the sensors (``td3``), TD3 correcting the LQG (``td3_lqg_residual``) and the abstaining TD3
@@ -22,20 +23,20 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
+from ..run.results_table import load_results
 from .delay_curve import ReportCallback
 
 STUDY = "building_study"
 CRITERIA = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14")
 HEADLINE = ("J1", "J2")  # the goals' criteria: peak drift ratio, peak absolute acceleration
 BASELINES = {"lqg": "LQG (the sample controller, on the sensors)", "lqr_full_state": "full-state LQR",
-             "causal_bound": "causal bound (full-state LQR tuned in hindsight per column)"}  # eval.bounds
+             "lqr_hindsight": "LQR in hindsight (full-state LQR chosen per column; a selection, not a controller)"}
 GOAL_DELAYS = {"matches_lqg": 0.0, "no_harm": 0.02}  # s
 
 
@@ -43,7 +44,7 @@ def load(folder: Path) -> dict[str, dict]:
     """``{job: results}`` of every finished building job in ``folder`` (a sub-folder with results.json)."""
     out = {}
     for path in sorted(Path(folder).glob("*/results.json")):
-        results = json.loads(path.read_text())
+        results = load_results(path)
         if results.get("kind") == "building":
             out[path.parent.name] = results
     return out

@@ -26,14 +26,13 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
-from ..run.results_table import RESULTS_CSV, read
+from ..run.results_table import RESULTS_CSV, load_results, read
 from .report import holm_by
 
 NAMES = {"one_step": "one-step", "n_step": "n-step", "delay_shifted": "delay-shifted", "filtered": "filtered",
@@ -74,7 +73,7 @@ def load(folder: Path) -> dict[str, dict]:
                                 "(python -m jaxrl_delay -m experiment=classic_control_cartpole)")
     found: dict[str, dict] = {}
     for path in paths:
-        results = json.loads((path.parent / "results.json").read_text())
+        results = load_results(path.parent)
         if results.get("kind") != "gymnax":
             continue
         frame = read(path)

@@ -1,20 +1,20 @@
 """The continuous delay curve: SAC and TD3 on the structure with a continuous force, at every delay.
 
-Its jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name continuous_curve``
+Its jobs are one multirun, ``python -m jaxrl_delay -m --config-name continuous_curve``
 (see ``sweeps/README.md``): the job ``+continuous_curve_part=<job>`` (its config:
 ``sweeps/continuous_curve_part/<job>.yaml``) writes ``multirun/continuous_curve/<job>/``:
 
 * ``<protocol>_sac``, ``<protocol>_td3``: the plain learners (``experiment=continuous_curve`` in-sample,
   ``experiment=continuous_curve_held_out`` held out), at the delay curve's eleven delays; the plain
-  SAC jobs also write both causal bounds (11 force levels and a continuous, clipped force) and the
-  clairvoyant bound;
+  SAC jobs also write the tuned LQR (11 force levels and a continuous, clipped force: a strong causal
+  baseline) and the clairvoyant bound;
 * ``<protocol>_sac_predicted``, ``<protocol>_td3_predicted``: the same learners observing the Smith
   predictor's state;
 * ``held_out_abstaining`` and ``held_out_abstaining_sac``: the abstaining predicted-state TD3 and SAC
   (``agent=td3_safe``, ``agent=sac_safe``), scored by their ``calibrated`` column;
 * ``held_out_sac_residual`` and ``held_out_abstaining_sac_residual``: the residual predicted-state SAC
-  (``agent=sac_residual``, ``agent=sac_residual_safe``), whose action corrects the causal bound's
-  continuous LQR, greedy and abstaining (where it abstains, the LQR acts alone). It starts from the
+  (``agent=sac_residual``, ``agent=sac_residual_safe``), whose action corrects the tuned LQR's
+  continuous law, greedy and abstaining (where it abstains, the LQR acts alone). It starts from the
   controller it is compared with, so the goals name the best learner from scratch beside it.
 
 ``python -m jaxrl_delay.analysis.continuous_curve [FOLDER ...] [--dqn DIR]`` (default:
@@ -24,8 +24,8 @@ beside the DQN delay curve's jobs in ``--dqn`` (by default the ``delay_curve`` f
 ``FOLDER``; the DQN rows are left out where it does not exist).
 
 The goals (held out, final policies, mean over the held-out records of each seed, then over seeds):
-the best continuous learner within 2 pp of the continuous causal bound at 0 s and at or above the
-11-level causal bound (the tuned LQR) at 0-0.1 s; its abstaining version doing no harm at any delay
+the best continuous learner within 2 pp of the continuous tuned LQR at 0 s and at or above the
+11-level tuned LQR at 0-0.1 s; its abstaining version doing no harm at any delay
 (a mean of at least -2 % and the lower end of the 95 % interval at least -5 %).
 """
 
@@ -45,18 +45,19 @@ from .delay_curve import ReportCallback, parse_folders, regenerate_command, show
 STUDY = "continuous_curve"
 # The jobs' folders; job X is run by sweeps/continuous_curve_part/X.yaml (+continuous_curve_part=X).
 ABSTAINING = ("held_out_abstaining", "held_out_abstaining_sac", "held_out_abstaining_sac_residual")  # TD3, SAC, residual SAC
-RESIDUAL = ("held_out_sac_residual", "held_out_abstaining_sac_residual")  # the action corrects the causal LQR
+RESIDUAL = ("held_out_sac_residual", "held_out_abstaining_sac_residual")  # the action corrects the tuned LQR
 LEARNERS = ("sac", "sac_predicted", "td3", "td3_predicted")
 JOBS = (*(f"held_out_{learner}" for learner in LEARNERS), *ABSTAINING[:2], *RESIDUAL,
         *(f"in_sample_{learner}" for learner in LEARNERS))
-BOUNDS = {"causal": "causal bound, 11 levels (tuned LQR, exact predictor)",
-          "causal_continuous": "causal bound, continuous force (tuned LQR, exact predictor, clipped)",
-          "clairvoyant": "clairvoyant bound (record known in advance)"}
+# The model-based references: the tuned LQR (a strong causal baseline) and the clairvoyant bound.
+REFERENCES = {"lqr_tuned": "tuned LQR, 11 levels (exact predictor, force price tuned on the training record)",
+              "lqr_tuned_continuous": "tuned LQR, continuous force (exact predictor, clipped)",
+              "clairvoyant": "clairvoyant bound (record known in advance)"}
 # The DQN delay curve's jobs shown beside the continuous learners: (job, method, label).
 DQN_JOBS = (("{protocol}", "one_step", "one-step DQN (11 levels)"),
             ("{protocol}_predicted", "one_step", "predicted-state DQN (11 levels)"))
-SHORT_DELAYS = (0.0, 0.01, 0.02, 0.05, 0.1)  # where the best learner should reach the 11-level causal bound
-NEAR_CONTINUOUS_BOUND = 2.0  # pp below the continuous causal bound at 0 s
+SHORT_DELAYS = (0.0, 0.01, 0.02, 0.05, 0.1)  # where the best learner should reach the 11-level tuned LQR
+NEAR_CONTINUOUS_LQR = 2.0  # pp below the continuous tuned LQR at 0 s
 NO_HARM_MEAN, NO_HARM_LOW = -2.0, -5.0
 
 
@@ -70,7 +71,7 @@ def label_of(results: dict, job: str) -> str:
     if results.get("observe") == "predicted":
         name = f"predicted-state {name}"
     if job in RESIDUAL or results.get("residual_on"):
-        name = f"residual {name} (on the causal LQR)"
+        name = f"residual {name} (on the tuned LQR)"
     return f"abstaining {name}" if job in ABSTAINING else name
 
 
@@ -91,16 +92,16 @@ def seed_improvements(results: dict, protocol: str, delay: float, column: str = 
     return report.seed_reductions(results, next(iter(results["evaluations"])), method, delay, column=column)
 
 
-def bound_values(results: dict, protocol: str) -> dict[str, dict[float, float]]:
-    """``{bound: {delay: improvement %}}`` for the bounds the run wrote (held out: the mean over
-    the held-out records)."""
+def reference_values(results: dict, protocol: str) -> dict[str, dict[float, float]]:
+    """``{reference: {delay: improvement %}}`` for the references of :data:`REFERENCES` the run wrote
+    (held out: the mean over the held-out records)."""
     evaluations = results["evaluations"]
     records = ([r for r, b in evaluations.items() if b["protocol"] == "held_out"] if protocol == "held_out"
                else [next(iter(evaluations))])
     out: dict[str, dict[float, float]] = {}
     for delay in _delays(results):
-        for name in BOUNDS:
-            values = [report.bound_improvement(evaluations[r], delay, name) for r in records]
+        for name in REFERENCES:
+            values = [report.reference_improvement(evaluations[r], delay, name) for r in records]
             if values and None not in values:
                 out.setdefault(name, {})[delay] = float(np.mean(values))
     return out
@@ -130,10 +131,10 @@ def curves(jobs: dict[str, dict], dqn: dict[str, dict]) -> dict[str, list[dict]]
     return out
 
 
-def bounds_by_protocol(jobs: dict[str, dict]) -> dict[str, dict[str, dict[float, float]]]:
+def references_by_protocol(jobs: dict[str, dict]) -> dict[str, dict[str, dict[float, float]]]:
     out: dict[str, dict[str, dict[float, float]]] = {}
     for job, results in jobs.items():
-        values = bound_values(results, protocol_of(job))
+        values = reference_values(results, protocol_of(job))
         if values:
             out.setdefault(protocol_of(job), values)
     return out
@@ -154,16 +155,16 @@ def best_learner(held_out: list[dict], from_scratch: bool = False) -> dict | Non
     return max(candidates, key=lambda c: np.nanmean([_mean(c["points"], d) for d in SHORT_DELAYS]))
 
 
-def short_delay_cells(curve: dict, causal: dict[float, float]) -> str:
-    """``0 s: 96.5 vs 93.3 (yes); ...``: a learner's held-out mean against the 11-level causal bound at
+def short_delay_cells(curve: dict, tuned: dict[float, float]) -> str:
+    """``0 s: 96.5 vs 93.3 (yes); ...``: a learner's held-out mean against the 11-level tuned LQR at
     each short delay, with its 95 % interval where it does not reach it."""
     cells = []
     for d in SHORT_DELAYS:
-        if d not in causal or not curve["points"].get(d):
+        if d not in tuned or not curve["points"].get(d):
             continue
         iv = _interval(list(curve["points"][d].values()))
-        verdict = "yes" if iv.mean >= causal[d] else f"**no**, [{iv.low:.1f}, {iv.high:.1f}]"
-        cells.append(f"{d:g} s: {iv.mean:.1f} vs {causal[d]:.1f} ({verdict})")
+        verdict = "yes" if iv.mean >= tuned[d] else f"**no**, [{iv.low:.1f}, {iv.high:.1f}]"
+        cells.append(f"{d:g} s: {iv.mean:.1f} vs {tuned[d]:.1f} ({verdict})")
     return "; ".join(cells)
 
 
@@ -172,22 +173,22 @@ def goal_lines(curves_: dict, bounds: dict) -> list[str]:
     held = curves_.get("held_out", [])
     b = bounds.get("held_out", {})
     best = best_learner(held)
-    if best is None or "causal" not in b or "causal_continuous" not in b:
-        return ["The held-out jobs or their bounds are not finished yet.", ""]
+    if best is None or "lqr_tuned" not in b or "lqr_tuned_continuous" not in b:
+        return ["The held-out jobs or their tuned-LQR rows are not finished yet.", ""]
     lines = [f"The best continuous learner held out (the highest mean over 0–0.1 s) is **{best['label']}**"
-             + (" (its zero action is the continuous causal bound's LQR)." if best.get("residual") else "."), ""]
+             + (" (its zero action is the continuous tuned LQR)." if best.get("residual") else "."), ""]
     zero = _interval(list(best["points"][0.0].values()))
-    gap = zero.mean - b["causal_continuous"][0.0]
-    ok = gap >= -NEAR_CONTINUOUS_BOUND
-    lines.append(f"- **Within {NEAR_CONTINUOUS_BOUND:g} pp of the continuous causal bound at 0 s:** "
+    gap = zero.mean - b["lqr_tuned_continuous"][0.0]
+    ok = gap >= -NEAR_CONTINUOUS_LQR
+    lines.append(f"- **Within {NEAR_CONTINUOUS_LQR:g} pp of the continuous tuned LQR at 0 s:** "
                  f"{'yes' if ok else '**no**'}: {zero.mean:.1f} % [{zero.low:.1f}, {zero.high:.1f}] against "
-                 f"{b['causal_continuous'][0.0]:.1f} % ({gap:+.1f} pp).")
-    lines.append("- **At or above the 11-level tuned LQR (the causal bound) at 0–0.1 s:** "
-                 + short_delay_cells(best, b["causal"]) + ".")
+                 f"{b['lqr_tuned_continuous'][0.0]:.1f} % ({gap:+.1f} pp).")
+    lines.append("- **At or above the 11-level tuned LQR at 0–0.1 s:** "
+                 + short_delay_cells(best, b["lqr_tuned"]) + ".")
     scratch = best_learner(held, from_scratch=True)
     if scratch is not best:
         lines.append(f"- **The best learner from scratch** (it learns the whole force) is {scratch['label']}: "
-                     + short_delay_cells(scratch, b["causal"]) + ".")
+                     + short_delay_cells(scratch, b["lqr_tuned"]) + ".")
     # The goal is the best learner's abstaining version; every abstaining job gets its verdict.
     mine = f"abstaining {best['label']}"
     abstaining = sorted((c for c in held if c["abstaining"]), key=lambda c: c["label"] != mine)
@@ -208,9 +209,9 @@ def goal_lines(curves_: dict, bounds: dict) -> list[str]:
 
 
 def curve_table(curves_: list[dict], bounds: dict) -> list[str]:
-    """Mean improvement per learner (rows) and delay (columns), the bounds first."""
+    """Mean improvement per learner (rows) and delay (columns), the tuned LQR and the clairvoyant bound first."""
     delays = sorted({d for c in curves_ for d in c["points"]})
-    rows = [[BOUNDS[name], *(f"{values[d]:.1f}" if d in values else "" for d in delays)]
+    rows = [[REFERENCES[name], *(f"{values[d]:.1f}" if d in values else "" for d in delays)]
             for name, values in bounds.items()]
     for c in curves_:
         rows.append([c["label"] + (" (calibrated)" if c["abstaining"] else ""),
@@ -265,7 +266,7 @@ def csv_text(curves_: dict, bounds: dict) -> str:
     for protocol, values in bounds.items():
         for name, by_delay in values.items():
             for d, v in by_delay.items():
-                w.writerow([protocol, name, "bound", d, f"{v:.4g}", "", "", 1])
+                w.writerow([protocol, name, "reference", d, f"{v:.4g}", "", "", 1])
     for protocol, cs in curves_.items():
         for c in cs:
             for d, by_seed in c["points"].items():
@@ -282,8 +283,8 @@ def figure(path: Path, curves_: dict, bounds: dict) -> None:
     panels = [(p, t) for p, t in (("in_sample", "in-sample (Lucerne 260)"), ("held_out", "held-out records"))
               if p in curves_]
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.6), squeeze=False)
-    styles = {"clairvoyant": dict(color="k", lw=2), "causal": dict(color="k", lw=2, ls="-."),
-              "causal_continuous": dict(color="k", lw=1.2, ls=":")}
+    styles = {"clairvoyant": dict(color="k", lw=2), "lqr_tuned": dict(color="k", lw=2, ls="-."),
+              "lqr_tuned_continuous": dict(color="k", lw=1.2, ls=":")}
     for ax, (protocol, title) in zip(axes[0], panels):
         for i, c in enumerate(curves_[protocol]):
             delays = sorted(d for d in c["points"] if c["points"][d])
@@ -297,7 +298,7 @@ def figure(path: Path, curves_: dict, bounds: dict) -> None:
                 ax.fill_between(delays, lo, hi, color=style["color"], alpha=0.15)
         for name, values in bounds.get(protocol, {}).items():
             ds = sorted(values)
-            ax.plot(ds, [values[d] for d in ds], label=BOUNDS[name].split(" (")[0], **styles[name])
+            ax.plot(ds, [values[d] for d in ds], label=REFERENCES[name].split(" (")[0], **styles[name])
         delay_curve.delay_axes(ax, "peak displacement improvement [%]")
         ax.set_title(title)
         ax.legend(fontsize=6, loc="lower left")  # each panel its own: the abstaining jobs are held out only
@@ -322,7 +323,7 @@ def write_report(folder: Path, dqn_dir: Path | None = None, command: str | None 
     dqn_dir = dqn_folder(folder) if dqn_dir is None else dqn_dir
     dqn = delay_curve.load(dqn_dir) if dqn_dir.is_dir() else {}
     curves_ = curves(jobs, dqn)
-    bounds = bounds_by_protocol(jobs)
+    bounds = references_by_protocol(jobs)
     write_text_atomic(folder / f"{STUDY}.csv", csv_text(curves_, bounds))
     if curves_:
         figure(folder / f"{STUDY}.png", curves_, bounds)
@@ -331,9 +332,9 @@ def write_report(folder: Path, dqn_dir: Path | None = None, command: str | None 
     md = ["# The continuous delay curve", "",
           "Peak-displacement improvement, 100 (1 − controlled / uncontrolled) %, of TD3's and SAC's final policies "
           "(a continuous force in [−10, 10] kN on `paper_matched`) at the delay curve's eleven delays, beside the "
-          "one-step and predicted-state DQN (11 force levels) and the bounds: the clairvoyant bound and the causal "
-          "bound (the LQR with the exact predictor, its weight tuned per delay on the training record), with 11 "
-          "levels and with a continuous, clipped force. Held-out numbers are the mean over the held-out records of "
+          "one-step and predicted-state DQN (11 force levels), the clairvoyant bound (which no causal controller "
+          "can beat) and the tuned LQR, a strong causal baseline (the LQR with the exact predictor, its force price "
+          "tuned per delay on the training record), with 11 levels and with a continuous, clipped force. Held-out numbers are the mean over the held-out records of "
           "each seed, then over seeds. The abstaining learners are scored by their validated margins (`calibrated`).", "",
           f"Settings: {settings.get('n_seeds', '?')} seeds, {settings.get('episodes', '?')} episodes of 6000 steps per "
           "run for the continuous learners (2 × 64 networks, batch 64, an update every 4 steps); the DQN jobs are "

@@ -1,6 +1,6 @@
-"""The delay curve: how much each learner controls at each delay from 0 to 10 s, between the bounds.
+"""The delay curve: how much each learner controls at each delay from 0 to 10 s, beside the tuned LQR and the clairvoyant bound.
 
-Its four jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve``
+Its four jobs are one multirun, ``python -m jaxrl_delay -m --config-name delay_curve``
 (see ``sweeps/README.md``): the job ``+delay_curve_part=<job>`` (its config:
 ``sweeps/delay_curve_part/<job>.yaml``) writes ``multirun/delay_curve/<job>/``:
 
@@ -36,6 +36,7 @@ from ..files import write_text_atomic
 from . import report
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository (analysis/ -> jaxrl_delay/ -> root)
+SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"  # the packaged sweeps and studies (jaxrl_delay/sweeps)
 # The jobs' folders; job X is run by sweeps/delay_curve_part/X.yaml (+delay_curve_part=X).
 JOBS = ("in_sample", "in_sample_predicted", "held_out", "held_out_predicted")
 LABELS = {"one_step": "one-step DQN", "delay_shifted": "delay-shifted n-step DQN", "filtered": "filtered DQN",
@@ -61,7 +62,7 @@ def regenerate_command(module: str, jobs: dict[str, Path], report_args: str) -> 
     """The shell line that runs every job of the studies in ``jobs`` (``{study: the folder its
     multirun writes}``, one multirun each, ``sweeps/<study>.yaml``; finished jobs are read, not rerun)
     and then renders ``module``'s report."""
-    runs = [f"python -m jaxrl_delay -m --config-dir sweeps --config-name {study} hydra.sweep.dir={shown(folder)}"
+    runs = [f"python -m jaxrl_delay -m --config-name {study} hydra.sweep.dir={shown(folder)}"
             for study, folder in jobs.items()]
     return "; ".join([*runs, f"python -m jaxrl_delay.analysis.{module} {report_args}"])
 
@@ -130,21 +131,21 @@ def learner_points(results: dict, predicted: bool) -> list[dict]:
     return points
 
 
-def bound_points(results: dict) -> list[dict]:
-    """The clairvoyant and causal bounds per delay: on the training record, and the mean over the
+def reference_points(results: dict) -> list[dict]:
+    """The clairvoyant bound and the tuned LQR per delay: on the training record, and the mean over the
     held-out records."""
     evaluations = results["evaluations"]
     training = next(iter(evaluations))
     held_out = [r for r, b in evaluations.items() if b["protocol"] == "held_out"]
     points = []
     for delay in dict.fromkeys(r["delay_s"] for r in results["runs"]):
-        pair = report.bound_improvements(evaluations[training], delay)
+        pair = report.lqr_and_clairvoyant(evaluations[training], delay)
         if pair is None:
             continue
-        point = {"delay_s": delay, "causal": pair[0], "clairvoyant": pair[1]}
+        point = {"delay_s": delay, "lqr_tuned": pair[0], "clairvoyant": pair[1]}
         if held_out:
-            pairs = np.array([report.bound_improvements(evaluations[r], delay) for r in held_out])
-            point.update(held_out_causal=float(pairs[:, 0].mean()), held_out_clairvoyant=float(pairs[:, 1].mean()))
+            pairs = np.array([report.lqr_and_clairvoyant(evaluations[r], delay) for r in held_out])
+            point.update(held_out_lqr_tuned=float(pairs[:, 0].mean()), held_out_clairvoyant=float(pairs[:, 1].mean()))
         points.append(point)
     return points
 
@@ -174,13 +175,13 @@ def load(out: Path) -> dict:
 
 
 def curve_points(loaded: dict) -> tuple[dict, dict]:
-    """``({protocol: [learner points]}, {protocol: [bound points]})`` from the finished jobs."""
+    """``({protocol: [learner points]}, {protocol: [reference points]})`` from the finished jobs."""
     learners, bounds = {}, {}
     for name, results in loaded.items():
         protocol = "held_out" if name.startswith("held_out") else "in_sample"
         learners.setdefault(protocol, []).extend(learner_points(results, name.endswith("predicted")))
         if not name.endswith("predicted"):
-            bounds[protocol] = bound_points(results)
+            bounds[protocol] = reference_points(results)
     return learners, bounds
 
 
@@ -217,9 +218,9 @@ def write_csv_rows(learners: dict, bounds: dict) -> str:
                                 len(p[column])])
     for protocol, pts in bounds.items():
         for b in pts:
-            for column in ("causal", "clairvoyant", "held_out_causal", "held_out_clairvoyant"):
+            for column in ("lqr_tuned", "clairvoyant", "held_out_lqr_tuned", "held_out_clairvoyant"):
                 if column in b:
-                    w.writerow([protocol, "bound", b["delay_s"], column, f"{b[column]:.4g}", "", "", 1])
+                    w.writerow([protocol, "reference", b["delay_s"], column, f"{b[column]:.4g}", "", "", 1])
     return buf.getvalue()
 
 
@@ -262,7 +263,7 @@ def figure(path: Path, learners: dict, bounds: dict) -> None:
         if b:
             bx = [p["delay_s"] for p in b]
             ax.plot(bx, [p[prefix + "clairvoyant"] for p in b], color="k", lw=2, label="clairvoyant bound")
-            ax.plot(bx, [p[prefix + "causal"] for p in b], color="k", lw=2, ls="-.", label="causal bound (tuned LQR)")
+            ax.plot(bx, [p[prefix + "lqr_tuned"] for p in b], color="k", lw=2, ls="-.", label="tuned LQR (a baseline)")
         delay_axes(ax, "peak displacement improvement [%]")
         ax.set_title(title)
     axes[0][0].legend(fontsize=7, loc="lower left")
@@ -281,9 +282,10 @@ def write_curve(out: Path, command: str | None = None) -> Path:
     minutes = {name: r["timings"]["total_s"] / 60 for name, r in loaded.items()}
     md = ["# The delay curve", "",
           "Peak-displacement improvement, 100 (1 − controlled / uncontrolled) %, of each learner's final policy "
-          "at each delay, between the clairvoyant bound (the best force plan for the record known in advance) "
-          "and the causal bound (LQR with the exact predictor, its weight tuned per delay on the training "
-          "record). Held-out numbers are the mean over the held-out records of each seed, then over seeds.", "",
+          "at each delay, beside the clairvoyant bound (the best force plan for the record known in advance, "
+          "which no causal controller can beat) and the tuned LQR, a strong causal baseline (the LQR with the "
+          "exact predictor, its force price tuned per delay on the training record). Held-out numbers are the "
+          "mean over the held-out records of each seed, then over seeds.", "",
           *([f"Regenerate: `{command}` (finished jobs are read, not rerun).", ""] if command else []),
           "![delay curve](delay_curve.png)", "",
           "## Where each learner stops helping", "",

@@ -32,8 +32,8 @@ PAPER = {
 
 METHOD_NAMES = {
     "clairvoyant": "clairvoyant bound (record known in advance)",
-    "causal": "causal bound (tuned LQR, exact predictor)",
-    "causal_continuous": "causal bound, continuous force (tuned LQR, exact predictor, clipped)",
+    "lqr_tuned": "tuned LQR (exact predictor, force price tuned on the training record)",
+    "lqr_tuned_continuous": "tuned LQR, continuous force (exact predictor, clipped)",
     "one_step": "one-step DQN (paper: original)",
     "n_step": "n-step DQN",
     "delay_shifted": "delay-shifted n-step DQN",
@@ -58,11 +58,13 @@ QUANTITIES = (
 )
 
 
-MODEL_BASED = ("lqr", "lqr_no_predictor", "clairvoyant", "causal", "causal_continuous")
+REFERENCES = ("clairvoyant", "lqr_tuned", "lqr_tuned_continuous")  # eval.bounds: the clairvoyant bound, the tuned LQR
+MODEL_BASED = ("lqr", "lqr_no_predictor", *REFERENCES)
 
 
 def is_model_based(method: str) -> bool:
-    """LQR rows and the two bounds: the same in every job that shares the structure, records and delays."""
+    """The LQR rows, the tuned LQR and the clairvoyant bound: the same in every job that shares the
+    structure, records and delays."""
     return method in MODEL_BASED
 
 
@@ -71,7 +73,7 @@ POLICY_BLOCKS = {"final": "final", "best": "best", "chance": "chance", "abstaini
 
 def evaluations_from_table(frame, runs: list[dict]) -> dict:
     """A run's evaluation blocks, pivoted from its results table (``results.csv``): per record its
-    protocol, each policy's metrics in run order, the uncontrolled, LQR and bound rows (the shape
+    protocol, each policy's metrics in run order, the uncontrolled, LQR, tuned-LQR and clairvoyant rows (the shape
     :func:`results_rows` and the study reports read)."""
     position = {(r["method"], float(_run_delay(r)), int(r["seed"])): i for i, r in enumerate(runs)}
     out: dict = {}
@@ -91,12 +93,12 @@ def evaluations_from_table(frame, runs: list[dict]) -> dict:
             key, value = str(float(delay)), float(value)
             if method == "uncontrolled":
                 block.setdefault("uncontrolled", {})[metric] = value
-            elif method in ("clairvoyant", "causal", "causal_continuous"):
-                bound = block.setdefault("bounds", {}).setdefault(key, {})
+            elif method in REFERENCES:
+                reference = block.setdefault("bounds", {}).setdefault(key, {})
                 if metric == "uncontrolled_peak_displacement":
-                    bound[metric] = value
+                    reference[metric] = value
                 else:
-                    bound.setdefault(method, {})[metric] = value
+                    reference.setdefault(method, {})[metric] = value
             else:
                 block.setdefault(method, {}).setdefault(key, {})[metric] = value
     return out
@@ -105,13 +107,12 @@ def evaluations_from_table(frame, runs: list[dict]) -> dict:
 def load_run(folder: Path) -> dict:
     """A finished run folder's results: ``results.json``, with its evaluations taken from the run's
     results table (``results.csv``) where it has one (a folder that predates the table keeps
-    results.json's own)."""
-    import json
-
-    from ..run.results_table import RESULTS_CSV, is_table, read
+    results.json's own). Old row and key names read under the current ones
+    (:data:`jaxrl_delay.run.results_table.LEGACY_NAMES`)."""
+    from ..run.results_table import RESULTS_CSV, is_table, load_results, read
 
     folder = Path(folder)
-    results = json.loads((folder / "results.json").read_text())
+    results = load_results(folder)
     table = folder / RESULTS_CSV
     if table.exists() and is_table(table) and results.get("kind", "structural") == "structural":
         from_table = evaluations_from_table(read(folder / RESULTS_CSV), results["runs"])
@@ -153,7 +154,7 @@ def results_rows(results: dict) -> list[dict]:
                                          improvement=100 * (1 - c / u), improvement_low=100 * (1 - c / u),
                                          improvement_high=100 * (1 - c / u), n=1))
                 if key == "displacement" and str(delay) in block.get("bounds", {}):
-                    rows += bound_rows(record, block, delay, label, scale, unit)
+                    rows += reference_rows(record, block, delay, label, scale, unit)
                 for method in methods:
                     idx = [i for i, r in enumerate(runs) if r["method"] == method and r["delay_s"] == delay]
                     final = np.asarray(block["final"][metric])[idx]
@@ -171,7 +172,7 @@ def results_rows(results: dict) -> list[dict]:
                             if column == "best":
                                 row["best_selected_on"] = block["best_selected_on"]
                     if key == "displacement":
-                        row.update(between_bounds(block, delay, row))
+                        row.update(lqr_to_clairvoyant(block, delay, row))
                     # The paper's numbers are its DQN's: beside DQN rows only.
                     paper = PAPER.get((method, float(delay))) \
                         if block["protocol"] == "in_sample" and results.get("learner", "dqn") == "dqn" else None
@@ -182,13 +183,13 @@ def results_rows(results: dict) -> list[dict]:
     return rows
 
 
-def bound_rows(record: str, block: dict, delay, label: str, scale: float, unit: str) -> list[dict]:
-    """The clairvoyant and the causal bound's rows (peak displacement only: what both minimise)."""
+def reference_rows(record: str, block: dict, delay, label: str, scale: float, unit: str) -> list[dict]:
+    """The clairvoyant bound's and the tuned LQR's rows (peak displacement only: what both minimise)."""
     b = block["bounds"][str(delay)]
     u = b["uncontrolled_peak_displacement"]
     rows = []
-    for name in ("clairvoyant", "causal", "causal_continuous"):
-        if name not in b:  # a run folder written before the continuous causal bound
+    for name in REFERENCES:
+        if name not in b:  # a run folder written before the continuous tuned LQR
             continue
         c = b[name]["peak_displacement"]
         impr = 100 * (1 - c / u)
@@ -198,8 +199,8 @@ def bound_rows(record: str, block: dict, delay, label: str, scale: float, unit: 
     return rows
 
 
-def bound_improvement(block: dict, delay, name: str) -> float | None:
-    """The peak-displacement improvement [%] of bound ``name`` (``causal``, ``causal_continuous``,
+def reference_improvement(block: dict, delay, name: str) -> float | None:
+    """The peak-displacement improvement [%] of reference ``name`` (``lqr_tuned``, ``lqr_tuned_continuous``,
     ``clairvoyant``) at ``delay``, if the block has it."""
     b = block.get("bounds", {}).get(str(delay))
     if b is None or name not in b:
@@ -207,15 +208,18 @@ def bound_improvement(block: dict, delay, name: str) -> float | None:
     return 100 * (1 - b[name]["peak_displacement"] / b["uncontrolled_peak_displacement"])
 
 
-def bound_improvements(block: dict, delay) -> tuple[float, float] | None:
-    """(causal, clairvoyant) peak-displacement improvement [%] at ``delay``, if the block has them."""
-    causal = bound_improvement(block, delay, "causal")
-    return None if causal is None else (causal, bound_improvement(block, delay, "clairvoyant"))
+def lqr_and_clairvoyant(block: dict, delay) -> tuple[float, float] | None:
+    """(tuned LQR, clairvoyant bound) peak-displacement improvement [%] at ``delay``, if the block has them."""
+    tuned = reference_improvement(block, delay, "lqr_tuned")
+    return None if tuned is None else (tuned, reference_improvement(block, delay, "clairvoyant"))
 
 
-def between_cell(row: dict) -> str:
-    """A row's ``between bounds`` cell: ``final / best`` (whichever it has), two decimals."""
-    return " / ".join(f"{row[k]:.2f}" for k in ("between_final", "between_best") if k in row)
+LQR_TO_CLAIRVOYANT = "tuned LQR (0) to clairvoyant (1): final / best"  # the column of lqr_to_clairvoyant_cell
+
+
+def lqr_to_clairvoyant_cell(row: dict) -> str:
+    """A row's :data:`LQR_TO_CLAIRVOYANT` cell: ``final / best`` (whichever it has), two decimals."""
+    return " / ".join(f"{row[k]:.2f}" for k in ("lqr_to_clairvoyant_final", "lqr_to_clairvoyant_best") if k in row)
 
 
 def holm_by(rows: list[dict], family) -> list[bool]:
@@ -228,16 +232,17 @@ def holm_by(rows: list[dict], family) -> list[bool]:
     return reject
 
 
-def between_bounds(block: dict, delay, row: dict) -> dict:
-    """Where the final and best-of improvements sit between the bounds: 0 at the causal bound, 1 at
-    the clairvoyant bound (below 0: worse than a causal controller can do; above 1 cannot happen)."""
-    pair = bound_improvements(block, delay)
+def lqr_to_clairvoyant(block: dict, delay, row: dict) -> dict:
+    """Where the final and best-of improvements sit between the tuned LQR and the clairvoyant bound:
+    0 at the tuned LQR, 1 at the clairvoyant bound (above 0: above the tuned LQR, which a learner
+    can be; above 1 cannot happen)."""
+    pair = lqr_and_clairvoyant(block, delay)
     if pair is None or pair[1] - pair[0] <= 1e-9:
         return {}
-    causal, clairvoyant = pair
-    out = {"between_final": (row["improvement"] - causal) / (clairvoyant - causal)}
+    tuned, clairvoyant = pair
+    out = {"lqr_to_clairvoyant_final": (row["improvement"] - tuned) / (clairvoyant - tuned)}
     if "best" in row:
-        out["between_best"] = (row["best"] - causal) / (clairvoyant - causal)
+        out["lqr_to_clairvoyant_best"] = (row["best"] - tuned) / (clairvoyant - tuned)
     return out
 
 
@@ -368,7 +373,7 @@ def markdown_table(rows: list[dict], labels: dict = METHOD_NAMES) -> str:
         buf.write(f"\n### {record} — {label}\n\n")
         buf.write("| delay [s] | method | quantity | uncontrolled | controlled (final) | improvement % (final) "
                   + ("| final, abstaining (validated margin) % " if abstaining else "")
-                  + "| best of training % | chance level % | between bounds: final / best | "
+                  + f"| best of training % | chance level % | {LQR_TO_CLAIRVOYANT} | "
                   "paper: unc. / ctrl. / impr. % |\n")
         buf.write("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if abstaining else "") + "\n")
         for r in sel:
@@ -377,7 +382,7 @@ def markdown_table(rows: list[dict], labels: dict = METHOD_NAMES) -> str:
                 paper = f"{r['paper_uncontrolled']:g} / {r['paper_controlled']:g} / {r['paper_improvement']:g}"
             best = _fmt(r.get("best"), r.get("best_low"), r.get("best_high"), 1) if "best" in r else ""
             chance = _fmt(r.get("chance"), r.get("chance_low"), r.get("chance_high"), 1) if "chance" in r else ""
-            between = between_cell(r)
+            between = lqr_to_clairvoyant_cell(r)
             buf.write(
                 f"| {r['delay_s']:g} | {labels.get(r['method'], r['method'])} | {r['quantity']} [{r['unit']}] "
                 f"| {r['uncontrolled']:.3g} | {_fmt(r['controlled'], r['controlled_low'], r['controlled_high'], 3)} "
@@ -517,13 +522,13 @@ def write_report(out_dir: Path, results: dict) -> dict:
              f"Acceleration is the {results['acceleration']} acceleration. "
              "'best of training' is the best greedy evaluation during training, selected on the peak displacement "
              f"of `{results['best_selected_on']}`; 'chance level' is the same selection over as many untrained "
-             "networks. LQR rows use the known model (with a predictor through the delay line). Two bounds frame "
-             "the peak displacement: the clairvoyant bound is the best force plan for the record known in advance "
-             "(zero before the delay, within the force cap: a linear programme); the causal bound is the LQR with "
-             "the exact predictor, its weight tuned per delay on the training record (never below doing nothing "
-             "there). 'between bounds' places each learner's improvement on that scale: 0 = the causal bound, "
-             "1 = the clairvoyant bound; below 0 is worse than a causal controller can do, and a positive in-sample "
-             "number under delay is memory of the record, not control.\n")
+             "networks. LQR rows use the known model (with a predictor through the delay line). On the peak "
+             "displacement, the clairvoyant bound is the best force plan for the record known in advance (zero "
+             "before the delay, within the force cap: a linear programme), which no causal controller can beat; "
+             "the tuned LQR is a strong causal baseline (the LQR with the exact predictor, its force price tuned "
+             "per delay on the training record, never below doing nothing there), not a bound. "
+             f"'{LQR_TO_CLAIRVOYANT}' places each learner's improvement between the two: 0 = the tuned LQR, "
+             "1 = the clairvoyant bound; above 0 is above the tuned LQR.\n")
     md.write(markdown_table(rows, method_labels(results.get("learner", "dqn"))))
     if paired:
         md.write("\n## Paired comparisons (final policy, peak displacement reduction, paired by seed)\n\n")
@@ -659,7 +664,8 @@ def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return,
 
 BUILDING_BASELINES = {"lqg": "LQG on the env's sensors, designed for the delay",
                       "lqr_full_state": "full-state LQR, designed for the delay",
-                      "causal_bound": "causal bound: full-state LQR tuned on each record in hindsight (in-sample)"}
+                      "lqr_hindsight": "LQR in hindsight: the full-state LQR chosen on each record in hindsight "
+                                       "(an optimistic per-record selection, not a controller)"}
 COUNT_CRITERIA = ("J15", "J16")
 
 
@@ -820,7 +826,7 @@ def figure_drift_profile(path: Path, results: dict) -> bool:
         ax.plot(uncontrolled, stories, color="0.35", ls="--", marker="o", ms=3, zorder=4, label="uncontrolled")
         for key, label, color, marker in (("lqg", "LQG", "tab:green", "s"),
                                           ("lqr_full_state", "full-state LQR", "tab:purple", "^"),
-                                          ("causal_bound", "causal bound (in hindsight)", "tab:olive", "x")):
+                                          ("lqr_hindsight", "LQR in hindsight (per-record selection)", "tab:olive", "x")):
             rows = baselines.get(key, {}).get(str(delay))
             if rows:
                 ax.plot(100 * np.asarray(rows[column]), stories, color=color, marker=marker, ms=3, label=label)

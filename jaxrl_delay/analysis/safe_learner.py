@@ -1,6 +1,6 @@
 """The safe learner (``agent=safe``) along the delay curve, against the issue's goals and levers.
 
-Its two jobs are one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name safe_learner``
+Its two jobs are one multirun, ``python -m jaxrl_delay -m --config-name safe_learner``
 (see ``sweeps/README.md``): the job ``+safe_learner_part=<job>`` (its config:
 ``sweeps/safe_learner_part/<job>.yaml``) writes ``multirun/safe_learner/<job>/``:
 
@@ -17,8 +17,9 @@ number is read from the runs. The config's Hydra callback (:class:`Report`) does
 multirun ends.
 
 The goals (final policies, held-out records, mean over seeds): no harm (mean at least -2 %, the
-lower end of the 95 % interval at least -5 %), within 5 points of the causal bound at every delay
-and at or above it at 0-0.1 s, and at least 90 % in-sample at 0 s.
+lower end of the 95 % interval at least -5 %), within 5 points of the tuned LQR (a strong causal
+baseline: the LQR with the exact predictor, its force price tuned on the training record) at every
+delay and at or above it at 0-0.1 s, and at least 90 % in-sample at 0 s.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from .delay_curve import ReportCallback, folders_parser, parse_folders, regenera
 JOBS = ("held_out", "in_sample_0s")  # the jobs' folders; job X is run by sweeps/safe_learner_part/X.yaml
 LABELS = {"one_step": "safe, one-step target", "delay_shifted": "safe, delay-shifted target",
           "filtered": "safe, filtered target", "n_step": "safe, n-step target"}
-NO_HARM_MEAN, NO_HARM_LOW, NEAR_BOUND, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
+NO_HARM_MEAN, NO_HARM_LOW, NEAR_LQR, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
 
 
 def held_out_by_seed(results: dict, method: str, delay: float, column: str) -> dict[int, float]:
@@ -64,24 +65,25 @@ def _methods(results: dict) -> list[str]:
     return list(dict.fromkeys(r["method"] for r in results["runs"]))
 
 
-def causal_held_out(results: dict) -> dict[float, float]:
-    """The causal bound per delay, the mean over the held-out records."""
-    return {p["delay_s"]: p["held_out_causal"] for p in delay_curve.bound_points(results) if "held_out_causal" in p}
+def tuned_lqr_held_out(results: dict) -> dict[float, float]:
+    """The tuned LQR per delay, the mean over the held-out records."""
+    return {p["delay_s"]: p["held_out_lqr_tuned"] for p in delay_curve.reference_points(results)
+            if "held_out_lqr_tuned" in p}
 
 
 def goal_rows(results: dict) -> list[dict]:
     """Per (method, delay): the abstaining policy's held-out improvement and each goal's verdict."""
-    causal = causal_held_out(results)
+    tuned = tuned_lqr_held_out(results)
     rows = []
     for method in _methods(results):
         for delay in _delays(results):
             iv = _interval(list(held_out_by_seed(results, method, delay, "calibrated").values()))
             raw = _interval(list(held_out_by_seed(results, method, delay, "final").values()))
-            bound = causal[delay]
-            rows.append(dict(method=method, delay_s=delay, calibrated=iv, final=raw, causal=bound,
+            lqr = tuned[delay]
+            rows.append(dict(method=method, delay_s=delay, calibrated=iv, final=raw, lqr_tuned=lqr,
                              no_harm=iv.mean >= NO_HARM_MEAN and iv.low >= NO_HARM_LOW,
-                             near_bound=iv.mean >= bound - NEAR_BOUND,
-                             at_bound=iv.mean >= bound if delay <= SHORT_DELAY else None))
+                             near_lqr=iv.mean >= lqr - NEAR_LQR,
+                             at_lqr=iv.mean >= lqr if delay <= SHORT_DELAY else None))
     return rows
 
 
@@ -99,13 +101,13 @@ def switched_off(results: dict, method: str, delay: float) -> float:
 
 def goal_table(results: dict) -> list[str]:
     cells = [[LABELS.get(r["method"], r["method"]), f"{r['delay_s']:g}", _ci(r["calibrated"]), _ci(r["final"]),
-              f"{r['causal']:.1f}", f"{r['calibrated'].mean - r['causal']:+.1f}",
+              f"{r['lqr_tuned']:.1f}", f"{r['calibrated'].mean - r['lqr_tuned']:+.1f}",
               f"{100 * switched_off(results, r['method'], r['delay_s']):.0f}",
-              _verdict(r["no_harm"]), _verdict(r["near_bound"]), _verdict(r["at_bound"])]
+              _verdict(r["no_harm"]), _verdict(r["near_lqr"]), _verdict(r["at_lqr"])]
              for r in goal_rows(results)]
-    return report.table_lines(["learner", "delay [s]", "abstaining final %", "greedy final %", "causal bound %",
-                               "abstaining − bound, pp", "runs switched off %", "no harm", "within 5 pp of bound",
-                               "at or above bound (≤ 0.1 s)"], cells)
+    return report.table_lines(["learner", "delay [s]", "abstaining final %", "greedy final %", "tuned LQR %",
+                               "abstaining − tuned LQR, pp", "runs switched off %", "no harm",
+                               "within 5 pp of the tuned LQR", "at or above the tuned LQR (≤ 0.1 s)"], cells)
 
 
 def goal_summary(results: dict) -> list[str]:
@@ -113,13 +115,13 @@ def goal_summary(results: dict) -> list[str]:
     out = []
     for method in _methods(results):
         mine = [r for r in rows if r["method"] == method]
-        fails = {k: [f"{r['delay_s']:g}" for r in mine if r[k] is False] for k in ("no_harm", "near_bound", "at_bound")}
+        fails = {k: [f"{r['delay_s']:g}" for r in mine if r[k] is False] for k in ("no_harm", "near_lqr", "at_lqr")}
         out.append(f"- **{LABELS.get(method, method)}**: no harm at {len(mine) - len(fails['no_harm'])} of "
                    f"{len(mine)} delays" + (f" (fails at {', '.join(fails['no_harm'])} s)" if fails["no_harm"] else "")
-                   + f"; within 5 pp of the causal bound at {len(mine) - len(fails['near_bound'])} of {len(mine)}"
-                   + (f" (not at {', '.join(fails['near_bound'])} s)" if fails["near_bound"] else "")
-                   + ("; at or above the bound at every delay up to 0.1 s" if not fails["at_bound"] else
-                      f"; below the bound at {', '.join(fails['at_bound'])} s (of 0–0.1 s)") + ".")
+                   + f"; within 5 pp of the tuned LQR at {len(mine) - len(fails['near_lqr'])} of {len(mine)}"
+                   + (f" (not at {', '.join(fails['near_lqr'])} s)" if fails["near_lqr"] else "")
+                   + ("; at or above the tuned LQR at every delay up to 0.1 s" if not fails["at_lqr"] else
+                      f"; below the tuned LQR at {', '.join(fails['at_lqr'])} s (of 0–0.1 s)") + ".")
     return out + [""]
 
 
@@ -177,7 +179,7 @@ def in_sample_lines(results: dict) -> list[str]:
 
 
 def figure(path: Path, results: dict) -> None:
-    """Held-out improvement against delay: abstaining and greedy final policies, and both bounds."""
+    """Held-out improvement against delay: abstaining and greedy final policies, the tuned LQR and the clairvoyant bound."""
     plt = report._plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.6))
     for i, method in enumerate(_methods(results)):
@@ -188,10 +190,10 @@ def figure(path: Path, results: dict) -> None:
                     label=f"{LABELS.get(method, method)} ({suffix})")
             if column == "calibrated":
                 ax.fill_between(x, [iv.low for _, iv in pts], [iv.high for _, iv in pts], color=f"C{i}", alpha=0.15)
-    bounds = sorted(delay_curve.bound_points(results), key=lambda p: p["delay_s"])
-    bx = [p["delay_s"] for p in bounds]
-    ax.plot(bx, [p["held_out_clairvoyant"] for p in bounds], color="k", lw=2, label="clairvoyant bound")
-    ax.plot(bx, [p["held_out_causal"] for p in bounds], color="k", lw=2, ls="-.", label="causal bound (tuned LQR)")
+    references = sorted(delay_curve.reference_points(results), key=lambda p: p["delay_s"])
+    bx = [p["delay_s"] for p in references]
+    ax.plot(bx, [p["held_out_clairvoyant"] for p in references], color="k", lw=2, label="clairvoyant bound")
+    ax.plot(bx, [p["held_out_lqr_tuned"] for p in references], color="k", lw=2, ls="-.", label="tuned LQR (a baseline)")
     ax.axhline(NO_HARM_MEAN, color="r", lw=0.6, ls="--", label="no-harm line (−2 %)")
     delay_curve.delay_axes(ax, "held-out peak displacement improvement [%]")
     ax.legend(fontsize=7, loc="lower left")

@@ -1,6 +1,6 @@
 """A study: several experiments (programs of different shapes) and one report over all of them.
 
-Each part is one job of one multirun, ``python -m jaxrl_delay -m --config-dir sweeps --config-name study``
+Each part is one job of one multirun, ``python -m jaxrl_delay -m --config-name study``
 (see ``sweeps/README.md``): the job ``+study_part=<part>`` (its config: ``sweeps/study_part/<part>.yaml``)
 writes ``multirun/study/<part>/``. The delay curve's parts are the jobs of ``sweeps/delay_curve.yaml`` and
 the safe learner's those of ``sweeps/safe_learner.yaml``, the same way.
@@ -37,7 +37,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from . import classic_control, delay_curve, report, safe_learner
-from .delay_curve import ROOT, ReportCallback, folders_parser, parse_folders, regenerate_command, shown
+from .delay_curve import SWEEPS, ReportCallback, folders_parser, parse_folders, regenerate_command, shown
 
 CLASSIC_CONTROL = "classic_control"  # the part read by analysis/classic_control.py (gymnax grids)
 
@@ -113,7 +113,7 @@ def _shown_override(item: str, folder: Path) -> str:
 def part_file(group: str, job: str) -> Path:
     """The config of one job of a study's multirun: ``sweeps/<group>/<job>.yaml`` (``group``:
     ``<study>_part``)."""
-    return ROOT / "sweeps" / group / f"{job}.yaml"
+    return SWEEPS / group / f"{job}.yaml"
 
 
 def _value(v: Any) -> str:
@@ -233,7 +233,7 @@ def _row_cells(r: dict) -> list[str]:
     best = _ci(r["best"], r["best_low"], r["best_high"]) if "best" in r else ""
     chance = _ci(r["chance"], r["chance_low"], r["chance_high"]) if "chance" in r else ""
     paper = f"{r['paper_improvement']:g}" if "paper_improvement" in r else ""
-    return [final, best, chance, report.between_cell(r), paper]
+    return [final, best, chance, report.lqr_to_clairvoyant_cell(r), paper]
 
 
 def _baseline_table(loaded: dict, spec: dict) -> list[str]:
@@ -252,7 +252,7 @@ def _baseline_table(loaded: dict, spec: dict) -> list[str]:
                                         f"{r['uncontrolled']:.2f}", *cells]))
     rows.sort(key=lambda t: t[0])
     return report.table_lines(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
-                   "best of training %", "chance level %", "between bounds: final / best", "paper %"],
+                   "best of training %", "chance level %", report.LQR_TO_CLAIRVOYANT, "paper %"],
                               [r for _, r in rows])
 
 
@@ -354,7 +354,7 @@ def _part_section(name: str, part: dict, results: dict, out: Path) -> list[str]:
     rows = [[r["record"], r["protocol"], f"{r['delay_s']:g}", _method_label(part, r["method"]), *_row_cells(r)]
             for r in _displacement_rows(results)]
     md += report.table_lines(["record", "protocol", "delay [s]", "method", "final %", "best of training %", "chance level %",
-                  "between bounds: final / best", "paper %"], rows)
+                  report.LQR_TO_CLAIRVOYANT, "paper %"], rows)
     paired = report.paired_rows(results)
     if paired:
         md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", ""]
@@ -371,8 +371,8 @@ def _curve_section(loaded: dict, spec: dict, out: Path) -> list[str]:
         return []
     learners, bounds = delay_curve.curve_points(jobs)
     delay_curve.figure(out / "delay_curve.png", learners, bounds)
-    return ["## The delay curve", "", "Final policies (and in-sample best of training) from 0 to 10 s, between "
-            "the clairvoyant and the causal bound (parts `delay_curve_*`).", "", "![delay curve](delay_curve.png)", "",
+    return ["## The delay curve", "", "Final policies (and in-sample best of training) from 0 to 10 s, beside "
+            "the clairvoyant bound and the tuned LQR (parts `delay_curve_*`).", "", "![delay curve](delay_curve.png)", "",
             *delay_curve.marks_lines(learners)]
 
 
@@ -441,9 +441,10 @@ def write_study(out: Path, spec: dict | None = None, command: str | None = None)
           *([f"Regenerate every part and this report: `{command}` (finished parts are read, not rerun).", ""]
             if command else []),
           "## Every controller, in-sample (paper_matched, trained and scored on Lucerne 260)", "",
-          "'between bounds' places a learner's final and best-of numbers between the causal bound (0: what a "
-          "controller that cannot see the future achieves) and the clairvoyant bound (1: the best plan for the "
-          "record known in advance); above 0 under delay, in-sample, is memory of the record, not control.", "",
+          f"'{report.LQR_TO_CLAIRVOYANT}' places a learner's final and best-of numbers between the tuned LQR "
+          "(0: the LQR with the exact predictor, its force price tuned on the training record, a strong causal "
+          "baseline, not a bound) and the clairvoyant bound (1: the best plan for the record known in advance, "
+          "which no causal controller can beat); above 0 is above the tuned LQR.", "",
           *_baseline_table(loaded, spec),
           "## Held-out records", "", *_held_out_table(loaded, spec),
           "## Paired comparisons", ""]

@@ -1,8 +1,10 @@
-"""Two bounds on what delayed control can do: the clairvoyant plan and the tuned causal controller.
+"""The clairvoyant bound on what delayed control can do, and the tuned LQR, a strong causal baseline.
 
 A delay only shifts the plan of a controller that knows the record, while a causal controller
-facing an unknown record can do little once the delay is long. The two bounds make that visible
-(README, "Science notes"):
+facing an unknown record can do little once the delay is long. The clairvoyant bound is what a
+controller that knows the record in advance can do: no causal controller can beat it. The tuned
+LQR is a strong causal baseline (the LQR with the exact predictor, its force price tuned on the
+training record), not a bound: a learner can be above it.
 
 Clairvoyant bound (in-sample: the record is known in advance)
 -------------------------------------------------------------
@@ -46,19 +48,21 @@ lower bound on the optimum from the LP duals. For any weights ``lambda_t`` with 
 before the first force arrives. ``gap = peak - lower bound`` is therefore a proof of optimality to
 within ``gap`` metres, independent of HiGHS's tolerances; it is ~1e-16 m in practice.
 
-Causal bound (LQR with the exact model and the exact predictor)
----------------------------------------------------------------
-:func:`causal_bound` runs :func:`jaxrl_delay.baselines.lqr.lqr_policy_rollout` with
+Tuned LQR (LQR with the exact model and the exact predictor: a baseline, not a bound)
+-------------------------------------------------------------------------------------
+:func:`tuned_lqr` runs :func:`jaxrl_delay.baselines.lqr.lqr_policy_rollout` with
 ``predictor=True`` (the state predicted through the delay line with the exact model, zero ground
 motion ahead) for each control weight ``r`` of a log grid, from forces saturating at every step up
 to a weight where the force is (almost) zero, and keeps the weight with the smallest peak
-displacement. "Do nothing" is a candidate too, so the tuned bound is never below 0 % on its tuning
+displacement. "Do nothing" is a candidate too, so the tuned LQR is never below 0 % on its tuning
 record. The tuning is in-sample; :func:`score_lqr` scores a tuned weight on another (held-out)
 record. By default (``force="levels"``) the controller sees the env's action set (the LQR force
 is rounded to the nearest force level), exactly as the LQR rows of the results table. With
 ``force="continuous"`` it commands the LQR force clipped to ``±force_max`` as it is (no
 levels; :data:`jaxrl_delay.baselines.lqr.FORCE_MODES`): the same controller without the
-quantisation. Every :class:`LQRScore` and :class:`CausalBound` records which (``force``).
+quantisation. Every :class:`LQRScore` and :class:`TunedLQR` records which (``force``).
+The weight is tuned for this linear law only: a nonlinear or learned controller can do better on
+the same record, so a learner above the tuned LQR is no contradiction.
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -86,16 +91,16 @@ from .lqr import DEFAULT_R_WEIGHT, _check_force, lqr_policy_rollout, make_lqr
 
 __all__ = [
     "DEFAULT_R_GRID",
-    "CausalBound",
     "ClairvoyantBound",
     "LQRScore",
-    "causal_bound",
+    "TunedLQR",
     "clairvoyant_bound",
     "score_lqr",
+    "tuned_lqr",
 ]
 
-# The default control weights of the causal bound: 1e-4 .. 1e8 times the LQR default r = 1, in half
-# decades. :func:`causal_bound` walks it upwards and stops at the first weight whose applied force is
+# The default control weights of the tuned LQR: 1e-4 .. 1e8 times the LQR default r = 1, in half
+# decades. :func:`tuned_lqr` walks it upwards and stops at the first weight whose applied force is
 # (almost) zero, extending it by decades when it ends before that.
 DEFAULT_R_GRID = tuple(float(r) for r in DEFAULT_R_WEIGHT * np.logspace(-4, 8, 25))
 
@@ -376,7 +381,7 @@ def clairvoyant_bound(
 
 
 # --------------------------------------------------------------------------------------
-# The causal bound
+# The tuned LQR (a causal baseline, not a bound)
 # --------------------------------------------------------------------------------------
 
 
@@ -406,8 +411,8 @@ class LQRScore:
 
 
 @dataclasses.dataclass(frozen=True)
-class CausalBound:
-    """The tuned causal controller: the best LQR weight (or doing nothing) on the tuning record.
+class TunedLQR:
+    """The tuned LQR: the best LQR weight (or doing nothing) on the tuning record, a causal baseline.
 
     Attributes:
         improvement_pct, peak_displacement [m], uncontrolled_peak [m], peak_force [N]: of the
@@ -431,7 +436,7 @@ class CausalBound:
     force: str = "levels"
 
     def __post_init__(self):
-        _check_force(self.force, "CausalBound")
+        _check_force(self.force, "TunedLQR")
         if self.gain is not None:
             object.__setattr__(self, "gain", _read_only(self.gain))
 
@@ -447,7 +452,7 @@ class _Scorer:
     """Scores LQR weights on one record at one delay (the env built once)."""
 
     def __init__(self, structure, motion, delay_s, env_config, env_kw, q_weights, force="levels"):
-        self.force = _check_force(force, "causal bound")
+        self.force = _check_force(force, "tuned LQR")
         self.structure = structure
         self.q_weights = tuple(q_weights)
         probe = dataclasses.replace(env_config or EnvConfig(), **env_kw)
@@ -495,14 +500,14 @@ def score_lqr(
 
     ``force``: ``"levels"`` (the LQR force rounded to the env's force levels, the default) or
     ``"continuous"`` (the LQR force clipped to ±force_max, applied as it is).
-    For a held-out score pass the weight tuned on another record (``causal_bound(...).r_weight``).
+    For a held-out score pass the weight tuned on another record (``tuned_lqr(...).r_weight``).
     ``env_kw`` overrides fields of ``env_config`` (default :class:`EnvConfig`), e.g. ``episode_steps``;
     ``d_max_steps`` is raised to the delay when needed.
     """
     return _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights, force)(r_weight)
 
 
-def causal_bound(
+def tuned_lqr(
     structure: Structure,
     motion: GroundMotion,
     *,
@@ -513,8 +518,8 @@ def causal_bound(
     extend: bool = True,
     force: str = "levels",
     **env_kw,
-) -> CausalBound:
-    """The causal bound: the predictor LQR with its weight tuned on ``motion``, or doing nothing.
+) -> TunedLQR:
+    """The tuned LQR: the predictor LQR with its weight tuned on ``motion``, or doing nothing.
 
     ``r_grid`` (default :data:`DEFAULT_R_GRID`) lists the weights to try; they are tried in
     increasing order up to the first whose applied force is "almost none" (at most 1e-3 of the
@@ -544,8 +549,23 @@ def causal_bound(
                 r *= 10.0
                 table.append(scorer(r))
     best = min(table, key=lambda s: s.peak_displacement)  # min keeps the first: do nothing wins ties
-    return CausalBound(
+    return TunedLQR(
         improvement_pct=best.improvement_pct, peak_displacement=best.peak_displacement,
         uncontrolled_peak=best.uncontrolled_peak, peak_force=best.peak_force, r_weight=best.r_weight,
         gain=best.gain, table=tuple(table), delay_steps=scorer.delay, force=scorer.force,
     )
+
+
+# The names before the tuned LQR was called what it is (a baseline, not a bound): kept for one
+# release, each use warns with the new name.
+_RENAMED = {"causal_bound": "tuned_lqr", "CausalBound": "TunedLQR"}
+
+
+def __getattr__(name):
+    if name in _RENAMED:
+        new = _RENAMED[name]
+        warnings.warn(f"jaxrl_delay.baselines.bounds.{name} is renamed {new} (the tuned LQR is a "
+                      f"baseline, not a bound); {name} goes in the next release", DeprecationWarning,
+                      stacklevel=2)
+        return globals()[new]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

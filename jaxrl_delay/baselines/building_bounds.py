@@ -1,27 +1,29 @@
-"""The causal bound on a multi-device building: the full-state LQR with the exact predictor,
-its weights tuned in hindsight on the record it is scored on.
+"""The hindsight LQR on a multi-device building, and the building's clairvoyant bound.
 
-:func:`jaxrl_delay.baselines.bounds.causal_bound` is this bound for one force on an SDOF or
-shear structure; this module is its multi-device form, on a
-:class:`~jaxrl_delay.physics.buildings.Building` and scored by the benchmark's criteria
-(:mod:`jaxrl_delay.physics.criteria`). Units are SI throughout.
+The hindsight LQR is an optimistic per-record selection in hindsight, not a controller: for each
+record it picks, among the full-state LQRs with the exact predictor of :data:`CANDIDATES` (14 designs
+or more), the one that does best on that very record and intensity, knowing its outcome.
+:func:`jaxrl_delay.baselines.bounds.tuned_lqr` is the SDOF or shear-structure LQR tuned on a
+training record; this module's :func:`hindsight_lqr` is the multi-device form chosen per record
+instead, on a :class:`~jaxrl_delay.physics.buildings.Building` and scored by the benchmark's
+criteria (:mod:`jaxrl_delay.physics.criteria`). Units are SI throughout.
 
-For each candidate design of :data:`CANDIDATES` (a force price r, a multiple of the design
-rule's, and the kinds of response weighed: story drift ratios and absolute accelerations as the
-LQG's rule, or drift ratios alone) the full-state LQR for the delay
-(:func:`jaxrl_delay.baselines.lqg.make_lqr`: the commands in flight in its model, so its gain is
-the delay-free gain on the exactly predicted state, ``tests/test_building_predicted.py``) is
-simulated on the record in float64 (:func:`~jaxrl_delay.physics.building_response.simulate_building`),
-each command clipped to its device's cap, and scored. The bound is the candidate with the
-smallest ``criterion`` (default J1, the peak interstory drift ratio over the uncontrolled one),
-"do nothing" (criterion 1) included, so the bound never exceeds 1.
+For each candidate design (a force price r, a multiple of the design rule's, and the kinds of
+response weighed: story drift ratios and absolute accelerations as the LQG's rule, or drift ratios
+alone) the full-state LQR for the delay (:func:`jaxrl_delay.baselines.lqg.make_lqr`: the commands in
+flight in its model, so its gain is the delay-free gain on the exactly predicted state,
+``tests/test_building_predicted.py``) is simulated on the record in float64
+(:func:`~jaxrl_delay.physics.building_response.simulate_building`), each command clipped to its
+device's cap, and scored. The selection is the candidate with the smallest ``criterion`` (default
+J1, the peak interstory drift ratio over the uncontrolled one), "do nothing" (criterion 1)
+included, so it never exceeds 1.
 
 It is *in-sample*: the weights are chosen on the very record and intensity they are scored on,
-knowing its outcome, which no causal controller can. It is therefore optimistic for a linear
-controller with the exact model and full state; a learner on sensors, trained on other motions,
-that matches it is doing as well as hindsight-tuned linear control. It is not a bound on every
-causal controller (a nonlinear law can beat a tuned LQR), and it is not the clairvoyant bound,
-which needs the record in advance: :func:`clairvoyant_bound` below.
+knowing its outcome, which no causal controller can. No single controller plays it across records
+(the chosen design changes from record to record), so it is an optimistic reference for linear
+control with the exact model and full state, not a bound: a nonlinear law can beat a tuned LQR,
+and a learner below it does not show that a controller could do better on that record. It is not the
+clairvoyant bound, which needs the record in advance: :func:`clairvoyant_bound` below.
 
 The clairvoyant bound on a building is the best force plan for a record known in advance: within
 each device's cap, zero until the delay has passed, minimising the peak interstory drift ratio
@@ -37,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -50,7 +53,7 @@ from ..physics.ground_motion import GroundMotion
 from .bounds import _modal_coordinates
 from .lqg import LQGDesign, make_lqr
 
-__all__ = ["Candidate", "CANDIDATES", "BuildingCausalBound", "BuildingClairvoyantBound", "causal_bound",
+__all__ = ["Candidate", "CANDIDATES", "BuildingHindsightLQR", "BuildingClairvoyantBound", "hindsight_lqr",
            "clairvoyant_bound"]
 
 
@@ -68,7 +71,7 @@ class Candidate:
 
     def design(self, rule: LQGDesign) -> LQGDesign:
         if rule.r_weight is None:
-            raise ValueError("causal_bound: the design rule's r_weight must be resolved (choose_r_weight)")
+            raise ValueError("hindsight_lqr: the design rule's r_weight must be resolved (choose_r_weight)")
         return dataclasses.replace(rule, r_weight=self.r_factor * rule.r_weight,
                                    acceleration_weight=0.0 if self.drift_only else rule.acceleration_weight)
 
@@ -82,11 +85,11 @@ CANDIDATES = tuple(Candidate(f, drift_only) for drift_only in (False, True) for 
 
 
 @dataclasses.dataclass(frozen=True)
-class BuildingCausalBound:
-    """The tuned candidate on one record: its response (None for "do nothing"), its criteria, which
+class BuildingHindsightLQR:
+    """The candidate chosen in hindsight on one record: its response (None for "do nothing"), its criteria, which
     candidate (None: do nothing), every candidate tried (the given ones, then any extension below
     them) and its criterion value, NaN for a candidate whose Riccati equation SciPy cannot solve
-    (left out, see :func:`causal_bound`)."""
+    (left out, see :func:`hindsight_lqr`)."""
 
     response: BuildingResponse | None
     scores: dict
@@ -98,7 +101,7 @@ class BuildingCausalBound:
 SMALLEST_R_FACTOR = 1e-6  # the extension below the grid stops here
 
 
-def causal_bound(
+def hindsight_lqr(
     building: Building,
     motion: GroundMotion,
     rule: LQGDesign,
@@ -110,11 +113,11 @@ def causal_bound(
     criterion: str = "J1",
     nothing: dict | None = None,
     extend: bool = True,
-) -> BuildingCausalBound:
-    """The hindsight-tuned full-state LQR on ``motion`` (module docstring).
+) -> BuildingHindsightLQR:
+    """The full-state LQR chosen in hindsight on ``motion`` (module docstring): a selection, not a controller.
 
     ``rule``: the design rule with its force price resolved (the LQG rows' design). ``score``: the
-    caller's criteria of a response (it trims and normalises, so the bound is scored exactly as the
+    caller's criteria of a response (it trims and normalises, so the selection is scored exactly as the
     rows beside it). ``nothing``: the criteria of doing nothing (the uncontrolled building), which
     wins unless a candidate's ``criterion`` is below it; None leaves it out.
 
@@ -125,11 +128,11 @@ def causal_bound(
 
     A candidate whose discrete Riccati equation ``scipy.linalg.solve_discrete_are`` cannot solve
     (it happens for the largest force prices with drift weights alone at 50 ms on the 9- and
-    20-story: an ill-conditioned pencil) is left out, its value NaN; the bound is then over the
+    20-story: an ill-conditioned pencil) is left out, its value NaN; the selection is then over the
     others. If every candidate fails and ``nothing`` is None, it raises."""
     if not candidates:
-        raise ValueError("causal_bound: candidates is empty")
-    best = BuildingCausalBound(None, nothing, None, ()) if nothing is not None else None
+        raise ValueError("hindsight_lqr: candidates is empty")
+    best = BuildingHindsightLQR(None, nothing, None, ()) if nothing is not None else None
     tried, order = [], []
 
     def attempt(candidate: Candidate) -> float:
@@ -147,10 +150,10 @@ def causal_bound(
         scores = score(response)
         value = float(scores[criterion])
         if not np.isfinite(value):
-            raise ValueError(f"causal_bound: candidate {candidate.label} gives {criterion} = {value}")
+            raise ValueError(f"hindsight_lqr: candidate {candidate.label} gives {criterion} = {value}")
         tried.append(value)
         if best is None or value < float(best.scores[criterion]):
-            best = BuildingCausalBound(response, scores, candidate, ())
+            best = BuildingHindsightLQR(response, scores, candidate, ())
         return value
 
     for candidate in candidates:
@@ -166,7 +169,7 @@ def causal_bound(
                     break
                 last, factor = value, factor / np.sqrt(10.0)
     if best is None:
-        raise ValueError(f"causal_bound: no candidate's Riccati equation could be solved at delay {delay_steps}")
+        raise ValueError(f"hindsight_lqr: no candidate's Riccati equation could be solved at delay {delay_steps}")
     return dataclasses.replace(best, tried=tuple(tried), candidates=tuple(order))
 
 
@@ -341,3 +344,18 @@ def _dual_bound(phi, gamma_f, c, y_unc, lam, caps) -> float:
         q = c.T @ lam[k] + phi.T @ q
         slack += float(np.abs(gamma_f.T @ q) @ caps)
     return float((lam * y_unc).sum() - slack)
+
+
+# The names before the hindsight selection was called what it is (not a bound): kept for one
+# release, each use warns with the new name.
+_RENAMED = {"causal_bound": "hindsight_lqr", "BuildingCausalBound": "BuildingHindsightLQR"}
+
+
+def __getattr__(name):
+    if name in _RENAMED:
+        new = _RENAMED[name]
+        warnings.warn(f"jaxrl_delay.baselines.building_bounds.{name} is renamed {new} (a selection in "
+                      f"hindsight, not a bound); {name} goes in the next release", DeprecationWarning,
+                      stacklevel=2)
+        return globals()[new]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

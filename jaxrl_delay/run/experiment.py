@@ -283,17 +283,18 @@ def build(cfg: Config) -> Experiment:
 
 
 def residual_base_gains(structure: Structure, motion: GroundMotion, env_config: EnvConfig, delays) -> dict:
-    """``{delay [s]: (2n,) gain}``: a residual env's base law per delay, the causal bound's
-    (:func:`jaxrl_delay.baselines.bounds.causal_bound` with a continuous, clipped force: the LQR on
-    the exact predictor's state, its weight tuned on ``motion``, the training record, as the bounds'
-    rows are). Where doing nothing wins the tuning, the gain is zero and the learner acts alone."""
-    from ..baselines.bounds import causal_bound
+    """``{delay [s]: (2n,) gain}``: a residual env's base law per delay, the tuned LQR's
+    (:func:`jaxrl_delay.baselines.bounds.tuned_lqr` with a continuous, clipped force: the LQR on
+    the exact predictor's state, its force price tuned on ``motion``, the training record, as the
+    ``lqr_tuned_continuous`` rows are). Where doing nothing wins the tuning, the gain is zero and the
+    learner acts alone."""
+    from ..baselines.bounds import tuned_lqr
 
-    plain = dataclasses.replace(env_config, action="discrete", residual=False)  # the bound's own rollouts
+    plain = dataclasses.replace(env_config, action="discrete", residual=False)  # the tuning's own rollouts
     out = {}
     for d in delays:
-        bound = causal_bound(structure, motion, delay_s=d, env_config=plain, force="continuous")
-        out[d] = np.zeros(2 * structure.n_dof) if bound.gain is None else np.asarray(bound.gain, np.float64)
+        tuned = tuned_lqr(structure, motion, delay_s=d, env_config=plain, force="continuous")
+        out[d] = np.zeros(2 * structure.n_dof) if tuned.gain is None else np.asarray(tuned.gain, np.float64)
     return out
 
 

@@ -11,9 +11,12 @@ column         meaning
 ``learner``    the learning algorithm: ``dqn``, ``td3`` or ``sac``; empty for a model-based row
 ``observe``    what the learner observes: ``paper``, ``pending`` (plus the commands in flight) or ``predicted``
 ``method``     the target (``one_step``, ``n_step``, ``delay_shifted``, ``filtered``), or a reference row:
-               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant``, ``causal`` (force levels), ``causal_continuous`` (clipped force);
+               ``uncontrolled``, ``lqr``, ``lqr_no_predictor``, ``clairvoyant`` (the clairvoyant bound),
+               ``lqr_tuned`` (force levels) and ``lqr_tuned_continuous`` (clipped force): the LQR with the
+               exact predictor, its force price tuned on the training record, a strong causal baseline;
                a building's ``lqg`` (on the env's sensors) and ``lqr_full_state``, each designed for the delay,
-               and with ``eval.bounds`` its ``causal_bound`` (the full-state LQR tuned on each record in hindsight)
+               and with ``eval.bounds`` its ``lqr_hindsight`` (the full-state LQR chosen on each record in
+               hindsight: an optimistic per-record selection, not a controller)
 ``delay``      the action delay, in ``delay_unit``
 ``delay_unit`` ``s`` (structural env) or ``steps`` (gymnax env)
 ``seed``       the run's seed; empty for reference rows
@@ -36,20 +39,55 @@ column         meaning
                reference and the benchmark criteria ``J1`` .. ``J6``, ``J11`` .. ``J16`` on its held-out records
 ``value``      the number (SI units), written with ``repr`` so that it reads back exactly
 =============  ==========================================================================================
+
+Run folders written before these rows had their names call them ``causal``, ``causal_continuous``
+and ``causal_bound``; :func:`read` and :func:`load_results` read them under the names above
+(:data:`LEGACY_NAMES`, the one place that knows the old names).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import math
+from pathlib import Path
 
 RESULTS_CSV = "results.csv"
 COLUMNS = ("env", "agent", "learner", "observe", "method", "delay", "delay_unit", "seed", "record", "protocol",
            "policy", "metric", "value")
 POLICIES = {"final": "final", "best": "best", "chance": "chance", "calibrated": "abstaining"}
 REFERENCE_METHODS = ("lqr", "lqr_no_predictor")
-BOUNDS = ("clairvoyant", "causal", "causal_continuous")  # causal: force levels; causal_continuous: clipped force
+# The rows of a results.json "bounds" block (eval.bounds): the clairvoyant bound and the tuned LQR
+# (a baseline, not a bound), with force levels and with a clipped continuous force.
+BOUND_BLOCK_METHODS = ("clairvoyant", "lqr_tuned", "lqr_tuned_continuous")
+# Old row and key names -> the current ones (results.csv's method column, results.json's keys).
+LEGACY_NAMES = {"causal": "lqr_tuned", "causal_continuous": "lqr_tuned_continuous",
+                "causal_bound": "lqr_hindsight", "causal_bound_design": "lqr_hindsight_design"}
+
+
+# Old values of results.json's config summary -> the current ones (agent.residual_on's base law).
+LEGACY_VALUES = {"residual_on": {"causal_lqr": "lqr_tuned"}}
+
+
+def upgrade(results):
+    """``results`` (as read from a results.json) with every dict key of :data:`LEGACY_NAMES` renamed
+    and the values of :data:`LEGACY_VALUES`; no number is touched. A results.json with the current
+    names comes back equal."""
+    if isinstance(results, dict):
+        return {LEGACY_NAMES.get(k, k): (LEGACY_VALUES[k].get(v, v) if k in LEGACY_VALUES and isinstance(v, str)
+                                         else upgrade(v)) for k, v in results.items()}
+    if isinstance(results, list):
+        return [upgrade(v) for v in results]
+    return results
+
+
+def load_results(path) -> dict:
+    """A run folder's ``results.json`` (``path``: the file or its folder), read under the current names."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "results.json"
+    return upgrade(json.loads(path.read_text()))
 
 
 def rows(results: dict) -> list[dict]:
@@ -95,8 +133,8 @@ def rows(results: dict) -> list[dict]:
                     reference(method, delay, record, protocol, metric, value)
             bounds = block.get("bounds", {}).get(str(delay))
             if bounds:
-                for method in BOUNDS:
-                    if method not in bounds:  # a run folder written before the continuous causal bound
+                for method in BOUND_BLOCK_METHODS:
+                    if method not in bounds:  # a run folder written before the continuous tuned LQR
                         continue
                     for metric, value in bounds[method].items():
                         if isinstance(value, (int, float)):
@@ -107,7 +145,7 @@ def rows(results: dict) -> list[dict]:
     return out
 
 
-CRITERIA_METHODS = ("lqg", "lqr_full_state", "causal_bound")  # a building's model-based rows, each for the delay
+CRITERIA_METHODS = ("lqg", "lqr_full_state", "lqr_hindsight")  # a building's model-based rows, each for the delay
 
 
 def criteria_rows(results: dict, common: dict, learner: str, runs: list[dict], unit: str, delays: list) -> list[dict]:
@@ -159,8 +197,12 @@ def is_table(path) -> bool:
 
 def read(path):
     """``results.csv`` as a pandas DataFrame, every value exactly as written (pandas 3 parses floats
-    to the nearest double, so a ``repr`` reads back bit for bit)."""
+    to the nearest double, so a ``repr`` reads back bit for bit); a row written under an old name
+    (:data:`LEGACY_NAMES`) reads under its current one."""
     import pandas as pd
 
-    return pd.read_csv(path, dtype={"seed": "Int64", "learner": "string"},
-                       keep_default_na=False, na_values={"seed": [""], "value": ["nan"]})
+    table = pd.read_csv(path, dtype={"seed": "Int64", "learner": "string"},
+                        keep_default_na=False, na_values={"seed": [""], "value": ["nan"]})
+    if "method" in table:
+        table["method"] = table["method"].replace(LEGACY_NAMES)
+    return table

@@ -2,10 +2,10 @@
 
 Every env runs through these stages: the structural env (``env=structural``), any gymnax env
 (``env=gymnax``) and a benchmark building (``env=building``). What only the structural env offers
-(the uncontrolled structure, the LQR rows and the bounds) runs where the experiment is structural;
-what only a building offers (the benchmark's J criteria on held-out records, beside LQG and
-full-state LQR) runs where it is a building (:func:`benchmark_criteria`). The validated abstention
-runs on both.
+(the uncontrolled structure, the LQR rows, the tuned LQR and the clairvoyant bound) runs where the
+experiment is structural; what only a building offers (the benchmark's J criteria on held-out
+records, beside LQG and full-state LQR) runs where it is a building (:func:`benchmark_criteria`).
+The validated abstention runs on both.
 
 :func:`run_experiment` runs them in order; each stage is a function that a test can call in
 process:
@@ -46,7 +46,7 @@ from omegaconf import OmegaConf
 
 from .. import stats
 from ..baselines import lqr
-from ..baselines.bounds import causal_bound, clairvoyant_bound, score_lqr
+from ..baselines.bounds import clairvoyant_bound, score_lqr, tuned_lqr
 from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
@@ -508,7 +508,8 @@ def chosen_margins(calibration: dict) -> np.ndarray:
 
 def baselines(prep: Prepared, records: dict) -> dict:
     """``{record: {"lqr": {delay: metrics}, "lqr_no_predictor": ..., "bounds": ...}}``: the LQR rows
-    (``eval.lqr``) and the two bounds (``eval.bounds``, see :func:`bounds`); the structural env's only."""
+    (``eval.lqr``) and, with ``eval.bounds``, the clairvoyant bound and the tuned LQR (see :func:`bounds`);
+    the structural env's only."""
     if prep.exp.kind != "structural":
         return {}
     out = lqr_rows(prep, records) if prep.cfg.eval.lqr else {}
@@ -524,13 +525,15 @@ def bounds(prep: Prepared, records: dict) -> dict:
 
 
 def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
-    """``{record: {delay: {"clairvoyant": ..., "causal": ...}}}`` on the peak displacement.
+    """``{record: {delay: {"clairvoyant": ..., "lqr_tuned": ..., "lqr_tuned_continuous": ...}}}`` on the
+    peak displacement.
 
     The clairvoyant bound knows the record in advance (the best force plan for it, zero before
-    the delay, within the cap). The causal bound is the LQR with the exact predictor, its weight
-    tuned per delay on the training record (never below doing nothing there) and scored with
-    that weight on every record; ``causal`` commands the nearest force level, ``causal_continuous``
-    the LQR force clipped to the cap (:data:`CAUSAL_BOUNDS`).
+    the delay, within the cap): no causal controller can beat it. The tuned LQR is a strong causal
+    baseline, not a bound: the LQR with the exact predictor, its force price tuned per delay on the
+    training record (never below doing nothing there) and scored with that price on every record;
+    ``lqr_tuned`` commands the nearest force level, ``lqr_tuned_continuous`` the LQR force clipped to
+    the cap (:data:`TUNED_LQR_FORCES`).
     """
     cfg = exp.env_config
     force_max = float(np.abs(cfg.levels).max())
@@ -539,8 +542,8 @@ def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
     out = {record: {} for record in record_names}
     levels_cfg = dataclasses.replace(cfg, action="discrete", residual=False)  # the bounds' own rollouts index levels
     for d in exp.env_params:
-        tuned = {name: causal_bound(exp.structure, exp.motion, delay_s=d, env_config=levels_cfg, force=force)
-                 for name, force in CAUSAL_BOUNDS.items()}
+        tuned = {name: tuned_lqr(exp.structure, exp.motion, delay_s=d, env_config=levels_cfg, force=force)
+                 for name, force in TUNED_LQR_FORCES.items()}
         for record, motion in motions.items():
             plan = clairvoyant_bound(exp.structure, motion, delay_s=d, force_max=force_max, **kw)
             out[record][str(d)] = {
@@ -548,19 +551,19 @@ def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
                 "clairvoyant": {"peak_displacement": plan.peak_displacement, "gap": plan.gap,
                                 "pre_arrival_peak": plan.pre_arrival_peak},
             }
-            for name, force in CAUSAL_BOUNDS.items():
-                bound = tuned[name]
-                causal = bound if motion is exp.motion else score_lqr(
-                    exp.structure, motion, delay_s=d, r_weight=bound.r_weight, env_config=levels_cfg, force=force)
-                out[record][str(d)][name] = {"peak_displacement": causal.peak_displacement,
-                                             "peak_force": causal.peak_force, "r_weight": bound.r_weight,
+            for name, force in TUNED_LQR_FORCES.items():
+                chosen = tuned[name]
+                score = chosen if motion is exp.motion else score_lqr(
+                    exp.structure, motion, delay_s=d, r_weight=chosen.r_weight, env_config=levels_cfg, force=force)
+                out[record][str(d)][name] = {"peak_displacement": score.peak_displacement,
+                                             "peak_force": score.peak_force, "r_weight": chosen.r_weight,
                                              "tuned_on": record_names[0]}
     return out
 
 
-# The causal bound's two force models: the env's discrete levels (nearest level to the LQR force) and a
+# The tuned LQR's two force models: the env's discrete levels (nearest level to the LQR force) and a
 # continuous force clipped to the cap (what a continuous learner commands).
-CAUSAL_BOUNDS = {"causal": "levels", "causal_continuous": "continuous"}
+TUNED_LQR_FORCES = {"lqr_tuned": "levels", "lqr_tuned_continuous": "continuous"}
 
 
 def lqr_rows(prep: Prepared, records: dict) -> dict:
@@ -658,7 +661,7 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     done_file = Path(out_dir) / RESULTS
     if done_file.exists():
         log(f"{out_dir} already holds finished results ({RESULTS}); not recomputed.")
-        return json.loads(done_file.read_text())
+        return results_table.load_results(done_file)
     t_start = time.time()
     prep = prepare(cfg, out_dir)
     exp = prep.exp
