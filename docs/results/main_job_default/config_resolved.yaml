@@ -1,5 +1,24 @@
 name: paper_matched
 protocol: in_sample
+env:
+  control_dt: 0.01
+  episode_steps: 6000
+  d_max_steps: null
+  action: discrete
+  force_max: 10000.0
+  n_actions: 11
+  force_levels: null
+  reward_weights:
+  - 1.0
+  - 1.0
+  - 1.0
+  force_penalty: 0.005
+  force_unit: kN
+  penalise: applied
+  acceleration: relative
+  ground_interpolation: linear
+  normalise_observation: true
+  id: StructuralControl-v0
 structure:
   preset: paper_matched
   mass: null
@@ -17,23 +36,6 @@ ground_motion:
   units: m/s2
   scale_to_pga: null
   seed: 1992
-env:
-  control_dt: 0.01
-  episode_steps: 6000
-  d_max_steps: null
-  force_max: 10000.0
-  n_actions: 11
-  force_levels: null
-  reward_weights:
-  - 1.0
-  - 1.0
-  - 1.0
-  force_penalty: 0.005
-  force_unit: kN
-  penalise: applied
-  acceleration: relative
-  ground_interpolation: linear
-  normalise_observation: true
 agent:
   hidden:
   - 40
@@ -56,10 +58,24 @@ agent:
   buffer_transitions: 60000
   max_grad_norm: 10.0
   name: paper
+  learner: dqn
   methods:
   - one_step
   - filtered
   observe: paper
+  abstain_margins: []
+  validation_motions: 5
+  validation_intensities:
+  - 1.0
+  residual_on: null
+  tau: 0.005
+  policy_delay: 2
+  exploration_noise: 0.1
+  target_noise: 0.2
+  noise_clip: 0.5
+  init_temperature: 1.0
+  learn_temperature: true
+  target_entropy: null
 target:
   n_step: 10
   filter_threshold: 0.15
@@ -78,6 +94,7 @@ grid:
   - 5.0
   - 10.0
 train:
+  env_steps: null
   episodes: 1000
   chunk_episodes: 10
   devices: null

@@ -72,7 +72,7 @@ agent:
   - 0.03
   - 0.1
   validation_motions: 5
-  residual_on: causal_lqr
+  residual_on: lqr_tuned
   tau: 0.005
   policy_delay: 2
   exploration_noise: 0.1

@@ -64,7 +64,7 @@ agent:
   observe: predicted
   abstain_margins: []
   validation_motions: 5
-  residual_on: causal_lqr
+  residual_on: lqr_tuned
   tau: 0.005
   policy_delay: 2
   exploration_noise: 0.1
