@@ -1,4 +1,4 @@
-"""Tests for jaxrl_delay.baselines.bounds: the clairvoyant LP bound and the tuned causal (LQR) bound.
+"""Tests for jaxrl_delay.baselines.bounds: the clairvoyant LP bound and the tuned LQR (a baseline).
 
 Every independent reference here is built from :func:`jaxrl_delay.physics.simulation.simulate` at the
 record's own sample interval (forces held over each control step of 0.01 s = 2 record samples),
@@ -184,7 +184,7 @@ def test_lucerne_6000_steps_is_exact_and_at_the_limit_at_5_s(lucerne):
 
 
 # --------------------------------------------------------------------------------------
-# The causal bound
+# The tuned LQR
 # --------------------------------------------------------------------------------------
 
 R_GRID = (1e-3, 1e-1, 10.0, 1e3, 1e5)
@@ -192,7 +192,7 @@ R_GRID = (1e-3, 1e-1, 10.0, 1e3, 1e5)
 
 @pytest.fixture(scope="module")
 def tuned_now():
-    return B.causal_bound(preset("paper_matched"), default_motion(), delay_s=0.0, episode_steps=600, r_grid=R_GRID)
+    return B.tuned_lqr(preset("paper_matched"), default_motion(), delay_s=0.0, episode_steps=600, r_grid=R_GRID)
 
 
 def test_tuned_gain_is_the_riccati_gain(tuned_now):
@@ -209,7 +209,7 @@ def test_tuned_gain_is_the_riccati_gain(tuned_now):
     np.testing.assert_allclose(bound.gain, expected, rtol=1e-8)
 
 
-def test_tuned_bound_is_the_best_candidate(tuned_now):
+def test_tuned_lqr_is_the_best_candidate(tuned_now):
     bound = tuned_now
     assert bound.table[0].r_weight is None and bound.table[0].improvement_pct == 0.0
     assert bound.improvement_pct == max(s.improvement_pct for s in bound.table)
@@ -223,9 +223,9 @@ def test_tuned_bound_is_the_best_candidate(tuned_now):
     np.testing.assert_array_equal(again.gain, bound.gain)
 
 
-def test_tuned_bound_is_never_below_zero_on_its_record_and_scores_held_out():
+def test_tuned_lqr_is_never_below_zero_on_its_record_and_scores_held_out():
     structure = preset("paper_matched")
-    bound = B.causal_bound(structure, default_motion(), delay_s=2.0, episode_steps=600, r_grid=R_GRID[:3])
+    bound = B.tuned_lqr(structure, default_motion(), delay_s=2.0, episode_steps=600, r_grid=R_GRID[:3])
     assert bound.improvement_pct >= 0.0
     assert bound.improvement_pct == max(s.improvement_pct for s in bound.table)
     assert bound.delay_steps == 200
@@ -240,10 +240,20 @@ def test_tuned_bound_is_never_below_zero_on_its_record_and_scores_held_out():
 
 def test_delay_past_the_episode_gives_zero():
     structure = preset("paper_matched")
-    causal = B.causal_bound(structure, default_motion(), delay_s=6.0, episode_steps=500)
-    assert causal.improvement_pct == 0.0 and causal.r_weight is None and causal.gain is None
+    tuned = B.tuned_lqr(structure, default_motion(), delay_s=6.0, episode_steps=500)
+    assert tuned.improvement_pct == 0.0 and tuned.r_weight is None and tuned.gain is None
     clair = B.clairvoyant_bound(structure, default_motion(), delay_s=6.0, episode_steps=500)
     assert clair.improvement_pct == 0.0 and np.all(clair.forces == 0.0)
+
+
+def test_the_old_name_still_works_and_warns_with_the_new_one():
+    import jaxrl_delay as jd
+
+    with pytest.warns(DeprecationWarning, match="tuned_lqr"):
+        old = jd.causal_bound
+    assert old is B.tuned_lqr is jd.tuned_lqr
+    with pytest.warns(DeprecationWarning, match="TunedLQR"):
+        assert B.CausalBound is B.TunedLQR
 
 
 @pytest.mark.parametrize("name", ["paper_matched", "three_story"])

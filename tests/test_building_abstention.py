@@ -45,7 +45,7 @@ def test_margins_validate_for_a_continuous_learner_on_a_building(hydra_compose):
     # The validation draws are sampled every 0.005 s, which no 0.007 s control step holds whole.
     (["agent.abstain_margins=[0.1]", "env.control_dt=0.007", "grid.delays=[0.0]"], "agent.abstain_margins"),
     (["agent.abstain_margins=[0.1]", "agent=dqn"], "agent.learner"),
-    (["agent.abstain_margins=[0.1]", "agent.residual_on=causal_lqr"], "agent.(residual_on|abstain_margins)"),
+    (["agent.abstain_margins=[0.1]", "agent.residual_on=lqr_tuned"], "agent.(residual_on|abstain_margins)"),
     (["agent.abstain_margins=[0.1]", "agent.methods=[filtered]"], "agent.methods"),
 ])
 def test_abstention_configs_that_cannot_run_are_refused_naming_the_key(hydra_compose, overrides, key):
@@ -88,6 +88,7 @@ def _calibration(results):
     return results["evaluations"][next(iter(results["evaluations"]))]["calibration"]
 
 
+@pytest.mark.slow
 def test_the_run_writes_calibrated_criteria_beside_the_final_ones(finished):
     out, results, prep, _ = finished
     on_disk = json.loads((out / "results.json").read_text())
@@ -120,6 +121,7 @@ def test_the_run_writes_calibrated_criteria_beside_the_final_ones(finished):
     assert md.count("max over records") >= 2
 
 
+@pytest.mark.slow
 def test_the_chosen_margin_has_the_best_validation_score_and_never_acting_scores_zero(finished):
     """The selection itself: each run's chosen candidate is the first maximum of its scores, each
     score is the mean over the draws of 100 (1 - max(J1, J2)), and never acting is J1 = J2 = 1."""
@@ -142,6 +144,7 @@ def test_the_chosen_margin_has_the_best_validation_score_and_never_acting_scores
         assert crit["acting_fraction"]["calibrated"][i] == [0.0] * len(crit["columns"])
 
 
+@pytest.mark.slow
 def test_never_acting_is_exactly_the_uncontrolled_building(finished):
     """Margin inf: J1 = J2 = 1 exactly on the validation draws (score 0) and on a held-out record,
     where the rollout commands no force at all and its drift profile is the uncontrolled one."""
@@ -162,6 +165,7 @@ def test_never_acting_is_exactly_the_uncontrolled_building(finished):
     assert crit["drift_profile"]["calibrated"] == [crit["drift_profile"]["uncontrolled"]] * n
 
 
+@pytest.mark.slow
 def test_zero_force_on_a_validation_draw_is_a_zero_action_rollout(finished):
     """The validation's zero-force reference (margin inf) is the building with no force: the same
     peaks as a policy that outputs zero, in a program of its own."""
@@ -178,6 +182,7 @@ def test_zero_force_on_a_validation_draw_is_a_zero_action_rollout(finished):
     assert np.all(np.asarray(never["peak_force"]) == 0.0) and np.all(np.asarray(never["acting_fraction"]) == 0.0)
 
 
+@pytest.mark.slow
 def test_the_margins_are_chosen_on_validation_draws_alone(finished):
     """Scaling every held-out record changes no chosen margin: the records are not looked at."""
     _, results, prep, training = finished
@@ -215,6 +220,7 @@ def _stand_in_evaluator(margin, batch):
             "peak_force": zeros, "mean_reward": zeros, "acting_fraction": np.where(np.isinf(margin), 0.0, 1.0)}
 
 
+@pytest.mark.slow
 def test_the_score_is_the_worse_of_j1_and_j2_and_ties_go_to_the_more_cautious(finished):
     """With a stand-in evaluator whose J1, J2 are known: run 0 takes 0.1 (the first of the two
     margins at max(J1, J2) = 0.75), run 1 never acts (no margin lowers the worse of the two)."""
@@ -233,6 +239,7 @@ def test_the_score_is_the_worse_of_j1_and_j2_and_ties_go_to_the_more_cautious(fi
     assert runner.chosen_margins(cal).tolist() == [0.1, np.inf]
 
 
+@pytest.mark.slow
 def test_an_abstaining_policy_that_always_acts_scores_as_the_final_one(finished):
     """Margin -inf acts at every step (no advantage is below it): through the same criteria path,
     its J rows on the held-out records are the final greedy policy's."""

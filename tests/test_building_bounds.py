@@ -1,5 +1,5 @@
-"""The causal bound on a building (:mod:`jaxrl_delay.baselines.building_bounds`): the smallest J1
-over its candidates and doing nothing, each candidate the full-state LQR of
+"""The hindsight LQR on a building (:mod:`jaxrl_delay.baselines.building_bounds`): the smallest J1
+over its candidates and doing nothing, chosen per record, each candidate the full-state LQR of
 :func:`jaxrl_delay.baselines.lqg.make_lqr`; in a run (``eval.bounds=true``) it sits beside the
 LQG and full-state LQR rows and is never above either's design, nor above 1."""
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import require_records, run_in_folder
-from jaxrl_delay.baselines.building_bounds import CANDIDATES, Candidate, causal_bound
+from jaxrl_delay.baselines.building_bounds import CANDIDATES, Candidate, hindsight_lqr
 from jaxrl_delay.baselines.lqg import make_lqr
 from jaxrl_delay.physics.building_response import Sensors, simulate_building
 from jaxrl_delay.physics.buildings import benchmark_building
@@ -40,10 +40,10 @@ def uncontrolled():
 
 
 @pytest.mark.parametrize("delay_steps", [0, 2])
-def test_the_bound_is_the_best_candidate_and_that_candidate_re_simulated(uncontrolled, delay_steps):
+def test_the_selection_is_the_best_candidate_and_that_candidate_re_simulated(uncontrolled, delay_steps):
     candidates = [Candidate(0.1), Candidate(1.0), Candidate(1.0, drift_only=True), Candidate(10.0)]
-    bound = causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, delay_steps, candidates=candidates,
-                         extend=False)
+    bound = hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, delay_steps, candidates=candidates,
+                          extend=False)
     assert len(bound.tried) == len(candidates) and bound.scores["J1"] == min(bound.tried)
     assert len(set(bound.tried)) == len(candidates)  # the candidates differ, so the tuning chooses
     again = simulate_building(BUILDING, motion(), make_lqr(BUILDING, DT, delay_steps, bound.candidate.design(RULE)),
@@ -60,19 +60,19 @@ def test_doing_nothing_is_a_candidate(uncontrolled):
     nothing = scorer(uncontrolled)(uncontrolled)
     assert nothing["J1"] == 1.0 and nothing["J11"] == 0.0
     candidates = [Candidate(0.03)]
-    on_drift = causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=candidates,
-                            nothing=nothing, extend=False)
+    on_drift = hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=candidates,
+                             nothing=nothing, extend=False)
     assert on_drift.candidate == candidates[0] and on_drift.scores["J1"] == on_drift.tried[0] < 1.0
     # On the peak force (J11) every controller is above doing nothing's 0.
-    on_force = causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=candidates,
-                            criterion="J11", nothing=nothing)
+    on_force = hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=candidates,
+                             criterion="J11", nothing=nothing)
     assert on_force.tried[0] > 0 and on_force.candidate is None and on_force.response is None
     assert on_force.scores == nothing
 
 
 def test_a_best_price_at_the_grid_edge_is_extended_until_it_stops_improving(uncontrolled):
     given = [Candidate(3.0), Candidate(10.0)]
-    bound = causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 0, candidates=given)
+    bound = hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 0, candidates=given)
     assert bound.tried[0] < bound.tried[1]  # the cheaper given price wins: the edge, so the search goes on
     extension = bound.candidates[len(given):]
     assert bound.candidates[:len(given)] == tuple(given) and extension and len(bound.tried) == len(bound.candidates)
@@ -82,8 +82,8 @@ def test_a_best_price_at_the_grid_edge_is_extended_until_it_stops_improving(unco
     assert all(b < a for a, b in zip(values[:-2], values[1:-1]))  # it improved at every step but the last,
     assert values[-1] >= values[-2] or extension[-1].r_factor < 2e-6  # which stopped it (or the floor did)
     assert bound.scores["J1"] == min(bound.tried) < bound.tried[0]
-    assert causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 0, candidates=given[1:],
-                        extend=False).candidates == tuple(given[1:])
+    assert hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 0, candidates=given[1:],
+                         extend=False).candidates == tuple(given[1:])
 
 
 def test_a_candidate_whose_riccati_equation_fails_is_left_out(uncontrolled, monkeypatch):
@@ -95,46 +95,46 @@ def test_a_candidate_whose_riccati_equation_fails_is_left_out(uncontrolled, monk
         return make_lqr(building, dt, delay, design)
 
     monkeypatch.setattr(building_bounds, "make_lqr", make_lqr_failing_at_high_r)
-    bound = causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2,
-                         candidates=[Candidate(1.0), Candidate(10.0)], extend=False)
+    bound = hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2,
+                          candidates=[Candidate(1.0), Candidate(10.0)], extend=False)
     assert np.isnan(bound.tried[1]) and bound.candidate == Candidate(1.0) and bound.scores["J1"] == bound.tried[0]
     with pytest.raises(ValueError, match="no candidate's Riccati equation"):
-        causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=[Candidate(10.0)])
+        hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=[Candidate(10.0)])
     monkeypatch.setattr(building_bounds, "make_lqr", lambda *a: (_ for _ in ()).throw(ValueError("design.q: bad")))
     with pytest.raises(ValueError, match="design.q"):  # any other error is not swallowed
-        causal_bound(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=[Candidate(1.0)])
+        hindsight_lqr(BUILDING, motion(), RULE, scorer(uncontrolled), DT, 2, candidates=[Candidate(1.0)])
 
 
 def test_candidates_are_checked():
     with pytest.raises(ValueError, match="r_factor"):
         Candidate(0.0)
     with pytest.raises(ValueError, match="candidates is empty"):
-        causal_bound(BUILDING, motion(), RULE, lambda r: {"J1": 1.0}, candidates=[])
+        hindsight_lqr(BUILDING, motion(), RULE, lambda r: {"J1": 1.0}, candidates=[])
     assert len(set(CANDIDATES)) == len(CANDIDATES) and Candidate(1.0) in CANDIDATES
 
 
 @pytest.mark.slow
-def test_a_run_with_bounds_writes_the_causal_bound_rows(hydra_compose, tmp_path):
+def test_a_run_with_bounds_writes_the_hindsight_lqr_rows(hydra_compose, tmp_path):
     require_records()
     cfg = hydra_compose(["experiment=benchmark_3story", "eval.bounds=true", "env.records=[El Centro]",
                          "env.intensities=[[1.0]]", "train.episodes=2", "grid.seeds=[0]"])
     results = run_in_folder(cfg, tmp_path)
     baselines = results["criteria"]["baselines"]
     for delay in ("0.0", "0.02"):
-        (bound,), (design,) = baselines["causal_bound"][delay], baselines["causal_bound_design"][delay]
+        (bound,), (design,) = baselines["lqr_hindsight"][delay], baselines["lqr_hindsight_design"][delay]
         (lqr,) = baselines["lqr_full_state"][delay]
         assert bound["J1"] <= min(lqr["J1"], 1.0)
         # a grid design, or one of its extension below the grid (r x0.00949, ...)
         assert design == "nothing" or re.fullmatch(r"r x[0-9.e+-]+(, drift only)?", design)
-        assert len(baselines["drift_profile"]["causal_bound"][delay][0]) == BUILDING.n_floors
-        assert max(baselines["drift_profile"]["causal_bound"][delay][0]) == pytest.approx(
+        assert len(baselines["drift_profile"]["lqr_hindsight"][delay][0]) == BUILDING.n_floors
+        assert max(baselines["drift_profile"]["lqr_hindsight"][delay][0]) == pytest.approx(
             bound["J1"] * max(results["criteria"]["drift_profile"]["uncontrolled"][0]), rel=1e-9)
     md = (tmp_path / "run" / "results.md").read_text()
-    assert "causal bound" in md
+    assert "LQR in hindsight" in md and "not a controller" in md
     from jaxrl_delay.run.results_table import read
 
     frame = read(tmp_path / "run" / "results.csv")
-    assert set(frame.loc[frame["method"] == "causal_bound", "delay"]) == {0.0, 0.02}
+    assert set(frame.loc[frame["method"] == "lqr_hindsight", "delay"]) == {0.0, 0.02}
 
 
 # ----------------------------------------------------------------------------- the clairvoyant bound
@@ -219,7 +219,7 @@ def test_one_story_the_clairvoyant_bound_is_the_sdof_one():
         assert ours.j1 == pytest.approx(1 - sdof.improvement_pct / 100, rel=1e-9)
 
 
-def test_the_clairvoyant_bound_is_below_the_causal_one_and_a_too_long_delay_gives_one():
+def test_the_clairvoyant_bound_is_below_the_hindsight_lqr_and_a_too_long_delay_gives_one():
     from jaxrl_delay.baselines.building_bounds import clairvoyant_bound
 
     building, shaking = two_story(), short_motion()
@@ -227,9 +227,18 @@ def test_the_clairvoyant_bound_is_below_the_causal_one_and_a_too_long_delay_give
     score = lambda r: criteria(r, unc, np.diag(building.mass), building.story_heights, 4)
     rule = lqg_design(building, DT)
     for delay_steps in (0, 4):
-        causal = causal_bound(building, shaking, rule, score, DT, delay_steps, candidates=[Candidate(1.0)])
-        assert clairvoyant_bound(building, shaking, DT, delay_steps).j1 <= causal.scores["J1"]
+        chosen = hindsight_lqr(building, shaking, rule, score, DT, delay_steps, candidates=[Candidate(1.0)])
+        assert clairvoyant_bound(building, shaking, DT, delay_steps).j1 <= chosen.scores["J1"]
     late = clairvoyant_bound(building, shaking, DT, 10_000)
     assert late.j1 == pytest.approx(1.0, abs=1e-12) and late.status.startswith("no LP needed") and not late.forces.any()
     with pytest.raises(ValueError, match="delay_steps"):
         clairvoyant_bound(building, shaking, DT, -1)
+
+
+def test_the_old_names_still_work_and_warn_with_the_new_ones():
+    from jaxrl_delay.baselines import building_bounds
+
+    with pytest.warns(DeprecationWarning, match="hindsight_lqr"):
+        assert building_bounds.causal_bound is hindsight_lqr
+    with pytest.warns(DeprecationWarning, match="BuildingHindsightLQR"):
+        assert building_bounds.BuildingCausalBound is building_bounds.BuildingHindsightLQR

@@ -312,6 +312,7 @@ def test_follows_the_env_contract(three_story, motion):
     assert set(out["metrics"]) == {"drift_ratio", "absolute_acceleration", "force"}
 
 
+@pytest.mark.slow
 def test_td3_trains_on_it_without_nan(three_story, motion):
     config = BuildingEnvConfig(episode_steps=200, d_max_steps=3, observe_pending=True, force_penalty=0.01)
     env = make_building_env(three_story, config)

@@ -168,8 +168,8 @@ def test_residual_bases_belong_to_their_env(hydra_compose):
     from jaxrl_delay.run.config import ConfigError
 
     with pytest.raises(ConfigError, match="agent.residual_on.*lqg"):
-        be.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=causal_lqr"]))
-    with pytest.raises(ConfigError, match="agent.residual_on.*causal_lqr"):
+        be.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=lqr_tuned"]))
+    with pytest.raises(ConfigError, match="agent.residual_on.*lqr_tuned"):
         config.validate(hydra_compose(["agent=sac", "env.action=continuous", "agent.residual_on=lqg"]))
     be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_lqg_residual_safe"]))
     with pytest.raises(ConfigError, match=r"env\.correction_scale: scales a residual's correction.*got 0\.5"):

@@ -18,6 +18,8 @@ from jaxrl_delay.run import building_experiment as be
 from jaxrl_delay.run import runner
 from jaxrl_delay.run.experiment import validation_windows
 
+pytestmark = pytest.mark.slow  # every test reads the module's end-to-end run
+
 MARGINS = [0.0, 0.001, 0.01, 0.1]
 # The 3-story shrunk to seconds, as in test_building_abstention: 100-step episodes, two seeds at one
 # delay, one short record at two intensities, two validation draws each at full and half intensity;

@@ -20,7 +20,7 @@ NAMES = STRUCTURAL + ("J11", "J12", "J13", "J14", "J15", "J16")
 def smoke(hydra_compose, tmp_path_factory):
     """The 3-story smoke run from a temporary working folder: ``(cfg, out_dir, results)``."""
     require_records()
-    cfg = hydra_compose(["experiment=benchmark_3story"])
+    cfg = hydra_compose(["experiment=benchmark_3story", "env.records=[El Centro,Kobe,Northridge]"])
     work = tmp_path_factory.mktemp("building_smoke")
     return cfg, work / "run", run_in_folder(cfg, work)
 

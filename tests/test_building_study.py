@@ -31,6 +31,12 @@ def job(agent, final, calibrated=None, delays=(0.0, 0.02)):
                                               "accelerometer_floors": [2], "observe_ground": True}}
 
 
+def line_with(md: str, *phrases: str) -> str:
+    """The one line of ``md`` that holds every phrase (a report's wording may change around them)."""
+    (line,) = [x for x in md.splitlines() if all(p in x for p in phrases)]
+    return line
+
+
 def write(folder, jobs):
     for name, results in jobs.items():
         (folder / name).mkdir()
@@ -48,26 +54,30 @@ def test_goals_and_tables_are_the_maxima_over_records_per_seed(tmp_path):
     })
     md = building_study.write_report(tmp_path).read_text()
     # Per seed, max over A and B: residual J1 = 0.85 and 0.9, mean 0.875; LQG's max over records is 0.9.
-    assert ("the best learner's J1 at or below LQG's:** yes: td3_lqg_residual 0.875" in md
-            and "against LQG's 0.900" in md and "(worst seed 0.900)" in md)
-    assert "td3 1.250" in md  # plain TD3: max(1.2, 1.4) = 1.4 and max(1.1, 1.0) = 1.1
-    assert ("td3_abstaining (abstaining, validated margin) never above 1.0 on J1 or J2** (every seed and record "
-            "x intensity): yes: the largest J1 is 1.0000 and the largest J2 1.0000; it commands a force at "
-            "12.5 % of the steps") in md  # seeds 0 and 1 act at 0 and 25 % of the steps
+    goal = line_with(md, "J1 at or below LQG's")
+    assert "yes: td3_lqg_residual 0.875" in goal and "LQG's 0.900" in goal and "worst seed 0.900" in goal
+    assert "td3 1.250" in goal  # plain TD3: max(1.2, 1.4) = 1.4 and max(1.1, 1.0) = 1.1
+    no_harm = line_with(md, "td3_abstaining (abstaining, validated margin) never above 1.0 on J1 or J2")
+    assert "yes" in no_harm and "J1 is 1.0000" in no_harm and "J2 1.0000" in no_harm
+    assert "12.5 % of the steps" in no_harm  # seeds 0 and 1 act at 0 and 25 % of the steps
     table = list(csv.DictReader(open(tmp_path / "building_study.csv")))
+    residual = [r for r in table if r["job"] == "td3_lqg_residual" and r["criterion"] == "J1" and r["delay_s"] == "0.0"]
+    assert [float(r["mean"]) for r in residual] == [pytest.approx(0.875)] and residual[0]["worst_seed"] == "0.9"
     lqg = [r for r in table if r["job"] == "lqg" and r["criterion"] == "J2" and r["delay_s"] == "0.0"]
     assert len(lqg) == 1 and float(lqg[0]["mean"]) == pytest.approx(1.02)  # one baseline row, not one per job
-    assert not [r for r in table if r["job"] == "causal_bound"]  # these jobs ran without eval.bounds
+    assert not [r for r in table if r["job"] == "lqr_hindsight"]  # these jobs ran without eval.bounds
 
 
-def test_the_causal_bound_is_a_baseline_row_when_a_job_has_it(tmp_path):
+@pytest.mark.parametrize("key", ["lqr_hindsight", "causal_bound"])  # a results.json written under the old name too
+def test_the_hindsight_lqr_is_a_baseline_row_when_a_job_has_it(tmp_path, key):
     results = job("td3", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(1.5, 1.0)] * 2] * 2})
-    results["criteria"]["baselines"]["causal_bound"] = {str(d): [j(0.6, 0.9), j(0.65, 0.8)] for d in (0.0, 0.02)}
+    results["criteria"]["baselines"][key] = {str(d): [j(0.6, 0.9), j(0.65, 0.8)] for d in (0.0, 0.02)}
     write(tmp_path, {"td3": results})
-    building_study.write_report(tmp_path)
+    md = building_study.write_report(tmp_path).read_text()
     table = list(csv.DictReader(open(tmp_path / "building_study.csv")))
-    bound = {r["delay_s"]: float(r["mean"]) for r in table if r["job"] == "causal_bound" and r["criterion"] == "J1"}
-    assert bound == {"0.0": pytest.approx(0.65), "0.02": pytest.approx(0.65)}  # its maximum over the records
+    chosen = {r["delay_s"]: float(r["mean"]) for r in table if r["job"] == "lqr_hindsight" and r["criterion"] == "J1"}
+    assert chosen == {"0.0": pytest.approx(0.65), "0.02": pytest.approx(0.65)}  # its maximum over the records
+    assert "LQR in hindsight" in md and "causal" not in md
 
 
 def test_a_harmful_abstainer_and_a_worse_learner_are_reported_as_no(tmp_path):
@@ -76,10 +86,11 @@ def test_a_harmful_abstainer_and_a_worse_learner_are_reported_as_no(tmp_path):
                                                        0.02: [[(1.0, 1.0), (1.0, 1.003)], [(1, 1)] * 2]})})
     md = building_study.write_report(tmp_path).read_text()
     # The abstaining block (J1 1.0) is a learner too, and the better one here.
-    assert ("J1 at or below LQG's:** **no**: td3_abstaining (abstaining, validated margin) 1.000" in md
-            and "it commands a force at 12.5 % of the steps" in md and "(also: td3_abstaining 1.200)" in md)
-    assert "never above 1.0 on J1 or J2** (every seed and record x intensity): **no**" in md
-    assert "largest J2 1.0030" in md
+    goal = line_with(md, "J1 at or below LQG's")
+    assert "**no**: td3_abstaining (abstaining, validated margin) 1.000" in goal
+    assert "12.5 % of the steps" in goal and "td3_abstaining 1.200" in goal
+    no_harm = line_with(md, "never above 1.0 on J1 or J2")
+    assert "**no**" in no_harm and "largest J2 1.0030" in no_harm
 
 
 def test_an_abstaining_residual_that_never_corrects_meets_the_lqg_and_says_so(tmp_path):
@@ -91,9 +102,9 @@ def test_an_abstaining_residual_that_never_corrects_meets_the_lqg_and_says_so(tm
     write(tmp_path, {"sac_lqg_residual_safe": {**results, "residual_on": "lqg", "episodes": 300},
                      "td3": job("td3", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(2, 2)] * 2] * 2})})
     md = building_study.write_report(tmp_path).read_text()
-    assert ("J1 at or below LQG's:** yes: sac_lqg_residual_safe (abstaining, validated margin) 0.900" in md
-            and "against LQG's 0.900; it never corrects the LQG (every run chose never to correct on validation, "
-            "so it is the LQG)" in md)
+    goal = line_with(md, "J1 at or below LQG's")
+    assert "yes: sac_lqg_residual_safe (abstaining, validated margin) 0.900" in goal and "LQG's 0.900" in goal
+    assert "never corrects the LQG" in goal
     assert "`sac_lqg_residual_safe` (300 episodes), `td3` (100 episodes)" in md
 
 

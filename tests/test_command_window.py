@@ -60,6 +60,7 @@ def test_the_rebuilt_observations_are_the_envs_own(setup, delay):
     np.testing.assert_array_equal(window.complete(replay.flat_obs(buf)[rows], rows, buf, *values), expected)
 
 
+@pytest.mark.slow
 def test_training_with_commands_stored_gives_the_same_numbers(setup):
     env, params = setup
     delays = [1, D_MAX]

@@ -153,26 +153,26 @@ def test_levels_mode_is_the_default_and_unchanged(sdof):
         with pytest.raises(ValueError, match="force must be one of"):
             L.make_lqr(sdof, config, force=bad)
     with pytest.raises(ValueError, match="force must be one of"):
-        B.causal_bound(sdof, motion, delay_s=0.0, episode_steps=200, force="nearest")
+        B.tuned_lqr(sdof, motion, delay_s=0.0, episode_steps=200, force="nearest")
     with pytest.raises(ValueError, match="force must be one of"):
         L.make_rollout(env, default, force="clip")
 
 
-def test_continuous_causal_bound_against_the_levels_one_at_zero_delay(sdof):
+def test_continuous_tuned_lqr_against_the_levels_one_at_zero_delay(sdof):
     # The embedded default motion, 600 steps (6 s, its strong phase). The weights are the default
     # grid's first 7 (1e-4 .. 1e-1): on the whole default grid both modes pick a weight in there and
     # score exactly these numbers (measured), and this halves the test's time.
     motion = default_motion()
     grid = B.DEFAULT_R_GRID[:7]
-    levels = B.causal_bound(sdof, motion, delay_s=0.0, episode_steps=STEPS, r_grid=grid, extend=False)
-    cont = B.causal_bound(sdof, motion, delay_s=0.0, episode_steps=STEPS, r_grid=grid, extend=False,
-                          force="continuous")
+    levels = B.tuned_lqr(sdof, motion, delay_s=0.0, episode_steps=STEPS, r_grid=grid, extend=False)
+    cont = B.tuned_lqr(sdof, motion, delay_s=0.0, episode_steps=STEPS, r_grid=grid, extend=False,
+                       force="continuous")
     assert levels.force == "levels" and all(s.force == "levels" for s in levels.table)
     assert cont.force == "continuous" and all(s.force == "continuous" for s in cont.table)
     assert cont.r_weight is not None and cont.peak_force <= 10e3
     np.testing.assert_allclose(cont.uncontrolled_peak, levels.uncontrolled_peak, rtol=0)
     # Measured (600 steps): levels 95.630 % (r = 1e-3), continuous 95.627 % (r = 1e-4, the grid's
-    # smallest). Removing the quantisation does not make the tuned bound strictly better: the two
+    # smallest). Removing the quantisation does not make the tuned LQR strictly better: the two
     # agree to 0.003 percentage points, the levels a hair ahead. The continuous score is smooth in r
     # and flattens below 1e-4 (95.635 % at r <= 1e-6, the cheap-control limit), while the quantised
     # one jitters with r (95.59 % at 1e-4, 95.72 % at 1e-5), so in-sample tuning of the levels can

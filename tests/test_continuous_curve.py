@@ -20,6 +20,12 @@ DELAYS = [0.0, 0.01, 0.02, 0.05, 0.1, 1.0]
 UNC = 0.04  # m
 
 
+def line_with(md: str, *phrases: str) -> str:
+    """The one line of ``md`` that holds every phrase (a report's wording may change around them)."""
+    (line,) = [x for x in md.splitlines() if all(p in x for p in phrases)]
+    return line
+
+
 def compose_job(job: str, hydra_node: bool = False):
     return compose_in(SWEEPS, STUDY, [f"+{STUDY}_part={job}"], hydra_node=hydra_node)
 
@@ -84,8 +90,8 @@ def fake_results(protocol: str, improvement, column="final", learner="td3", obse
 
     def bound(d):
         return {"uncontrolled_peak_displacement": UNC, "clairvoyant": {"peak_displacement": UNC * 0.01},
-                "causal": {"peak_displacement": UNC * (0.10 + d)},  # 90 % at 0 s, 80 % at 0.1 s
-                "causal_continuous": {"peak_displacement": UNC * (0.09 + d)}}  # 91 % at 0 s
+                "lqr_tuned": {"peak_displacement": UNC * (0.10 + d)},  # 90 % at 0 s, 80 % at 0.1 s
+                "lqr_tuned_continuous": {"peak_displacement": UNC * (0.09 + d)}}  # 91 % at 0 s
 
     b = {"bounds": {str(d): bound(d) for d in DELAYS}} if bounds else {}
     if protocol == "in_sample":
@@ -115,19 +121,21 @@ def test_goals_tables_and_csv_are_read_from_the_runs(tmp_path):
     md = continuous_curve.write_report(tmp_path, dqn_dir=tmp_path / "none").read_text()
     # The best learner is the best over 0-0.1 s (predicted-state TD3), not the best at 0 s (SAC).
     assert "is **predicted-state TD3**" in md
-    assert "within 2 pp of the continuous causal bound at 0 s:** yes: 89.5 %" in md.replace("Within", "within")
-    # The 11-level causal bound is 90 - 100 d %: 89 at 0.01 s, 85 at 0.05 s, 80 at 0.1 s.
-    assert "0 s: 89.5 vs 90.0 (**no**, [89.5, 89.5]); 0.01 s: 85.0 vs 89.0 (**no**, [85.0, 85.0])" in md
-    assert "0.1 s: 81.0 vs 80.0 (yes)" in md
+    near = line_with(md, "2 pp of the continuous tuned LQR at 0 s")
+    assert "yes" in near and "89.5 %" in near and "91.0 %" in near and "(-1.5 pp)" in near
+    # The 11-level tuned LQR is 90 - 100 d %: 89 at 0.01 s, 85 at 0.05 s, 80 at 0.1 s.
+    short = line_with(md, "11-level tuned LQR at 0–0.1 s")
+    assert "0 s: 89.5 vs 90.0 (**no**, [89.5, 89.5]); 0.01 s: 85.0 vs 89.0 (**no**, [85.0, 85.0])" in short
+    assert "0.1 s: 81.0 vs 80.0 (yes)" in short
     # Abstaining: mean -3 at 1 s with seeds +-s around it: fails the mean rule at 1 s only.
-    assert "abstaining predicted-state TD3 (the best learner's) does no harm at every delay** (mean" in md
-    assert "**no** at 1 of 6: 1 s (-3.0" in md
-    assert "abstaining predicted-state SAC does no harm at every delay** (mean ≥ -2 %, lower 95 % bound ≥ -5 %): yes" in md
+    assert "**no** at 1 of 6: 1 s (-3.0" in line_with(md, "abstaining predicted-state TD3 (the best learner's)")
+    assert "yes, at all 6 delays" in line_with(md, "abstaining predicted-state SAC", "no harm")
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.strip("|").split("|")[1:]]
             for line in md.split("## Held out")[1].split("##")[0].splitlines() if line.startswith("| ")}
     assert rows["SAC"][:2] == ["95.0", "50.0"]
     assert rows["abstaining predicted-state TD3 (calibrated)"][-1] == "-3.0"
-    assert rows[continuous_curve.BOUNDS["causal_continuous"]][0] == "91.0"
+    assert rows[continuous_curve.REFERENCES["lqr_tuned_continuous"]][0] == "91.0"
+    assert not any("bound" in name for name in rows if "tuned LQR" in name)  # a baseline, not a bound
     table = list(csv.DictReader(open(tmp_path / f"{STUDY}.csv")))
     sac_in = [r for r in table if r["job"] == "in_sample_sac"]
     assert [float(r["mean"]) for r in sac_in] == pytest.approx([97, 61, 51, 41, 1, -99], rel=1e-3)  # + mean seed 1
@@ -158,13 +166,12 @@ def test_a_residual_best_learner_is_named_beside_the_best_learner_from_scratch(t
                                                          learner="sac", bounds=False),
     })
     md = continuous_curve.write_report(tmp_path, dqn_dir=tmp_path / "none").read_text()
-    label = "residual predicted-state SAC (on the causal LQR)"
-    assert f"is **{label}** (its zero action is the continuous causal bound's LQR)." in md
+    label = "residual predicted-state SAC (on the tuned LQR)"
+    assert "its zero action is the continuous tuned LQR" in line_with(md, f"is **{label}**")
     # Seeds 0, 1, 2 at +-s on two records: each seed's mean is the curve's value, so the interval is a point.
     assert "0 s: 99.0 vs 90.0 (yes)" in md and "0.1 s: 79.0 vs 80.0 (**no**, [79.0, 79.0])" in md
     scratch = next(x for x in md.splitlines() if x.startswith("- **The best learner from scratch**"))
     assert "predicted-state TD3" in scratch and "0.1 s: 81.0 vs 80.0 (yes)" in scratch
-    assert f"**abstaining {label} (the best learner's) does no harm at every delay**" in md
-    assert "**no** at 1 of 6: 1 s (-4.0" in md
+    assert "**no** at 1 of 6: 1 s (-4.0" in line_with(md, f"**abstaining {label} (the best learner's)")
     rows = [r.split("|")[1].strip() for r in md.split("## Held out")[1].split("##")[0].splitlines() if r.startswith("| ")]
     assert label in rows and f"abstaining {label} (calibrated)" in rows

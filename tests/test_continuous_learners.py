@@ -226,6 +226,7 @@ LEARNERS = {
 
 
 @pytest.mark.parametrize("name", sorted(LEARNERS))
+@pytest.mark.slow
 def test_probe_optimal_action_depends_on_the_observation(name):
     """Both learners find a* = 0.5 c for each cue c (to 0.1) and its value Q* = 0 (to 0.03)."""
     kind, cfg = LEARNERS[name]
@@ -244,6 +245,7 @@ def test_probe_optimal_action_depends_on_the_observation(name):
 
 
 @pytest.mark.parametrize("name", sorted(LEARNERS))
+@pytest.mark.slow
 def test_probe_value_through_the_time_limit(name):
     """Q* = 1 / (1 - 0.8) = 5 for every action, to 5 %, with a one-step and a 3-step target: the
     bootstrap value V is the learner's own, the targets' weights the trainer's."""

@@ -1,5 +1,5 @@
 """TD3 and SAC through the one stack: the structural env with continuous force, gymnax Box envs
-under delay, the results table, the continuous causal bound, and the configs that are refused."""
+under delay, the results table, the continuous tuned LQR, and the configs that are refused."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def run(overrides, out_dir):
     return runner.run_experiment(make_cfg(overrides), out_dir, log=lambda *_: None)
 
 
-@pytest.mark.parametrize("agent", ["td3", "sac"])
+@pytest.mark.parametrize("agent", ["td3", pytest.param("sac", marks=pytest.mark.slow)])
 def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
     results = run([*STRUCTURAL, f"agent={agent}"], tmp_path)
     assert results["learner"] == agent
@@ -31,13 +31,14 @@ def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
     assert set(learned.policy) == {"final", "best", "chance"} and np.all(np.isfinite(learned.value))
     force = learned[(learned.policy == "final") & (learned.metric == "peak_force")].value
     assert len(force) == 1 and 0 <= force.iloc[0] <= 10e3 * (1 + 1e-6)  # within the cap [N]
-    # Both causal bounds, each named, beside the clairvoyant one; the LQR commands a clipped force.
-    bounds = set(table[table.learner == ""].method)
-    assert {"causal", "causal_continuous", "clairvoyant", "lqr", "uncontrolled"} <= bounds
+    # Both tuned LQRs, each named, beside the clairvoyant bound; the LQR commands a clipped force.
+    references = set(table[table.learner == ""].method)
+    assert {"lqr_tuned", "lqr_tuned_continuous", "clairvoyant", "lqr", "uncontrolled"} <= references
     lqr_force = table[(table.method == "lqr") & (table.metric == "peak_force")].value.iloc[0]
     assert 0 < lqr_force <= 10e3 * (1 + 1e-6)
 
 
+@pytest.mark.slow
 def test_an_abstaining_td3_is_calibrated_on_validation_motions(tmp_path):
     """With agent.abstain_margins, a continuous learner's final policy acts only where its critic
     prefers the actor's force to zero by the validated margin; the table's abstaining rows say so."""
@@ -53,7 +54,7 @@ def test_an_abstaining_td3_is_calibrated_on_validation_motions(tmp_path):
     assert calibration["candidates"][0] is None  # never acting is always a candidate
 
 
-@pytest.mark.parametrize("agent", ["sac", "bpql"])
+@pytest.mark.parametrize("agent", ["sac", pytest.param("bpql", marks=pytest.mark.slow)])
 def test_pendulum_trains_under_delay(agent, tmp_path):
     overrides = ["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}", "grid.delays=[0,2]", "grid.seeds=[0]",
                  "train.env_steps=400", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",

@@ -14,14 +14,15 @@ DELAYS = [0.0, 0.1, 1.0, 10.0]
 UNC = 0.04  # m
 
 
-def fake_results(protocol: str, improvements: dict, seeds=(0, 1, 2)) -> dict:
-    """results.json of a curve job whose final improvement of (method, delay) is improvements[m][i] + seed."""
+def fake_results(protocol: str, improvements: dict, seeds=(0, 1, 2), tuned_key: str = "lqr_tuned") -> dict:
+    """results.json of a curve job whose final improvement of (method, delay) is improvements[m][i] + seed
+    (``tuned_key``: the tuned LQR's key, ``causal`` in a folder written before its rename)."""
     runs = [{"index": i, "method": m, "delay_s": d, "seed": s}
             for i, (m, d, s) in enumerate((m, d, s) for m in improvements for d in DELAYS for s in seeds)]
     final = [UNC * (1 - (improvements[r["method"]][DELAYS.index(r["delay_s"])] + r["seed"]) / 100) for r in runs]
     block = {"uncontrolled": {"peak_displacement": UNC}, "final": {"peak_displacement": final}}
     bounds = {str(d): {"uncontrolled_peak_displacement": UNC, "clairvoyant": {"peak_displacement": UNC * (0.1 + d / 20)},
-                       "causal": {"peak_displacement": UNC * (0.2 + d / 11)}} for d in DELAYS}
+                       tuned_key: {"peak_displacement": UNC * (0.2 + d / 11)}} for d in DELAYS}
     if protocol == "in_sample":
         evaluations = {"Lucerne": {**block, "protocol": "in_sample", "best": block["final"], "chance": block["final"],
                                    "bounds": bounds}}
@@ -59,6 +60,27 @@ def test_curve_report_reads_every_number_from_the_runs(tmp_path):
     assert [float(r["mean"]) for r in clair] == pytest.approx([100 * (1 - (0.1 + d / 20)) for d in DELAYS], rel=1e-3)
     finals = [r for r in table if r["column"] == "final" and r["protocol"] == "in_sample"]
     assert [float(r["mean"]) for r in finals] == pytest.approx([91, 61, 11, -39], rel=1e-3)
+    tuned = [r for r in table if r["column"] == "held_out_lqr_tuned"]
+    assert [float(r["mean"]) for r in tuned] == pytest.approx([100 * (1 - (0.2 + d / 11)) for d in DELAYS], rel=1e-3)
+    assert "tuned LQR" in md and "causal bound" not in md
+
+
+def test_a_run_folder_written_under_the_old_names_reads_under_the_new_ones(tmp_path):
+    """results.json's old key ``causal`` and results.csv's old row ``causal`` read as ``lqr_tuned``."""
+    from jaxrl_delay.analysis import report
+    from jaxrl_delay.run import results_table
+
+    results = fake_results("held_out", {"one_step": [70, 20, -10, -30]}, tuned_key="causal")
+    (tmp_path / "held_out").mkdir()
+    (tmp_path / "held_out" / "results.json").write_text(json.dumps(results))
+    loaded = report.load_run(tmp_path / "held_out")
+    assert "lqr_tuned" in loaded["evaluations"]["A"]["bounds"]["0.0"] and "causal" not in json.dumps(loaded)
+    assert loaded == results_table.upgrade(results) and results_table.upgrade(loaded) == loaded
+    assert loaded["evaluations"]["A"]["bounds"]["0.0"]["lqr_tuned"] == results["evaluations"]["A"]["bounds"]["0.0"]["causal"]
+    table = results_table.csv_text(results_table.rows({**loaded, "agent": "paper", "observe": "paper"}))
+    (tmp_path / "old.csv").write_text(table.replace(",lqr_tuned,", ",causal,"))
+    methods = set(results_table.read(tmp_path / "old.csv")["method"])
+    assert "lqr_tuned" in methods and "causal" not in methods
 
 
 def test_the_report_is_rendered_from_run_folders_only(tmp_path):
@@ -71,7 +93,7 @@ def test_the_report_is_rendered_from_run_folders_only(tmp_path):
     (tmp_path / "in_sample" / "results.json").write_text(json.dumps(results))
     delay_curve.main([str(tmp_path)])
     md = (tmp_path / "delay_curve.md").read_text()
-    assert f"`python -m jaxrl_delay -m --config-dir sweeps --config-name delay_curve hydra.sweep.dir={tmp_path}; " in md
+    assert f"`python -m jaxrl_delay -m --config-name delay_curve hydra.sweep.dir={tmp_path}; " in md
     assert f"python -m jaxrl_delay.analysis.delay_curve {tmp_path}` (finished jobs are read, not rerun)" in md
     (tmp_path / "delay_curve.md").unlink()
     delay_curve.Report().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": str(tmp_path)}}}))

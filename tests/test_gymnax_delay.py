@@ -14,6 +14,8 @@ import jax.numpy as jnp  # noqa: E402
 from jaxrl_delay.envs.gymnax_delay import DelayedAction, DelayedObservation  # noqa: E402
 
 DELAYS = [0, 1, 3, 7]
+# CartPole runs every check fast; Acrobot (a costlier program to compile) runs them with the slow tests.
+ACROBOT = pytest.param("Acrobot-v1", marks=pytest.mark.slow)
 D_MAX, STEPS = 7, 60
 
 
@@ -61,7 +63,7 @@ def reference(env, params, actions, keys, delay, noop, shift="action"):
     return out
 
 
-@pytest.mark.parametrize("env_id", ["CartPole-v1", "Acrobot-v1"])
+@pytest.mark.parametrize("env_id", ["CartPole-v1", ACROBOT])
 def test_delayed_action_is_the_inner_env_with_shifted_actions(env_id):
     env, env_params = make(env_id)
     wrapper = DelayedAction(env, D_MAX, noop_action=jnp.int32(0))
@@ -77,7 +79,7 @@ def test_delayed_action_is_the_inner_env_with_shifted_actions(env_id):
     assert not np.array_equal(np.asarray(obs[0]), np.asarray(obs[-1]))  # the delay changed something
 
 
-@pytest.mark.parametrize("env_id, cycle", [("CartPole-v1", [0, 1]), ("Acrobot-v1", [2, 0, 1])])
+@pytest.mark.parametrize("env_id, cycle", [("CartPole-v1", [0, 1]), pytest.param("Acrobot-v1", [2, 0, 1], marks=pytest.mark.slow)])
 def test_a_cycle_of_noops_acts_in_turn_while_the_line_fills(env_id, cycle):
     env, env_params = make(env_id)
     wrapper = DelayedAction(env, D_MAX, noop_action=jnp.asarray(cycle, jnp.int32), noop_cycle=True)
@@ -100,7 +102,7 @@ def test_a_cycle_of_noops_acts_in_turn_while_the_line_fills(env_id, cycle):
         DelayedAction(env, D_MAX, noop_action=jnp.int32(0), noop_cycle=True)
 
 
-@pytest.mark.parametrize("env_id", ["CartPole-v1", "Acrobot-v1"])
+@pytest.mark.parametrize("env_id", ["CartPole-v1", ACROBOT])
 def test_delayed_observation_is_the_inner_env_seen_late(env_id):
     env, env_params = make(env_id)
     wrapper = DelayedObservation(env, D_MAX)

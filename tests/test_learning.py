@@ -86,6 +86,7 @@ CUE_OBS = np.eye(2, dtype=np.float32)  # one_hot(cue 0), one_hot(cue 1)
 # --------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_constant_reward_probe_learns_q_star_one_step_and_n_step():
     """Q* = 1/(1-0.9) = 10 for both actions, to 5 %, with one-step and 5-step targets.
 
@@ -109,6 +110,7 @@ def test_constant_reward_probe_learns_q_star_one_step_and_n_step():
     assert np.all(metrics["mean_reward"] == 1.0)
 
 
+@pytest.mark.slow
 def test_match_cue_probe_learns_plus_minus_one_at_gamma_zero():
     """Q*(c, a) = +1 if a == c else -1 (gamma 0), within 0.15 absolute. Measured: exact to 1e-3."""
     env = P.MatchCueEnv(episode_steps=32)
@@ -121,6 +123,7 @@ def test_match_cue_probe_learns_plus_minus_one_at_gamma_zero():
     assert np.abs(q - want[None]).max() <= 0.15
 
 
+@pytest.mark.slow
 def test_next_step_reward_probe_learns_the_delayed_consequence():
     """Reward paid one step after the action; Q* = p + 0.5 (+-1) + 0.5 within 0.15 absolute.
 
@@ -211,6 +214,7 @@ def test_distinct_seeds_give_distinct_runs(seed_training):
         assert not np.array_equal(metrics["loss"][i, 1:], metrics["loss"][j, 1:])
 
 
+@pytest.mark.slow
 def test_same_seed_in_one_batch_gives_identical_runs(seed_training):
     """Runs never interact: runs 0 and 3 (same seed, different positions/devices) agree bit for bit."""
     states, metrics = seed_training
@@ -229,6 +233,7 @@ def test_same_seed_reproduces_bit_for_bit(seed_training):
     assert_trees_equal(metrics, jax.device_get(fresh_metrics))
 
 
+@pytest.mark.slow
 def test_training_in_chunks_equals_one_chunk(seed_training):
     """2 + 2 episodes == 4 episodes, bit for bit (state and per-episode metrics): resume is exact."""
     states, metrics = seed_training
@@ -259,6 +264,7 @@ def test_runs_trained_in_sequential_groups_match_runs_trained_at_once(monkeypatc
     np.testing.assert_array_equal(at_once[0].replay.actions, grouped[0].replay.actions)
 
 
+@pytest.mark.slow
 def test_replay_holds_the_episodes_as_played(seed_training):
     """Alignment of (s_t, a_t, r_t, s_{t+1}) as stored by the trainer, checked against the env.
 
@@ -306,6 +312,7 @@ def test_pad_runs_repeats_the_last_run():
 DELAY = 8
 
 
+@pytest.mark.slow
 def test_delay_aware_target_learns_a_delayed_effect_that_one_step_dqn_misses():
     """Action-effect delay d = 8 (DelayedCueEnv, 128-step episodes, 20 episodes, 4 seeds).
 
@@ -383,6 +390,7 @@ def _counting_env_class():
     return CountingEnv
 
 
+@pytest.mark.slow
 def test_structural_env_trains_finitely_and_runs_compile_once():
     from jaxrl_delay.envs import response_filter
     from jaxrl_delay.envs.structural import EnvConfig, make_params, stack_params
@@ -473,6 +481,7 @@ def test_a_random_env_gets_fresh_keys_learns_and_its_seeds_reproduce():
     assert not np.array_equal(cues[0, 0], cues[0, 1])  # episodes of one run
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("terminate,q_star", [(True, 1.0), (False, 10.0)])
 def test_termination_stops_bootstrapping_and_truncation_bootstraps(terminate, q_star):
     """One step per episode, reward 1, g = 0.9: terminated, Q* = 1; truncated, Q* = 1 / (1 - g) = 10.

@@ -304,21 +304,21 @@ def test_benchmark_analysis_writes_the_criteria_it_computes(tmp_path, monkeypatc
     late = {r["criterion"]: float(r["value"]) for r in rows if r["controller"] == "LQG" and float(r["delay_s"]) == 0.02}
     assert late["J1"] == expected_delay["J1"] and late["J16"] == 2
     assert {float(r["delay_s"]) for r in rows} == {0.0, 0.01, 0.02, 0.05}
-    # The causal bound: tuned on each column, so never above the full-state LQR of the rule, nor 1.
+    # The hindsight LQR: chosen on each column, so never above the full-state LQR of the rule, nor 1.
     def j1(controller, delay_s):
         return {(r["record"], float(r["intensity"])): float(r["value"]) for r in rows
                 if r["controller"] == controller and float(r["delay_s"]) == delay_s and r["criterion"] == "J1"}
 
-    bound, lqr = j1(bench.CAUSAL_BOUND, 0.0), j1(bench.LQR, 0.0)
+    bound, lqr = j1(bench.LQR_HINDSIGHT, 0.0), j1(bench.LQR, 0.0)
     assert set(bound) == set(lqr) == set(expected)
     for key in bound:
         assert bound[key] <= min(lqr[key], 1.0)
-    assert set(j1(bench.CAUSAL_BOUND, 0.05)) == {("sines", 1.0)}
-    assert f"### {bench.CAUSAL_BOUND}, delay 0" in text and "Tuned design per column: sines x0.5: " in text
-    # The clairvoyant bound (asked for): J1 rows only, never above the causal bound (no causal law beats it).
+    assert set(j1(bench.LQR_HINDSIGHT, 0.05)) == {("sines", 1.0)}
+    assert f"### {bench.LQR_HINDSIGHT}, delay 0" in text and "per column: sines x0.5: " in text
+    # The clairvoyant bound (asked for): J1 rows only, never above the hindsight LQR (no causal law beats it).
     seen = j1(bench.CLAIRVOYANT, 0.0)
     assert set(seen) == set(expected) and all(seen[key] <= bound[key] for key in seen)
-    assert j1(bench.CLAIRVOYANT, 0.05)[("sines", 1.0)] <= j1(bench.CAUSAL_BOUND, 0.05)[("sines", 1.0)]
+    assert j1(bench.CLAIRVOYANT, 0.05)[("sines", 1.0)] <= j1(bench.LQR_HINDSIGHT, 0.05)[("sines", 1.0)]
     assert {r["criterion"] for r in rows if r["controller"] == bench.CLAIRVOYANT} == {"J1"}
     assert f"### {bench.CLAIRVOYANT}" in text and "--clairvoyant tiny" in text
     with pytest.raises(ValueError, match="--clairvoyant: unknown building"):

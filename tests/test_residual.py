@@ -123,9 +123,9 @@ def test_base_gains_are_checked():
         EnvConfig(residual=True)
 
 
-def test_sac_residual_composes_to_the_predicted_sac_on_the_causal_lqr(hydra_compose):
+def test_sac_residual_composes_to_the_predicted_sac_on_the_tuned_lqr(hydra_compose):
     cfg = hydra_compose(["agent=sac_residual", "env.action=continuous", "grid.delays=[0.0,0.1]"])
-    assert cfg.agent.residual_on == "causal_lqr" and cfg.agent.observe == "predicted"
+    assert cfg.agent.residual_on == "lqr_tuned" and cfg.agent.observe == "predicted"
     env_config, *_ = run_config.validate(cfg)
     assert env_config.residual and env_config.observe_predicted
     plain, *_ = run_config.validate(hydra_compose(["agent=sac_predicted", "env.action=continuous"]))
@@ -134,7 +134,7 @@ def test_sac_residual_composes_to_the_predicted_sac_on_the_causal_lqr(hydra_comp
 
 @pytest.mark.parametrize("overrides, key, why", [
     (["agent=sac_residual", "env.action=continuous", "agent.residual_on=pid"], "agent.residual_on", "one of"),
-    (["agent=dqn", "agent.residual_on=causal_lqr"], "agent.residual_on", "continuous learner"),
+    (["agent=dqn", "agent.residual_on=lqr_tuned"], "agent.residual_on", "continuous learner"),
 ])
 def test_impossible_residual_configs_are_refused_naming_the_key(hydra_compose, overrides, key, why):
     with pytest.raises(ConfigError, match=rf"{key}.*{why}"):
@@ -146,23 +146,31 @@ def test_the_gymnax_and_building_envs_refuse_a_residual(hydra_compose):
 
     with pytest.raises(ConfigError, match="agent.residual_on"):
         gymnax_experiment.validate(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", "agent=sac",
-                                                  "agent.residual_on=causal_lqr", "grid.delays=[0]"]))
+                                                  "agent.residual_on=lqr_tuned", "grid.delays=[0]"]))
     with pytest.raises(ConfigError, match="agent.residual_on"):
-        building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=causal_lqr"]))
+        building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=lqr_tuned"]))
 
 
-def test_the_experiment_gives_each_delay_the_causal_bounds_tuned_gain(hydra_compose):
-    """The base law of each delay is the causal bound's (continuous force) tuned on the training record."""
-    from jaxrl_delay.baselines.bounds import causal_bound
+def test_the_old_residual_base_still_works_and_warns_with_the_new_name(hydra_compose):
+    cfg = hydra_compose(["agent=sac_residual", "env.action=continuous", "agent.residual_on=causal_lqr"])
+    with pytest.warns(FutureWarning, match="agent.residual_on=lqr_tuned"):
+        env_config, *_ = run_config.validate(cfg)
+    assert env_config.residual and cfg.agent.residual_on == "lqr_tuned"
+
+
+@pytest.mark.slow
+def test_the_experiment_gives_each_delay_the_tuned_lqrs_gain(hydra_compose):
+    """The base law of each delay is the tuned LQR's (continuous force), tuned on the training record."""
+    from jaxrl_delay.baselines.bounds import tuned_lqr
     from jaxrl_delay.run import experiment
 
     cfg = hydra_compose(["agent=sac_residual", "env.action=continuous", "grid.delays=[0.0,0.05]",
                          "grid.seeds=[0]", "env.episode_steps=1500", "train.episodes=1"])
     exp = experiment.build(cfg)
     for d, params in exp.env_params.items():
-        bound = causal_bound(exp.structure, exp.motion, delay_s=d, force="continuous",
-                             env_config=dataclasses.replace(exp.env_config, action="discrete", residual=False))
-        want = np.zeros(2) if bound.gain is None else bound.gain
+        tuned = tuned_lqr(exp.structure, exp.motion, delay_s=d, force="continuous",
+                          env_config=dataclasses.replace(exp.env_config, action="discrete", residual=False))
+        want = np.zeros(2) if tuned.gain is None else tuned.gain
         np.testing.assert_allclose(np.asarray(params.base_gain), want, rtol=1e-6)
     assert exp.env.residual and np.any(np.asarray(exp.run_params.env.base_gain) != 0)
 
@@ -174,6 +182,7 @@ RESIDUAL_SAFE = ["experiment=generalisation", "eval.records=[]", "agent=sac_resi
                  "figures=false", "agent.validation_motions=2"]
 
 
+@pytest.mark.slow
 def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting(hydra_compose, tmp_path):
     """In a residual env, abstaining everywhere leaves the base LQR acting: its validation score is
     that LQR's improvement (computed here with the LQR's own rollout), not the zero of doing nothing."""

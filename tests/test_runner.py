@@ -56,7 +56,7 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     for policy in ("final", "best", "chance"):
         assert (peaks[(peaks.learner == "dqn") & (peaks.policy == policy)].shape[0]) == runs, policy
     reference = set(peaks[peaks.learner != "dqn"].method)
-    assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "causal", "causal_continuous"}
+    assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "lqr_tuned", "lqr_tuned_continuous"}
     assert peaks[peaks.method == "uncontrolled"].shape[0] == 3  # one per delay (the same structure)
     # The reports read the table: pivoted back, it holds every number of results.json, exactly.
     from jaxrl_delay.analysis.report import load_run
@@ -67,20 +67,21 @@ def test_smoke_experiment_writes_every_output(tmp_path):
             assert from_table[record][key] == block[key], (record, key)
         for delay, bound in block["bounds"].items():
             assert from_table[record]["bounds"][delay]["clairvoyant"] == bound["clairvoyant"]
-            for name in ("causal", "causal_continuous"):  # force levels; a clipped continuous force
-                causal = {k: v for k, v in bound[name].items() if k != "tuned_on"}  # a name, not a number
-                assert from_table[record]["bounds"][delay][name] == causal
+            for name in ("lqr_tuned", "lqr_tuned_continuous"):  # force levels; a clipped continuous force
+                tuned = {k: v for k, v in bound[name].items() if k != "tuned_on"}  # a name, not a number
+                assert from_table[record]["bounds"][delay][name] == tuned
     results = json.loads((out / "results.json").read_text())
     for delay, b in next(iter(results["evaluations"].values()))["bounds"].items():
-        # No causal controller beats the record known in advance; the tuned one never does harm.
-        for name in ("causal", "causal_continuous"):
+        # No causal controller beats the record known in advance; the tuned LQR never does harm on it.
+        for name in ("lqr_tuned", "lqr_tuned_continuous"):
             assert b["clairvoyant"]["peak_displacement"] <= b[name]["peak_displacement"] + 1e-12, delay
             assert b[name]["peak_displacement"] <= b["uncontrolled_peak_displacement"] * (1 + 1e-9), delay
     md = (out / "results.md").read_text()
     for needle in ("Peak Dis.", "Peak Vel.", "Peak Acc.", "one-step DQN", "filtered DQN", "lqr", "chance level",
                    "best of training", "4.39 / 2.36 / 46.1", "Paired comparisons", "clairvoyant bound",
-                   "causal bound", "between bounds"):
+                   "tuned LQR", "tuned LQR (0) to clairvoyant (1)", "above the tuned LQR"):
         assert needle in md, needle
+    assert "causal bound" not in md and "between bounds" not in md  # the tuned LQR is a baseline, not a bound
     curves = (out / "learning_curves.csv").read_text().splitlines()
     assert len(curves) - 1 == 12 * 6  # runs x episodes
 

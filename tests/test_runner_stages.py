@@ -82,6 +82,7 @@ def test_synthetic_draws_are_scaled_to_the_configured_pga():
         assert float(np.abs(drawn).max()) == pytest.approx(2.5, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_callbacks_see_every_chunk_in_order(tmp_path):
     seen = []
     base = [*SYNTHETIC, "experiment=smoke", "ground_motion=default", "train.chunk_episodes=3"]

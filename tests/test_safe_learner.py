@@ -42,6 +42,7 @@ def calibrated(tmp_path_factory):
     return prep, training, records, evaluations
 
 
+@pytest.mark.slow
 def test_the_margin_is_the_best_on_validation_and_never_acting_scores_zero(calibrated):
     prep, _, _, evaluations = calibrated
     block = next(iter(evaluations.values()))
@@ -54,6 +55,7 @@ def test_the_margin_is_the_best_on_validation_and_never_acting_scores_zero(calib
     assert set(block["calibrated"]) >= {"peak_displacement", "acting_fraction"}
 
 
+@pytest.mark.slow
 def test_never_acting_is_the_uncontrolled_structure(calibrated):
     prep, training, records, evaluations = calibrated
     protocol, env_batch, per_delay = next(iter(records.values()))
@@ -64,6 +66,7 @@ def test_never_acting_is_the_uncontrolled_structure(calibrated):
     assert np.all(np.asarray(ev["acting_fraction"]) == 0)
 
 
+@pytest.mark.slow
 def test_the_calibrated_score_is_what_a_plain_loop_with_the_chosen_margin_gives(calibrated):
     """Recompute one run's abstaining rollout step by step, with the rule written out in NumPy."""
     prep, training, records, evaluations = calibrated
@@ -85,6 +88,7 @@ def test_the_calibrated_score_is_what_a_plain_loop_with_the_chosen_margin_gives(
     assert block["calibrated"]["peak_displacement"][i] == pytest.approx(peak, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_validation_motions_are_fixed_draws_and_not_the_training_reference(calibrated):
     prep = calibrated[0]
     a = validation_windows(prep.cfg.ground_motion, prep.exp.env_config, 3)
@@ -95,6 +99,7 @@ def test_validation_motions_are_fixed_draws_and_not_the_training_reference(calib
     assert a.shape[1:] == reference.shape and not any(np.allclose(w, reference) for w in np.asarray(a))
 
 
+@pytest.mark.slow
 def test_abstention_off_leaves_results_without_the_column(tmp_path):
     prep, training = train_in_process([*SAFE, "agent.abstain_margins=[]", "grid.delays=[0.0]", "train.episodes=3"],
                                       tmp_path)
@@ -112,6 +117,7 @@ def test_impossible_abstention_settings_name_the_key(override, key, tmp_path):
         runner.prepare(make_cfg([*SAFE, override]), tmp_path)
 
 
+@pytest.mark.slow
 def test_abstaining_evaluator_matches_the_greedy_one_at_margin_zero_without_ties(calibrated):
     prep, training, records, _ = calibrated
     _, env_batch, _ = next(iter(records.values()))
@@ -129,7 +135,7 @@ DELAYS = [0.0, 0.1, 1.0]
 UNC = 0.04  # m
 
 
-def fake_results(calibrated: dict, final: dict, causal: list, seeds=(0, 1, 2)) -> dict:
+def fake_results(calibrated: dict, final: dict, tuned: list, seeds=(0, 1, 2)) -> dict:
     """A held-out job whose records A and B both give ``calibrated[m][i]`` (+ seed on A, - seed on B)."""
     runs = [{"index": i, "method": m, "delay_s": d, "seed": s}
             for i, (m, d, s) in enumerate((m, d, s) for m in calibrated for d in DELAYS for s in seeds)]
@@ -138,7 +144,7 @@ def fake_results(calibrated: dict, final: dict, causal: list, seeds=(0, 1, 2)) -
         return [UNC * (1 - (table[r["method"]][DELAYS.index(r["delay_s"])] + sign * r["seed"]) / 100) for r in runs]
 
     bounds = {str(d): {"uncontrolled_peak_displacement": UNC, "clairvoyant": {"peak_displacement": UNC * 0.01},
-                       "causal": {"peak_displacement": UNC * (1 - c / 100)}} for d, c in zip(DELAYS, causal)}
+                       "lqr_tuned": {"peak_displacement": UNC * (1 - c / 100)}} for d, c in zip(DELAYS, tuned)}
     record = lambda sign: {"protocol": "held_out", "uncontrolled": {"peak_displacement": UNC},  # noqa: E731
                            "final": {"peak_displacement": peaks(final, sign)},
                            "calibrated": {"peak_displacement": peaks(calibrated, sign)}, "bounds": bounds}
@@ -150,16 +156,16 @@ def fake_results(calibrated: dict, final: dict, causal: list, seeds=(0, 1, 2)) -
 
 def test_goal_verdicts_are_read_from_the_runs(tmp_path):
     res = fake_results({"one_step": [95, 40, -1], "delay_shifted": [90, 52, -3]},
-                       {"one_step": [95, 30, -80], "delay_shifted": [90, 50, -60]}, causal=[93, 50, 0])
+                       {"one_step": [95, 30, -80], "delay_shifted": [90, 50, -60]}, tuned=[93, 50, 0])
     (tmp_path / "held_out").mkdir()
     (tmp_path / "held_out" / "results.json").write_text(json.dumps(res))
     md = safe_learner.write_report(tmp_path, None).read_text()
     rows = {(r["method"], r["delay_s"]): r for r in safe_learner.goal_rows(res)}
     assert rows[("one_step", 0.0)]["calibrated"].mean == pytest.approx(95)  # +seed on A, -seed on B: mean 95
-    assert rows[("one_step", 0.0)]["at_bound"] and not rows[("delay_shifted", 0.0)]["at_bound"]
-    assert not rows[("one_step", 0.1)]["near_bound"] and rows[("delay_shifted", 0.1)]["near_bound"]
+    assert rows[("one_step", 0.0)]["at_lqr"] and not rows[("delay_shifted", 0.0)]["at_lqr"]
+    assert not rows[("one_step", 0.1)]["near_lqr"] and rows[("delay_shifted", 0.1)]["near_lqr"]
     assert rows[("one_step", 1.0)]["no_harm"] and not rows[("delay_shifted", 1.0)]["no_harm"]
-    assert rows[("one_step", 1.0)]["at_bound"] is None  # 1 s is past the short-delay goal
+    assert rows[("one_step", 1.0)]["at_lqr"] is None  # 1 s is past the short-delay goal
     assert safe_learner.switched_off(res, "one_step", 1.0) == 1.0 and safe_learner.switched_off(res, "one_step", 0.0) == 0
     assert "| safe, one-step target | 0.1 | 40.0 [40.0, 40.0] | 30.0 [30.0, 30.0] | 50.0 | -10.0 | 0 |" in md
     assert (tmp_path / "safe_learner.png").stat().st_size > 0

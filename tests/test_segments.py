@@ -78,6 +78,7 @@ def two_runs(wrapped, inner_params, delays=(2, 3)):
                      seed=jnp.arange(len(delays), dtype=jnp.uint32))
 
 
+@pytest.mark.slow
 def test_segments_store_what_the_env_does_step_by_step():
     """The replay, the targets and the metrics of three segments against the env stepped by hand
     with the stored actions and the trainer's keys."""
@@ -112,6 +113,7 @@ def test_segments_store_what_the_env_does_step_by_step():
     np.testing.assert_array_equal(np.asarray(buf.length[0]), [T, T, T, 0])  # 3 of the 4 slots hold a segment
 
 
+@pytest.mark.slow
 def test_segment_chunks_do_not_change_the_numbers():
     task, wrapped, inner_params = cartpole_task()
     spec = small_spec(task, 6)

@@ -139,7 +139,7 @@ def test_the_report_reads_the_parts_where_the_study_configs_write_them(tmp_path)
     (out / "methods" / ".hydra" / "overrides.yaml").write_text(OmegaConf.to_yaml(
         ["experiment=paper_matched", "train.episodes=50", "+held_out=trained_on_lucerne260", "name=methods"]))
     (out / "methods" / "config_resolved.yaml").write_text("eval:\n  records: [/r/A.AT2, /r/B.AT2]\n")
-    # A job of `python -m jaxrl_delay -m --config-dir sweeps --config-name study grid.delays=[10.0]`.
+    # A job of `python -m jaxrl_delay -m --config-name study grid.delays=[10.0]`.
     (out / "delay_aware" / ".hydra" / "overrides.yaml").write_text(OmegaConf.to_yaml(
         ["+study_part=delay_aware", "grid.delays=[10.0]"]))
     (out / "delay_aware" / "config_resolved.yaml").write_text("eval:\n  records: [/r/C.AT2]\n")
@@ -159,7 +159,7 @@ def test_the_report_reads_the_parts_where_the_study_configs_write_them(tmp_path)
     assert "not run yet (no results.json)" in text.split("### ablation_p30")[1].split("###")[0]
     # Nothing is run: the report's command runs the three studies' multiruns, then renders this report.
     for name in ("study", "delay_curve", "safe_learner"):
-        assert (f"python -m jaxrl_delay -m --config-dir sweeps --config-name {name} "
+        assert (f"python -m jaxrl_delay -m --config-name {name} "
                 f"hydra.sweep.dir={tmp_path / 'multirun' / name}; ") in text
     assert f"python -m jaxrl_delay.analysis.study {out}` (finished parts are read, not rerun)" in text
 

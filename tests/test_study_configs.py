@@ -97,7 +97,7 @@ def job_override(study_name: str, job: str) -> str:
 
 @functools.cache
 def compose_job(study_name: str, job: str):
-    """The config of the job ``python -m jaxrl_delay -m --config-dir sweeps --config-name <study>`` runs as
+    """The config of the job ``python -m jaxrl_delay -m --config-name <study>`` runs as
     ``<job>``."""
     return compose_in(SWEEPS, study_name, [job_override(study_name, job)])
 

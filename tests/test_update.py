@@ -61,8 +61,14 @@ def _learner(spec, rng):
     return dqn.LearnerState(params=params, target_params=target, opt_state=opt_state), optimizer
 
 
-@pytest.mark.parametrize("obs_size", [6, 1006])
-@pytest.mark.parametrize("double,precompute,pack_obs", list(itertools.product([False, True], repeat=3)))
+# Each flag on and off, and both observation sizes, in the fast tests; the other combinations run with
+# the slow ones.
+FAST_UPDATES = {(False, False, False, 6), (True, True, True, 1006)}
+UPDATES = [pytest.param(*flags, obs_size, marks=() if (*flags, obs_size) in FAST_UPDATES else pytest.mark.slow)
+           for obs_size in (6, 1006) for flags in itertools.product([False, True], repeat=3)]
+
+
+@pytest.mark.parametrize("double,precompute,pack_obs,obs_size", UPDATES)
 def test_the_trainers_update_equals_a_plain_dqn_update(obs_size, double, precompute, pack_obs):
     rng = np.random.default_rng(obs_size + 2 * double + 4 * precompute + 8 * pack_obs)
     agent = dqn.DQNConfig(hidden=(16, 16), double=double, batch_size=BATCH, train_every=4,
