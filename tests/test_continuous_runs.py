@@ -22,7 +22,8 @@ def run(overrides, out_dir):
     return runner.run_experiment(make_cfg(overrides), out_dir, log=lambda *_: None)
 
 
-@pytest.mark.parametrize("agent", ["td3", pytest.param("sac", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", ["td3", "sac"])
 def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
     results = run([*STRUCTURAL, f"agent={agent}"], tmp_path)
     assert results["learner"] == agent
@@ -54,7 +55,8 @@ def test_an_abstaining_td3_is_calibrated_on_validation_motions(tmp_path):
     assert calibration["candidates"][0] is None  # never acting is always a candidate
 
 
-@pytest.mark.parametrize("agent", ["sac", pytest.param("bpql", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", ["sac", "bpql"])
 def test_pendulum_trains_under_delay(agent, tmp_path):
     overrides = ["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}", "grid.delays=[0,2]", "grid.seeds=[0]",
                  "train.env_steps=400", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",
