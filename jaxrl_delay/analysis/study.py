@@ -431,7 +431,7 @@ def write_study(out: Path, spec: dict | None = None, command: str | None = None)
     total = sum(r["timings"]["total_s"] for r in loaded.values())
     some = next(iter(loaded.values()), None)
     md = ["# jaxrl_delay study", "",
-          f"Measured wall time of all parts: {total / 60:.1f} min on this machine"
+          f"Measured wall time of all parts: {total / 60:.1f} min (each job's machine is in its versions.json)"
           + (f"; {some['n_seeds']} seeds, {some['episodes']} episodes per run." if some else "."), "",
           "All numbers are peak-displacement improvements, 100 (1 − controlled / uncontrolled) %, as mean and "
           "95 % bootstrap interval over seeds. 'Final' is the policy at the end of training; 'best of training' "

@@ -22,7 +22,7 @@ linear programme ``min z  s.t.  -z <= y_t(f) <= z,  |f_t| <= force_max,  f_t = 0
 Written with the impulse response, its constraint matrix is a dense lower-triangular Toeplitz
 matrix: 36 M non-zeros at 6000 steps. The response does not decay enough to truncate it (a 1 %
 damped 0.285 s oscillator loses a factor 1e-16 in about 170 s, three episodes). Measured with
-HiGHS on this machine (``paper_matched``, Lucerne 260, zero delay): 3.7 s at 1000 steps, 12 s and
+HiGHS on two CPU cores (``paper_matched``, Lucerne 260, zero delay): 3.7 s at 1000 steps, 12 s and
 1 GB at 2000 steps, and at 6000 steps no solution within 400 s at 6 GB. Constraint generation on
 dense rows (solve on the steps near the peaks, add the violated ones, repeat) does not converge
 fast either: the reduced problems leave the plan free elsewhere, so each round's plan overshoots
