@@ -13,7 +13,8 @@ host devices) before jax is first imported::
 from __future__ import annotations
 
 import importlib
-import warnings
+
+from .renamed import warn_renamed
 
 __version__ = "0.1.0"
 
@@ -48,8 +49,7 @@ _RENAMED = {"causal_bound": "tuned_lqr"}  # the tuned LQR is a baseline, not a b
 def __getattr__(name):
     if name in _RENAMED:
         new = _RENAMED[name]
-        warnings.warn(f"jaxrl_delay.{name} is renamed jaxrl_delay.{new} (the tuned LQR is a baseline, "
-                      f"not a bound); {name} goes in the next release", DeprecationWarning, stacklevel=2)
+        warn_renamed(f"jaxrl_delay.{name}", f"jaxrl_delay.{new}", "the tuned LQR is a baseline, not a bound")
         return __getattr__(new)
     if name in _WHERE:
         value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)

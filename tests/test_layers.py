@@ -1,6 +1,7 @@
 """The package's folders are its layers, and imports only go down (read from the source, not run).
 
-    files, stats, data    foundation: no package imports, no jax
+    files, stats, data,   foundation: no package imports, no jax
+    renamed
     physics               < envs < learn, baselines (siblings) < run < analysis
     __init__, __main__    the facade and the command line, above everything
 
@@ -16,7 +17,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "jaxrl_delay"
-RANK = {"files": 0, "stats": 0, "data": 0, "physics": 1, "envs": 2, "learn": 3, "baselines": 3, "run": 4, "analysis": 5}
+RANK = {"files": 0, "stats": 0, "data": 0, "renamed": 0, "physics": 1, "envs": 2, "learn": 3, "baselines": 3, "run": 4, "analysis": 5}
 JAX = {"jax", "jaxlib", "flax", "optax"}
 
 

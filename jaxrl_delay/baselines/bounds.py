@@ -70,7 +70,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -87,6 +86,7 @@ from ..envs.structural import (
 from ..physics.ground_motion import GroundMotion
 from ..physics.simulation import recurse
 from ..physics.structure import Structure
+from ..renamed import module_getattr
 from .lqr import DEFAULT_R_WEIGHT, _check_force, lqr_policy_rollout, make_lqr
 
 __all__ = [
@@ -560,12 +560,4 @@ def tuned_lqr(
 # release, each use warns with the new name.
 _RENAMED = {"causal_bound": "tuned_lqr", "CausalBound": "TunedLQR"}
 
-
-def __getattr__(name):
-    if name in _RENAMED:
-        new = _RENAMED[name]
-        warnings.warn(f"jaxrl_delay.baselines.bounds.{name} is renamed {new} (the tuned LQR is a "
-                      f"baseline, not a bound); {name} goes in the next release", DeprecationWarning,
-                      stacklevel=2)
-        return globals()[new]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = module_getattr(__name__, globals(), _RENAMED, "the tuned LQR is a baseline, not a bound")

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -50,6 +49,7 @@ from ..physics.building_response import Sensors, control_step_model, simulate_bu
 from ..physics.buildings import Building
 from ..physics.criteria import BuildingResponse, story_drift_ratio_peaks
 from ..physics.ground_motion import GroundMotion
+from ..renamed import module_getattr
 from .bounds import _modal_coordinates
 from .lqg import LQGDesign, make_lqr
 
@@ -350,12 +350,4 @@ def _dual_bound(phi, gamma_f, c, y_unc, lam, caps) -> float:
 # release, each use warns with the new name.
 _RENAMED = {"causal_bound": "hindsight_lqr", "BuildingCausalBound": "BuildingHindsightLQR"}
 
-
-def __getattr__(name):
-    if name in _RENAMED:
-        new = _RENAMED[name]
-        warnings.warn(f"jaxrl_delay.baselines.building_bounds.{name} is renamed {new} (a selection in "
-                      f"hindsight, not a bound); {name} goes in the next release", DeprecationWarning,
-                      stacklevel=2)
-        return globals()[new]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = module_getattr(__name__, globals(), _RENAMED, "a selection in hindsight, not a bound")

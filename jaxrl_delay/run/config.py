@@ -37,7 +37,6 @@ import math
 import os
 import types
 import typing
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, List, Optional, Union
@@ -51,6 +50,7 @@ from ..learn.dqn import DQNConfig
 from ..learn.learners import NAMES as LEARNER_NAMES
 from ..learn.sac import SACConfig
 from ..learn.td3 import TD3Config
+from ..renamed import warn_renamed
 from .tracking import TrackingConfig
 
 METHODS = ("one_step", "n_step", "delay_shifted", "filtered")
@@ -421,8 +421,8 @@ def upgrade_residual_base(agent):
     old = agent.residual_on
     if old in LEGACY_RESIDUAL_BASES:
         new = LEGACY_RESIDUAL_BASES[old]
-        warnings.warn(f"agent.residual_on={old} is renamed agent.residual_on={new} (the tuned LQR is a baseline, "
-                      f"not a bound); {old} is accepted until the next release", FutureWarning, stacklevel=3)
+        warn_renamed(f"agent.residual_on={old}", f"agent.residual_on={new}", "the tuned LQR is a baseline, not a bound",
+                     FutureWarning, stacklevel=4)
         agent.residual_on = new
 
 
