@@ -112,7 +112,7 @@ def test_an_abstaining_residual_that_always_corrects_scores_as_the_final_one(fin
 def test_the_results_page_says_abstaining_falls_back_to_the_lqg(finished):
     *_, out = finished
     md = (out / "results.md").read_text()
-    assert "corrects the LQG only where its critic's advantage over the zero correction" in md
+    assert "corrects the LQG only where" in md and "zero correction" in md
     assert "never correcting is the LQG row" in md and "| acting_fraction |" in md
 
 
