@@ -34,7 +34,6 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-import os
 import types
 import typing
 from dataclasses import dataclass, field
