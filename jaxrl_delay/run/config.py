@@ -37,7 +37,6 @@ import math
 import types
 import typing
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, List, Optional, Union
 
 from hydra.core.config_store import ConfigStore
