@@ -51,11 +51,11 @@ def user_folder() -> Path:
     return search_folders()[0 if os.environ.get(ENV_VAR) else -1]
 
 
-def find(name: str) -> Path | None:
-    """The first file called ``name`` in :func:`search_folders`, or None."""
-    for folder in search_folders():
-        if (folder / name).is_file():
-            return folder / name
+def find(name: str, folders=None) -> Path | None:
+    """The first file called ``name`` in ``folders`` (default :func:`search_folders`), or None."""
+    for folder in search_folders() if folders is None else folders:
+        if (Path(folder) / name).is_file():
+            return Path(folder) / name
     return None
 
 
@@ -100,7 +100,7 @@ def locate(name: str, folder=None, label: str | None = None) -> Path:
         RecordNotFound: with :func:`missing_message` (the folders searched, where to get it).
     """
     folders = search_folders() if folder is None else [Path(folder).expanduser()]
-    for f in folders:
-        if (f / name).is_file():
-            return f / name
-    raise RecordNotFound(missing_message(name, folders, label))
+    found = find(name, folders)
+    if found is None:
+        raise RecordNotFound(missing_message(name, folders, label))
+    return found
