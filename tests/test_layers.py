@@ -75,7 +75,8 @@ def upward_imports(module: str, names) -> list[str]:
 
 
 @pytest.mark.parametrize("path", [p for p in SOURCES if layer_of("jaxrl_delay." + ".".join(
-    p.relative_to(PACKAGE).with_suffix("").parts)) in ("analysis", "files", "stats")], ids=lambda p: p.name)
+    p.relative_to(PACKAGE).with_suffix("").parts)) in ("analysis", "files", "stats", "data", "renamed")],
+    ids=lambda p: p.name)
 def test_analysis_and_the_foundation_never_import_jax(path):
     roots = {name.split(".")[0] for name in imports(path)}
     assert not roots & JAX, f"{path.name} imports {sorted(roots & JAX)}"

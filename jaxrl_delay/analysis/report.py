@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
+from ..run.results_table import BOUND_BLOCK_METHODS, REFERENCE_METHODS
 
 # The paper's Tables 2-4 ("Original" = one-step DQN, "Enhanced" = filtered), in its units:
 # displacement cm, velocity m/s, acceleration m/s^2; improvement in percent.
@@ -58,8 +59,8 @@ QUANTITIES = (
 )
 
 
-REFERENCES = ("clairvoyant", "lqr_tuned", "lqr_tuned_continuous")  # eval.bounds: the clairvoyant bound, the tuned LQR
-MODEL_BASED = ("lqr", "lqr_no_predictor", *REFERENCES)
+REFERENCES = BOUND_BLOCK_METHODS  # eval.bounds: the clairvoyant bound, the tuned LQR
+MODEL_BASED = (*REFERENCE_METHODS, *REFERENCES)
 
 
 def is_model_based(method: str) -> bool:
