@@ -1,4 +1,4 @@
-"""Tests for the continuous, clipped LQR (``force="continuous"``) of jaxrl_delay.baselines.lqr/bounds.
+"""Tests for the continuous, clipped LQR (``force="continuous"``) of jaxrl_delay.baselines.lqg/bounds.
 
 The independent reference is a plain numpy recursion of the SDOF, written here from the
 continuous model ``m u'' + c u' + k u = f - m a_g`` and ``scipy.linalg.expm`` of an augmented
@@ -18,10 +18,10 @@ import pytest
 import scipy.linalg
 
 from jaxrl_delay.baselines import bounds as B
-from jaxrl_delay.baselines import lqr as L
+from jaxrl_delay.baselines import lqg as L
 from jaxrl_delay.envs import structural as E
 from jaxrl_delay.physics.ground_motion import default_motion
-from jaxrl_delay.physics.structure import preset
+from jaxrl_delay.physics.presets import preset
 
 CONTROL_DT = 0.01
 STEPS = 600

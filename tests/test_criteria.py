@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from jaxrl_delay.physics.criteria import CRITERIA, BuildingResponse, criteria, criteria_table
+from jaxrl_delay.physics.criteria import CRITERIA, Response, criteria, criteria_table
 
 G = 9.80665
 DT = 0.1
@@ -30,7 +30,7 @@ def _avg(q0, q1, q2, q3, q4):
 def _response(u, v, a, f=None, y=None, yd=None, dt=DT):
     t = len(u)
     empty = np.zeros((t, 0))
-    return BuildingResponse(
+    return Response(
         displacement=u, velocity=v, absolute_acceleration=a,
         device_force=empty if f is None else f,
         device_stroke=empty if y is None else y,
@@ -234,7 +234,7 @@ def _fields(**changes):
 )
 def test_bad_shapes_raise_naming_the_field(changes, fragments):
     with pytest.raises(ValueError) as exc:
-        BuildingResponse(**_fields(**changes))
+        Response(**_fields(**changes))
     for fragment in fragments:
         assert fragment in str(exc.value), (fragment, str(exc.value))
 
@@ -246,7 +246,7 @@ def test_non_finite_raises_naming_field_and_value(field, bad):
     values = np.zeros((5, 2 if field in ("displacement", "velocity", "absolute_acceleration") else 1))
     values[3, 0] = bad
     with pytest.raises(ValueError, match=rf"{field}\[3, 0\]={bad!r}"):
-        BuildingResponse(**_fields(**{field: values}))
+        Response(**_fields(**{field: values}))
 
 
 def test_zero_uncontrolled_response_raises():

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from jaxrl_delay.analysis import report
-from jaxrl_delay.physics.criteria import BuildingResponse, criteria, story_drift_ratio_peaks
+from jaxrl_delay.physics.criteria import Response, criteria, story_drift_ratio_peaks
 
 
-def _response(displacement, velocity=None, acceleration=None, dt=0.01) -> BuildingResponse:
+def _response(displacement, velocity=None, acceleration=None, dt=0.01) -> Response:
     displacement = np.asarray(displacement, np.float64)
     zeros = np.zeros_like(displacement)
     no_devices = np.zeros((displacement.shape[0], 0))
-    return BuildingResponse(displacement=displacement, velocity=zeros if velocity is None else velocity,
+    return Response(displacement=displacement, velocity=zeros if velocity is None else velocity,
                             absolute_acceleration=zeros if acceleration is None else acceleration,
                             device_force=no_devices, device_stroke=no_devices, device_velocity=no_devices, dt=dt)
 
@@ -38,7 +38,7 @@ def test_the_heights_must_be_one_positive_value_per_story():
     for heights in ([3.0], [3.0, 0.0], [3.0, np.nan]):
         with pytest.raises(ValueError, match="story_heights"):
             story_drift_ratio_peaks(response, heights)
-    with pytest.raises(TypeError, match="BuildingResponse"):
+    with pytest.raises(TypeError, match="must be a Response"):
         story_drift_ratio_peaks(np.ones((3, 2)), [3.0, 4.0])
 
 

@@ -16,7 +16,7 @@ displacement at the end of control step ``t`` is linear in the plan::
     y_t(f) = y_t^unc + sum_{j <= t} h_{t-j} f_j,       h_k = c phi^k gamma_f,
 
 with ``phi, gamma_f`` the env's exact map over one control step (force held, ground linear or held
-between record samples: :func:`jaxrl_delay.envs.structural.control_model`), so the problem is the
+between record samples: :func:`jaxrl_delay.physics.response.discretise`), so the problem is the
 linear programme ``min z  s.t.  -z <= y_t(f) <= z,  |f_t| <= force_max,  f_t = 0 for t < d``.
 
 Written with the impulse response, its constraint matrix is a dense lower-triangular Toeplitz
@@ -48,21 +48,21 @@ lower bound on the optimum from the LP duals. For any weights ``lambda_t`` with 
 before the first force arrives. ``gap = peak - lower bound`` is therefore a proof of optimality to
 within ``gap`` metres, independent of HiGHS's tolerances; it is ~1e-16 m in practice.
 
-Tuned LQR (LQR with the exact model and the exact predictor: a baseline, not a bound)
--------------------------------------------------------------------------------------
-:func:`tuned_lqr` runs :func:`jaxrl_delay.baselines.lqr.lqr_policy_rollout` with
-``predictor=True`` (the state predicted through the delay line with the exact model, zero ground
-motion ahead) for each control weight ``r`` of a log grid, from forces saturating at every step up
-to a weight where the force is (almost) zero, and keeps the weight with the smallest peak
-displacement. "Do nothing" is a candidate too, so the tuned LQR is never below 0 % on its tuning
-record. The tuning is in-sample; :func:`score_lqr` scores a tuned weight on another (held-out)
-record. By default (``force="levels"``) the controller sees the env's action set (the LQR force
-is rounded to the nearest force level), exactly as the LQR rows of the results table. With
-``force="continuous"`` it commands the LQR force clipped to ``±force_max`` as it is (no
-levels; :data:`jaxrl_delay.baselines.lqr.FORCE_MODES`): the same controller without the
-quantisation. Every :class:`LQRScore` and :class:`TunedLQR` records which (``force``).
-The weight is tuned for this linear law only: a nonlinear or learned controller can do better on
-the same record, so a learner above the tuned LQR is no contradiction.
+The same LP bounds any plant: :func:`clairvoyant_drift_bound` has a force vector per step (one per
+device, each within its cap) and one row per story, and minimises the peak interstory drift ratio
+(J1's numerator); its plan is re-simulated with :func:`~jaxrl_delay.physics.response.simulate_building`
+and certified by the same duals. Its size grows with states x devices x steps, so it is practical on
+the smaller buildings only.
+
+Baselines (not bounds: a learner can be above them)
+--------------------------------------------------
+:func:`tuned_lqr` is the single-device LQR with the exact predictor, its force price tuned on the
+training record (in-sample; :func:`score_lqr` scores a tuned weight on a held-out record).
+:func:`hindsight_lqr` picks, per record, the best of the full-state multi-device LQR designs of
+:data:`CANDIDATES`, knowing the outcome: an optimistic reference for linear control with the exact
+model, not a controller. Both include "do nothing", so neither is below 0 % on its own record. The
+weights are tuned for a linear law only: a nonlinear or learned controller can do better on the
+same record. Units are SI throughout.
 """
 
 from __future__ import annotations
@@ -70,24 +70,20 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from ..envs.structural import (
-    EnvConfig,
-    control_model,
-    ground_windows,
-    make_env,
-    make_params,
-)
+from ..envs.structural import EnvConfig, make_env, make_params
+from ..physics.criteria import Response, story_drift_ratio_peaks
 from ..physics.ground_motion import GroundMotion
-from ..physics.simulation import recurse
-from ..physics.structure import Structure
+from ..physics.plant import Plant, check_number
+from ..physics.response import check_delay_steps, discretise, ground_windows, recurse, simulate_building, substeps_for
+from ..physics.sensors import Sensors
 from ..renamed import module_getattr
-from .lqr import DEFAULT_R_WEIGHT, _check_force, lqr_policy_rollout, make_lqr
+from .lqg import DEFAULT_R_WEIGHT, LQGDesign, _check_force, lqr_policy_rollout, make_full_state_lqr, make_lqr
 
 __all__ = [
     "DEFAULT_R_GRID",
@@ -97,6 +93,12 @@ __all__ = [
     "clairvoyant_bound",
     "score_lqr",
     "tuned_lqr",
+    "Candidate",
+    "CANDIDATES",
+    "BuildingHindsightLQR",
+    "BuildingClairvoyantBound",
+    "hindsight_lqr",
+    "clairvoyant_drift_bound",
 ]
 
 # The default control weights of the tuned LQR: 1e-4 .. 1e8 times the LQR default r = 1, in half
@@ -141,10 +143,11 @@ class _Episode:
         return x[1:] @ self.c
 
 
-def _episode(structure: Structure, motion: GroundMotion, control_dt: float, episode_steps: int,
+def _episode(structure: Plant, motion: GroundMotion, control_dt: float, episode_steps: int,
              interpolation: str) -> _Episode:
-    substeps, phi, gamma_f, gamma_g = control_model(structure, motion.dt, control_dt, interpolation)
-    windows = ground_windows(motion, control_dt, substeps, episode_steps)
+    model = discretise(structure, control_dt, substeps_for(motion.dt, control_dt), interpolation)
+    phi, gamma_f, gamma_g = model.phi, model.gamma_f[:, 0], model.gamma_g
+    windows = ground_windows(motion, control_dt, model.substeps, episode_steps)
     drive = windows @ gamma_g.T
     c = structure.output_matrices()["displacement"][0][structure.monitored]
     y_unc = recurse(phi, drive)[1:] @ c
@@ -249,80 +252,111 @@ def _modal_coordinates(phi: np.ndarray, c: np.ndarray):
     return v, block_diag
 
 
-def _plan_lp(ep: _Episode, d: int, force_max: float, y_scale: float, v_scale: float, floor: float,
-             tolerance: float):
-    """Solve the state-space LP; return (plan [N] of the steps d..T-1, lambda (T-d,), result).
+def _lp_coordinates(phi: np.ndarray, c: np.ndarray, velocity_scale: float):
+    """(V, V^-1 phi V) with the state ``x = V q`` the LP uses.
 
-    Coordinates: the modal ones of :func:`_modal_coordinates` where they are well conditioned (each
-    dynamics row then has at most 4 non-zeros, and HiGHS runs several times faster on an MDOF
-    structure), else the physical ones with displacements scaled by ``y_scale`` and velocities by
-    ``v_scale``. The forced state is ``y_scale * V xi``, the force ``force_max * s``.
+    The modal coordinates of :func:`_modal_coordinates` for the summed output rows ``c`` (n_out, n_x)
+    where they are well conditioned (each dynamics row then has at most 4 non-zeros, and HiGHS runs
+    several times faster on an MDOF plant), else the physical ones with velocities scaled by
+    ``velocity_scale`` [1/s] against displacements.
     """
-    n2 = ep.phi.shape[0]
-    nf = ep.y_unc.shape[0] - d
-    modal = _modal_coordinates(ep.phi, ep.c)
-    if modal is None:
-        v = np.diag(np.r_[np.full(n2 // 2, 1.0), np.full(n2 // 2, v_scale / y_scale)])
-        phi_s = np.linalg.solve(v, ep.phi @ v)
-    else:
-        v, phi_s = modal
-    gamma_s = np.linalg.solve(v, ep.gamma_f) * force_max / y_scale
-    c_s = ep.c @ v
-    # Variables: s (nf forces / force_max), xi (nf states after each forced step), z.
-    eye = sp.identity(nf, format="csr")
-    below = sp.eye(nf, k=-1, format="csr")
-    a_eq = sp.hstack([
-        -sp.kron(eye, sp.csr_matrix(gamma_s[:, None])),
-        sp.kron(eye, sp.identity(n2)) - sp.kron(below, sp.csr_matrix(phi_s)),
-        sp.csr_matrix((nf * n2, 1)),
-    ])
-    out = sp.kron(eye, sp.csr_matrix(c_s[None, :]))
-    zeros = sp.csr_matrix((nf, nf))
-    minus_one = sp.csr_matrix(-np.ones((nf, 1)))
-    a_ub = sp.vstack([sp.hstack([zeros, out, minus_one]), sp.hstack([zeros, -out, minus_one])])
-    y = ep.y_unc[d:] / y_scale
-    cost = np.zeros(nf * (n2 + 1) + 1)
-    cost[-1] = 1.0
-    bounds = np.empty((cost.size, 2))
-    bounds[:nf] = (-1.0, 1.0)
-    bounds[nf:-1] = (-np.inf, np.inf)
-    bounds[-1] = (floor / y_scale, np.inf)
-    problem = {"c": cost, "A_ub": a_ub.tocsc(), "b_ub": np.r_[-y, y], "A_eq": a_eq.tocsc(),
-               "b_eq": np.zeros(nf * n2), "bounds": bounds}
+    modal = _modal_coordinates(phi, c.sum(axis=0))
+    if modal is not None:
+        return modal
+    n = phi.shape[0] // 2
+    v = np.diag(np.r_[np.full(n, 1.0), np.full(n, velocity_scale)])
+    return v, np.linalg.solve(v, phi @ v)
+
+
+def _highs_tries(tolerance: float, ipm_seconds: float | None = None) -> list:
+    """HiGHS's methods in the order tried: the dual simplex with feasibility ``tolerance``, then
+    HiGHS's defaults (1e-7), then its interior point.
+
+    ``ipm_seconds`` puts the interior point (with crossover), limited to that many seconds, first:
+    neither method is always the faster on a building. On the 3-story the interior point solved
+    Kobe (3000 steps) in 45 s against the dual simplex's 290 s, but had not solved El Centro
+    (5370 steps) after 12 min, which the simplex solved in 244 s.
+    """
     tight = {"primal_feasibility_tolerance": tolerance, "dual_feasibility_tolerance": tolerance}
     tries = [("highs-ds", tight), ("highs-ds", {}), ("highs-ipm", {})]
+    if ipm_seconds is not None:
+        tries.insert(0, ("highs-ipm", {"time_limit": float(ipm_seconds)}))
+    return tries
+
+
+def _solve_lp(phi_s: np.ndarray, gamma_s: np.ndarray, c_s: np.ndarray, y: np.ndarray, floor: float,
+              tries: list):
+    """Solve the state-space LP of the module docstring in scaled coordinates.
+
+    ``phi_s`` (n_x, n_x) and ``gamma_s`` (n_x, n_devices) are one control step of the forced state
+    per unit of force over its cap, ``c_s`` (n_out, n_x) the scaled outputs, ``y`` (steps, n_out)
+    their uncontrolled values at the steps the plan reaches, ``floor`` the pre-arrival limit in
+    that unit. Variables: the scaled forces, the forced state after each step, the peak z.
+    Returns (plan (steps, n_devices) in [-1, 1], the duals lambda (steps, n_out) of the peak's
+    rows, HiGHS's result, the method and options that solved it).
+    """
+    n_forced, n_out = y.shape
+    n_x, n_devices = gamma_s.shape
+    eye = sp.identity(n_forced, format="csr")
+    below = sp.eye(n_forced, k=-1, format="csr")
+    n_force_vars = n_forced * n_devices
+    a_eq = sp.hstack([-sp.kron(eye, sp.csr_matrix(gamma_s)),
+                      sp.kron(eye, sp.identity(n_x)) - sp.kron(below, sp.csr_matrix(phi_s)),
+                      sp.csr_matrix((n_forced * n_x, 1))])
+    out = sp.kron(eye, sp.csr_matrix(c_s))
+    zeros = sp.csr_matrix((n_forced * n_out, n_force_vars))
+    minus_one = sp.csr_matrix(-np.ones((n_forced * n_out, 1)))
+    a_ub = sp.vstack([sp.hstack([zeros, out, minus_one]), sp.hstack([zeros, -out, minus_one])])
+    cost = np.zeros(a_eq.shape[1])
+    cost[-1] = 1.0
+    bounds = np.empty((cost.size, 2))
+    bounds[:n_force_vars] = (-1.0, 1.0)
+    bounds[n_force_vars:-1] = (-np.inf, np.inf)
+    bounds[-1] = (floor, np.inf)
     messages = []
-    for method, options in tries:  # HiGHS's defaults (1e-7) are the fallback if tight ones fail
-        res = linprog(**problem, method=method, options=options)
+    for method, options in tries:
+        res = linprog(cost, A_ub=a_ub.tocsc(), b_ub=np.r_[-y.ravel(), y.ravel()], A_eq=a_eq.tocsc(),
+                      b_eq=np.zeros(a_eq.shape[0]), bounds=bounds, method=method, options=options)
         if res.status == 0 and res.x is not None:
-            res["solver"] = f"{method}" + (f" (feasibility tolerance {tolerance:g})" if options else " (defaults)")
             break
         messages.append(f"{method} {options}: {res.message}")
     else:
-        raise RuntimeError("clairvoyant_bound: HiGHS did not solve the LP: " + "; ".join(messages))
-    plan = np.clip(res.x[:nf], -1.0, 1.0) * force_max
+        raise RuntimeError("clairvoyant bound: HiGHS did not solve the LP: " + "; ".join(messages))
+    plan = np.clip(res.x[:n_force_vars].reshape(n_forced, n_devices), -1.0, 1.0)
     # Multipliers of y_t <= z and -y_t <= z (scipy's marginals are <= 0 for <= rows).
     mu = np.asarray(res.ineqlin.marginals)
-    return plan, -mu[:nf] + mu[nf:], res
+    lam = (-mu[: n_forced * n_out] + mu[n_forced * n_out :]).reshape(n_forced, n_out)
+    return plan, lam, res, method, options
 
 
-def _dual_bound(ep: _Episode, d: int, lam: np.ndarray, force_max: float) -> float:
-    """lambda . y_unc - force_max ||H^T lambda||_1 over ||lambda||_1 (steps d..T-1): a lower bound."""
+def _dual_bound(phi, gamma_f, c, y_unc, lam, caps, one_output: bool = False) -> float:
+    """``lambda . y_unc - sum_k caps . |g_k|`` over ``sum |lambda|``: a lower bound on every plan's peak.
+
+    ``y_unc`` and ``lam`` (steps, n_out) from the first step a force reaches; ``c`` (n_out, n_x),
+    ``gamma_f`` (n_x, n_devices), ``caps`` (n_devices,) [N]. ``g_k = gamma_f^T q_k`` by the adjoint
+    recursion ``q_k = c^T lambda_k + phi^T q_(k+1)``. ``one_output`` (one output, one device) sums
+    in the order the monitored-displacement bound has always used: a dot product and one cap
+    times the summed ``|g|``, where the general form sums ``caps . |g_k|`` step by step.
+    """
     total = float(np.abs(lam).sum())
     if not total > 0:
         return -np.inf
     lam = lam / total
-    # g_j = sum_{t >= j} lambda_t c phi^(t-j) gamma_f, by the adjoint recursion q_j = c lambda_j + phi^T q_{j+1}.
-    q = np.zeros_like(ep.c)
-    g = np.empty(lam.size)
-    for k in range(lam.size - 1, -1, -1):
-        q = ep.c * lam[k] + ep.phi.T @ q
-        g[k] = ep.gamma_f @ q
-    return float(lam @ ep.y_unc[d:] - force_max * np.abs(g).sum())
+    q = np.zeros(phi.shape[0])
+    g = np.empty((lam.shape[0], gamma_f.shape[1]))
+    for k in range(lam.shape[0] - 1, -1, -1):
+        q = c.T @ lam[k] + phi.T @ q
+        g[k] = gamma_f.T @ q
+    if one_output:
+        return float(lam[:, 0] @ y_unc[:, 0] - caps[0] * np.abs(g[:, 0]).sum())
+    slack = 0.0
+    for k in range(lam.shape[0] - 1, -1, -1):  # in the recursion's order (Python's sum() rounds otherwise)
+        slack += float(np.abs(g[k]) @ caps)
+    return float((lam * y_unc).sum() - slack)
 
 
 def clairvoyant_bound(
-    structure: Structure,
+    structure: Plant,
     motion: GroundMotion,
     *,
     delay_s: float,
@@ -340,9 +374,7 @@ def clairvoyant_bound(
     default 1e-7 is the fallback if HiGHS fails with it); the reported ``gap`` does not rely on it.
     See the module docstring for the LP and its certificate.
     """
-    force_max = float(force_max)
-    if not (math.isfinite(force_max) and force_max >= 0):
-        raise ValueError(f"force_max: must be non-negative [N], got {force_max!r}")
+    force_max = check_number("force_max [N]", force_max, allow_zero=True)
     if int(episode_steps) != episode_steps or episode_steps < 1:
         raise ValueError(f"episode_steps: must be a positive whole number, got {episode_steps!r}")
     episode_steps = int(episode_steps)
@@ -363,20 +395,27 @@ def clairvoyant_bound(
             status=f"no LP needed: {why}; the all-zero plan is optimal", **common,
         )
     omega_1 = float(structure.natural_frequencies[0])
+    tolerance = float(tolerance)
     t0 = time.perf_counter()
-    plan, lam, res = _plan_lp(ep, d, force_max, unc, omega_1 * unc, pre, float(tolerance))
+    # The forced state is unc * V q and the force force_max * s, so every LP number is O(1).
+    c, gamma_f = ep.c[None, :], ep.gamma_f[:, None]
+    v, phi_s = _lp_coordinates(ep.phi, c, omega_1 * unc / unc)
+    gamma_s = np.linalg.solve(v, ep.gamma_f) * force_max / unc
+    plan, lam, res, method, options = _solve_lp(phi_s, gamma_s[:, None], (ep.c @ v)[None, :],
+                                                ep.y_unc[d:, None] / unc, pre / unc, _highs_tries(tolerance))
     solve_s = time.perf_counter() - t0
     forces = np.zeros(episode_steps)
-    forces[d:] = plan
+    forces[d:] = plan[:, 0] * force_max
     y = ep.displacement(forces)
     peak = float(np.abs(y).max())
     if peak > unc:  # cannot happen at the optimum; guards against a failed solve all the same
         forces, y, peak = np.zeros(episode_steps), ep.y_unc, unc
-    lower = max(pre, _dual_bound(ep, d, lam, force_max))
+    lower = max(pre, _dual_bound(ep.phi, gamma_f, c, ep.y_unc[d:, None], lam, np.array([force_max]), True))
+    solver = method + (f" (feasibility tolerance {tolerance:g})" if options else " (defaults)")
     return ClairvoyantBound(
         improvement_pct=_pct(peak, unc), peak_displacement=peak, forces=forces, displacement=y,
         lower_bound=lower, gap=peak - lower, iterations=int(res.nit), solve_time_s=solve_s,
-        status=f"{res.solver}: {res.message}", **common,
+        status=f"{solver}: {res.message}", **common,
     )
 
 
@@ -411,34 +450,13 @@ class LQRScore:
 
 
 @dataclasses.dataclass(frozen=True)
-class TunedLQR:
-    """The tuned LQR: the best LQR weight (or doing nothing) on the tuning record, a causal baseline.
+class TunedLQR(LQRScore):
+    """The tuned LQR: the best :class:`LQRScore` on the tuning record (``r_weight`` and ``gain`` None when
+    doing nothing wins), a causal baseline, with ``table``, every candidate tried (do nothing first, then
+    the weights in increasing order), and ``delay_steps``, the delay in control steps."""
 
-    Attributes:
-        improvement_pct, peak_displacement [m], uncontrolled_peak [m], peak_force [N]: of the
-            chosen candidate on the tuning record.
-        r_weight: the chosen LQR weight; None when doing nothing wins.
-        gain: (2n,) the chosen LQR gain; None when doing nothing wins.
-        table: every candidate tried (do nothing first, then the weights in increasing order).
-        delay_steps: the delay in control steps.
-        force: the command mode of every candidate, ``"levels"`` (rounded to the env's force
-            levels) or ``"continuous"`` (the LQR force clipped to ±force_max).
-    """
-
-    improvement_pct: float
-    peak_displacement: float
-    uncontrolled_peak: float
-    peak_force: float
-    r_weight: float | None
-    gain: np.ndarray | None
-    table: tuple[LQRScore, ...]
-    delay_steps: int
-    force: str = "levels"
-
-    def __post_init__(self):
-        _check_force(self.force, "TunedLQR")
-        if self.gain is not None:
-            object.__setattr__(self, "gain", _read_only(self.gain))
+    table: tuple[LQRScore, ...] = ()
+    delay_steps: int = 0
 
 
 def _env_config(env_config: EnvConfig | None, env_kw: dict, delay: int) -> EnvConfig:
@@ -486,7 +504,7 @@ class _Scorer:
 
 
 def score_lqr(
-    structure: Structure,
+    structure: Plant,
     motion: GroundMotion,
     *,
     delay_s: float,
@@ -498,17 +516,14 @@ def score_lqr(
 ) -> LQRScore:
     """Score the predictor LQR with weight ``r_weight`` (None: do nothing) on ``motion``.
 
-    ``force``: ``"levels"`` (the LQR force rounded to the env's force levels, the default) or
-    ``"continuous"`` (the LQR force clipped to ±force_max, applied as it is).
     For a held-out score pass the weight tuned on another record (``tuned_lqr(...).r_weight``).
-    ``env_kw`` overrides fields of ``env_config`` (default :class:`EnvConfig`), e.g. ``episode_steps``;
-    ``d_max_steps`` is raised to the delay when needed.
+    ``force`` and ``env_kw`` as for :func:`tuned_lqr`.
     """
     return _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights, force)(r_weight)
 
 
 def tuned_lqr(
-    structure: Structure,
+    structure: Plant,
     motion: GroundMotion,
     *,
     delay_s: float,
@@ -526,8 +541,9 @@ def tuned_lqr(
     largest force level; larger weights only weaken the gain further). If the grid ends before
     that and ``extend`` is set, it grows by decades (at most 12 more). The weight with the smallest
     peak displacement wins; doing nothing wins ties. Peaks are of the applied forces re-simulated in
-    float64 (:class:`LQRScore`). ``env_kw`` overrides fields of ``env_config``. ``force``:
-    ``"levels"`` (the LQR force rounded to the env's force levels, the default) or
+    float64 (:class:`LQRScore`). ``env_kw`` overrides fields of ``env_config`` (default
+    :class:`EnvConfig`), e.g. ``episode_steps``; ``d_max_steps`` is raised to the delay when needed.
+    ``force``: ``"levels"`` (the LQR force rounded to the env's force levels, the default) or
     ``"continuous"`` (the LQR force clipped to ±force_max, applied as it is); the result records it.
     """
     scorer = _Scorer(structure, motion, delay_s, env_config, env_kw, q_weights, force)
@@ -549,15 +565,225 @@ def tuned_lqr(
                 r *= 10.0
                 table.append(scorer(r))
     best = min(table, key=lambda s: s.peak_displacement)  # min keeps the first: do nothing wins ties
-    return TunedLQR(
-        improvement_pct=best.improvement_pct, peak_displacement=best.peak_displacement,
-        uncontrolled_peak=best.uncontrolled_peak, peak_force=best.peak_force, r_weight=best.r_weight,
-        gain=best.gain, table=tuple(table), delay_steps=scorer.delay, force=scorer.force,
-    )
+    chosen = {field.name: getattr(best, field.name) for field in dataclasses.fields(LQRScore)}
+    return TunedLQR(**chosen, table=tuple(table), delay_steps=scorer.delay)
 
 
-# The names before the tuned LQR was called what it is (a baseline, not a bound): kept for one
-# release, each use warns with the new name.
-_RENAMED = {"causal_bound": "tuned_lqr", "CausalBound": "TunedLQR"}
+@dataclasses.dataclass(frozen=True)
+class Candidate:
+    """One tuned design: ``r_factor`` times the design rule's force price r [-]; ``drift_only``
+    weighs the story drift ratios alone (acceleration weight 0) instead of the rule's mix."""
 
-__getattr__ = module_getattr(__name__, globals(), _RENAMED, "the tuned LQR is a baseline, not a bound")
+    r_factor: float
+    drift_only: bool = False
+
+    def __post_init__(self):
+        check_number("Candidate.r_factor (a multiple of r)", self.r_factor)
+
+    def design(self, rule: LQGDesign) -> LQGDesign:
+        if rule.r_weight is None:
+            raise ValueError("hindsight_lqr: the design rule's r_weight must be resolved (choose_r_weight)")
+        return dataclasses.replace(rule, r_weight=self.r_factor * rule.r_weight,
+                                   acceleration_weight=0.0 if self.drift_only else rule.acceleration_weight)
+
+    @property
+    def label(self) -> str:
+        return f"r x{self.r_factor:g}{', drift only' if self.drift_only else ''}"
+
+
+R_FACTORS = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0)  # half-decades either side of the rule's r
+CANDIDATES = tuple(Candidate(f, drift_only) for drift_only in (False, True) for f in R_FACTORS)
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildingHindsightLQR:
+    """The candidate chosen in hindsight on one record: its response (None for "do nothing"), its criteria, which
+    candidate (None: do nothing), every candidate tried (the given ones, then any extension below
+    them) and its criterion value, NaN for a candidate whose Riccati equation SciPy cannot solve
+    (left out, see :func:`hindsight_lqr`)."""
+
+    response: Response | None
+    scores: dict
+    candidate: Candidate | None
+    tried: tuple[float, ...]
+    candidates: tuple[Candidate, ...] = ()
+
+
+SMALLEST_R_FACTOR = 1e-6  # the extension below the grid stops here
+
+
+def hindsight_lqr(
+    building: Plant,
+    motion: GroundMotion,
+    rule: LQGDesign,
+    score: Callable[[Response], dict],
+    control_dt: float = 0.01,
+    delay_steps: int = 0,
+    actuator_lag_s: float | None = None,
+    candidates: Sequence[Candidate] = CANDIDATES,
+    criterion: str = "J1",
+    nothing: dict | None = None,
+    extend: bool = True,
+) -> BuildingHindsightLQR:
+    """The full-state LQR chosen in hindsight on ``motion`` (module docstring): a selection, not a controller.
+
+    ``rule``: the design rule with its force price resolved (the LQG rows' design). ``score``: the
+    caller's criteria of a response (it trims and normalises, so the selection is scored exactly as the
+    rows beside it). ``nothing``: the criteria of doing nothing (the uncontrolled building), which
+    wins unless a candidate's ``criterion`` is below it; None leaves it out.
+
+    ``extend``: when the best candidate has the smallest force price of its weighting, cheaper
+    prices are tried, a half-decade at a time, while each improves on the last, down to
+    :data:`SMALLEST_R_FACTOR` (with every force clipped to its cap, a cheaper force can go on
+    helping: on the four buildings the best price lies between 3e-6 r and 0.03 r, record by record).
+
+    A candidate whose discrete Riccati equation ``scipy.linalg.solve_discrete_are`` cannot solve
+    (it happens for the largest force prices with drift weights alone at 50 ms on the 9- and
+    20-story: an ill-conditioned pencil) is left out, its value NaN; the selection is then over the
+    others. If every candidate fails and ``nothing`` is None, it raises."""
+    if not candidates:
+        raise ValueError("hindsight_lqr: candidates is empty")
+    best = BuildingHindsightLQR(None, nothing, None, ()) if nothing is not None else None
+    tried, order = [], []
+
+    def attempt(candidate: Candidate) -> float:
+        nonlocal best
+        order.append(candidate)
+        try:
+            controller = make_full_state_lqr(building, control_dt, delay_steps, candidate.design(rule))
+        except (ValueError, np.linalg.LinAlgError) as err:
+            if "Riccati" not in str(err) and "Schur" not in str(err) and "ill-conditioned" not in str(err):
+                raise
+            tried.append(float("nan"))
+            return float("nan")
+        response = simulate_building(building, motion, controller, control_dt, delay_steps, actuator_lag_s,
+                                     Sensors.full_state())
+        scores = score(response)
+        value = float(scores[criterion])
+        if not np.isfinite(value):
+            raise ValueError(f"hindsight_lqr: candidate {candidate.label} gives {criterion} = {value}")
+        tried.append(value)
+        if best is None or value < float(best.scores[criterion]):
+            best = BuildingHindsightLQR(response, scores, candidate, ())
+        return value
+
+    for candidate in candidates:
+        attempt(candidate)
+    if extend and best is not None and best.candidate is not None:
+        edge = best.candidate
+        if edge.r_factor == min(c.r_factor for c in candidates if c.drift_only == edge.drift_only):
+            last = float(best.scores[criterion])
+            factor = edge.r_factor / np.sqrt(10.0)
+            while factor >= SMALLEST_R_FACTOR * (1 - 1e-9):
+                value = attempt(Candidate(float(f"{factor:.3g}"), edge.drift_only))
+                if not value < last:
+                    break
+                last, factor = value, factor / np.sqrt(10.0)
+    if best is None:
+        raise ValueError(f"hindsight_lqr: no candidate's Riccati equation could be solved at delay {delay_steps}")
+    return dataclasses.replace(best, tried=tuple(tried), candidates=tuple(order))
+
+
+# --------------------------------------------------------------------------------------
+# The clairvoyant bound
+# --------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildingClairvoyantBound:
+    """The best force plan for a record known in advance, on the peak interstory drift ratio.
+
+    Attributes:
+        j1: the plan's peak interstory drift ratio over the uncontrolled one [-], re-simulated in
+            float64 with :func:`~jaxrl_delay.physics.response.simulate_building` (not the
+            LP's objective).
+        lower_bound_j1: a certified lower bound on the optimal J1 (the LP's duals, or the
+            pre-arrival limit), independent of HiGHS's tolerances.
+        pre_arrival_j1: the uncontrolled peak before the first force arrives, over the whole peak:
+            no plan does better.
+        forces: (T, n_devices) the force held over each control step [N] (zero for steps < delay;
+            the last sample's force acts on nothing).
+        response: the plan's response (:class:`~jaxrl_delay.physics.criteria.Response`).
+        delay_steps, control_dt [s], solve_time_s [s], status: the problem and HiGHS's answer.
+    """
+
+    j1: float
+    lower_bound_j1: float
+    pre_arrival_j1: float
+    forces: np.ndarray
+    response: Response
+    delay_steps: int
+    control_dt: float
+    solve_time_s: float
+    status: str
+
+    @property
+    def gap(self) -> float:
+        """j1 - lower_bound_j1: the plan is optimal to within this."""
+        return self.j1 - self.lower_bound_j1
+
+
+class _Plan:
+    """A :class:`~jaxrl_delay.physics.response.Controller` that replays a force plan."""
+
+    def __init__(self, forces: np.ndarray):
+        self.forces, self.k = forces, 0
+
+    def reset(self) -> None:
+        self.k = 0
+
+    def command(self, y: np.ndarray) -> np.ndarray:
+        self.k += 1
+        return self.forces[self.k - 1]
+
+
+def clairvoyant_drift_bound(building: Plant, motion: GroundMotion, control_dt: float = 0.01, delay_steps: int = 0,
+                            tolerance: float = 1e-9, ipm_seconds: float = 90.0) -> BuildingClairvoyantBound:
+    """The clairvoyant bound on J1: the device plan within each device's cap, zero over the first
+    ``delay_steps`` control steps, that minimises the peak interstory drift ratio over every story
+    and control sample of ``motion`` (the module docstring's LP, one row per story, no actuator lag).
+
+    Its size grows with floors x devices x steps: the 3-story on El Centro (5370 steps) has about
+    0.4 M non-zeros; the 20-story would have about 15 M, which is not attempted here.
+    ``tolerance``: HiGHS's feasibility tolerance; ``ipm_seconds``: the interior point's first try
+    [s] (:func:`_highs_tries`).
+    """
+    d = check_delay_steps(delay_steps)
+    model = discretise(building, control_dt, substeps_for(motion.dt, control_dt))
+    n, caps = building.n_floors, building.force_caps
+    drift_ratio = building.interstory_drift_matrix() / building.story_heights[:, None]  # from u
+    c = np.hstack([drift_ratio, np.zeros((n, n))])  # from x = [u, u']
+    y_unc = simulate_building(building, motion, None, control_dt).displacement @ drift_ratio.T  # (T, stories)
+    unc = float(np.abs(y_unc).max())
+    pre = float(np.abs(y_unc[: d + 1]).max())  # samples 0..d: before the first force's effect
+    n_samples = y_unc.shape[0]
+
+    def result(forces, lower, seconds, status):
+        response = simulate_building(building, motion, _Plan(forces), control_dt, 0, None, Sensors.full_state())
+        j1 = float(story_drift_ratio_peaks(response, building.story_heights).max()) / unc
+        return BuildingClairvoyantBound(j1, min(j1, lower / unc), pre / unc, forces, response, d, float(control_dt),
+                                        seconds, status)
+
+    n_forced = n_samples - 1 - d  # steps d .. T-2 carry a force that reaches a sample
+    if n_forced < 1 or unc == 0 or pre == unc:
+        why = ("the delay is not shorter than the record" if n_forced < 1 else "no uncontrolled response"
+               if unc == 0 else "the uncontrolled peak occurs before the first force arrives")
+        return result(np.zeros((n_samples, building.n_devices)), unc, 0.0, f"no LP needed: {why}")
+
+    t0 = time.perf_counter()
+    omega_1 = 2 * np.pi * float(building.natural_frequencies_hz[0])
+    v, phi_s = _lp_coordinates(model.phi, c, omega_1)
+    gamma_s = np.linalg.solve(v, model.gamma_f * caps) / unc  # per unit of force over its cap, in units of unc
+    plan, lam, res, method, _ = _solve_lp(phi_s, gamma_s, c @ v, y_unc[d + 1:] / unc, pre / unc,
+                                          _highs_tries(tolerance, ipm_seconds))
+    seconds = time.perf_counter() - t0
+    forces = np.zeros((n_samples, building.n_devices))
+    forces[d:-1] = plan * caps
+    lower = max(pre, _dual_bound(model.phi, model.gamma_f, c, y_unc[d + 1:], lam, caps))
+    return result(forces, lower, seconds, f"{method}: {res.message}")
+
+
+# Old names, kept for one release: each use warns with the new name.
+_RENAMED = {"causal_bound": "tuned_lqr", "CausalBound": "TunedLQR", "BuildingCausalBound": "BuildingHindsightLQR"}
+
+__getattr__ = module_getattr(__name__, globals(), _RENAMED, "a baseline or a selection in hindsight, not a bound")

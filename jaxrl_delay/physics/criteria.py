@@ -68,7 +68,8 @@ import numpy as np
 
 from .ground_motion import STANDARD_GRAVITY, positive_float
 
-__all__ = ["Criterion", "CRITERIA", "BuildingResponse", "criteria", "criteria_table", "story_drift_ratio_peaks"]
+__all__ = ["Criterion", "CRITERIA", "Response", "BuildingResponse", "criteria", "criteria_table",
+           "story_drift_ratio_peaks"]
 
 
 class Criterion(typing.NamedTuple):
@@ -103,18 +104,20 @@ _DEVICE_FIELDS = ("device_force", "device_stroke", "device_velocity")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class BuildingResponse:
+class Response:
     """Response histories at uniform samples ``t_k = k dt``, ``k = 0..T-1`` (``T >= 2``).
 
     Attributes:
         displacement: (T, n) floor displacements relative to the ground [m].
         velocity: (T, n) floor velocities relative to the ground [m/s].
         absolute_acceleration: (T, n) absolute floor accelerations [m/s^2].
-        device_force: (T, n_dev) control force of each device [N]; an uncontrolled building
+        device_force: (T, n_dev) control force of each device [N]; an uncontrolled plant
             has zero forces, or ``n_dev = 0`` (arrays of shape (T, 0)).
         device_stroke: (T, n_dev) relative displacement across each device [m].
         device_velocity: (T, n_dev) rate of the stroke [m/s].
         dt: sample interval [s], finite and > 0.
+        relative_acceleration: (T, n) floor accelerations relative to the ground [m/s^2], or None.
+        ground_acceleration: (T,) the ground acceleration [m/s^2], or None.
 
     Arrays are stored as read-only float64 copies.
     """
@@ -126,24 +129,33 @@ class BuildingResponse:
     device_stroke: np.ndarray
     device_velocity: np.ndarray
     dt: float
+    relative_acceleration: np.ndarray | None = None
+    ground_acceleration: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        dt = positive_float(self.dt, "BuildingResponse.dt [s]")
+        dt = positive_float(self.dt, "Response.dt [s]")
         object.__setattr__(self, "dt", dt)
-        for field in _FLOOR_FIELDS + _DEVICE_FIELDS:
+        optional = [f for f in ("relative_acceleration",) if getattr(self, f) is not None]
+        for field in _FLOOR_FIELDS + _DEVICE_FIELDS + tuple(optional):
             object.__setattr__(self, field, _history(getattr(self, field), field))
-        _same_shape(self, _FLOOR_FIELDS)
+        _same_shape(self, _FLOOR_FIELDS + tuple(optional))
         _same_shape(self, _DEVICE_FIELDS)
         n_samples = self.displacement.shape[0]
+        if self.ground_acceleration is not None:
+            ground = _history(np.reshape(self.ground_acceleration, (-1, 1)), "ground_acceleration")[:, 0]
+            if ground.shape != (n_samples,):
+                raise ValueError(f"Response.ground_acceleration has {ground.size} samples but "
+                                 f"displacement has {n_samples}")
+            object.__setattr__(self, "ground_acceleration", ground)
         if self.device_force.shape[0] != n_samples:
             raise ValueError(
-                f"BuildingResponse.device_force has {self.device_force.shape[0]} samples but "
+                f"Response.device_force has {self.device_force.shape[0]} samples but "
                 f"displacement has {n_samples}"
             )
         if n_samples < 2:
-            raise ValueError(f"BuildingResponse.displacement needs at least 2 samples, got {n_samples}")
+            raise ValueError(f"Response.displacement needs at least 2 samples, got {n_samples}")
         if self.displacement.shape[1] < 1:
-            raise ValueError("BuildingResponse.displacement needs at least 1 floor, got shape "
+            raise ValueError("Response.displacement needs at least 1 floor, got shape "
                              f"{self.displacement.shape}")
 
     @property
@@ -158,28 +170,47 @@ class BuildingResponse:
     def n_devices(self) -> int:
         return int(self.device_force.shape[1])
 
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times ``arange(T) * dt`` [s]."""
+        return np.arange(self.n_samples) * self.dt
+
+    @property
+    def force(self) -> np.ndarray:
+        """(T,) the force of the one device [N] (the first device's of several)."""
+        return self.device_force[:, 0]
+
+    def peaks(self) -> dict[str, np.ndarray]:
+        """Peak absolute value of each floor response per floor, and the peak force [N]."""
+        fields = ("displacement", "velocity", "relative_acceleration", "absolute_acceleration")
+        peaks = {f: np.abs(getattr(self, f)).max(axis=0) for f in fields if getattr(self, f) is not None}
+        return {**peaks, "force": _peak(self.device_force)}
+
+
+BuildingResponse = Response  # the name the benchmark's criteria use
+
 
 def _history(value, field: str) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"BuildingResponse.{field} must be numeric, got {type(value).__name__}: {exc}") from None
+        raise ValueError(f"Response.{field} must be numeric, got {type(value).__name__}: {exc}") from None
     if arr.ndim != 2:
-        raise ValueError(f"BuildingResponse.{field} must be 2-D (samples, columns), got shape {arr.shape}")
+        raise ValueError(f"Response.{field} must be 2-D (samples, columns), got shape {arr.shape}")
     bad = np.argwhere(~np.isfinite(arr))
     if bad.size:
         k, i = (int(x) for x in bad[0])
-        raise ValueError(f"BuildingResponse.{field} must be finite, got {field}[{k}, {i}]={float(arr[k, i])!r}")
+        raise ValueError(f"Response.{field} must be finite, got {field}[{k}, {i}]={float(arr[k, i])!r}")
     arr.setflags(write=False)
     return arr
 
 
-def _same_shape(response: BuildingResponse, fields: tuple[str, ...]) -> None:
+def _same_shape(response: Response, fields: tuple[str, ...]) -> None:
     first = getattr(response, fields[0]).shape
     for field in fields[1:]:
         shape = getattr(response, field).shape
         if shape != first:
-            raise ValueError(f"BuildingResponse.{field} has shape {shape} but {fields[0]} has shape {first}")
+            raise ValueError(f"Response.{field} has shape {shape} but {fields[0]} has shape {first}")
 
 
 # --------------------------------------------------------------------------------------
@@ -204,12 +235,12 @@ def _normed(q: np.ndarray, dt: float) -> np.ndarray:
     return np.sqrt(_time_average(q**2, dt))
 
 
-def _drift_ratio(r: BuildingResponse, story_heights: np.ndarray) -> np.ndarray:
+def _drift_ratio(r: Response, story_heights: np.ndarray) -> np.ndarray:
     drift = np.diff(r.displacement, axis=1, prepend=0.0)  # story 1 drifts against the ground
     return drift / story_heights
 
 
-def story_drift_ratio_peaks(response: BuildingResponse, story_heights) -> np.ndarray:
+def story_drift_ratio_peaks(response: Response, story_heights) -> np.ndarray:
     """The peak interstory drift ratio of each story, ``max_t |u_i(t) - u_{i-1}(t)| / h_i``.
 
     Args:
@@ -221,21 +252,21 @@ def story_drift_ratio_peaks(response: BuildingResponse, story_heights) -> np.nda
         (peaks over the samples only, as every criterion).
 
     Raises:
-        TypeError: ``response`` is not a :class:`BuildingResponse`.
+        TypeError: ``response`` is not a :class:`Response`.
         ValueError: ``story_heights`` is misshapen or not positive.
     """
-    if not isinstance(response, BuildingResponse):
-        raise TypeError(f"story_drift_ratio_peaks: response must be a BuildingResponse, got {type(response).__name__}")
+    if not isinstance(response, Response):
+        raise TypeError(f"story_drift_ratio_peaks: response must be a Response, got {type(response).__name__}")
     heights = _per_floor(story_heights, "story_heights", response.n_floors)
     # The same drift ratio J1 and J4 use, so the profile's maximum is J1's numerator exactly.
     return np.max(np.abs(_drift_ratio(response, heights)), axis=0)
 
 
-def _base_shear(r: BuildingResponse, floor_masses: np.ndarray) -> np.ndarray:
+def _base_shear(r: Response, floor_masses: np.ndarray) -> np.ndarray:
     return r.absolute_acceleration @ floor_masses
 
 
-def _structural_measures(r: BuildingResponse, floor_masses, story_heights) -> dict[str, float]:
+def _structural_measures(r: Response, floor_masses, story_heights) -> dict[str, float]:
     """The quantities J1-J6 divide, for one response."""
     drift_ratio = _drift_ratio(r, story_heights)
     shear = _base_shear(r, floor_masses)
@@ -273,8 +304,8 @@ def _nonzero(value: float, what: str) -> float:
 
 
 def criteria(
-    controlled: BuildingResponse,
-    uncontrolled: BuildingResponse,
+    controlled: Response,
+    uncontrolled: Response,
     floor_masses,
     story_heights,
     n_sensors: int,
@@ -299,8 +330,8 @@ def criteria(
             uncontrolled normaliser is zero.
     """
     for label, r in (("controlled", controlled), ("uncontrolled", uncontrolled)):
-        if not isinstance(r, BuildingResponse):
-            raise TypeError(f"criteria: {label} must be a BuildingResponse, got {type(r).__name__}")
+        if not isinstance(r, Response):
+            raise TypeError(f"criteria: {label} must be a Response, got {type(r).__name__}")
     for what, c, u in (
         ("floors", controlled.n_floors, uncontrolled.n_floors),
         ("samples", controlled.n_samples, uncontrolled.n_samples),

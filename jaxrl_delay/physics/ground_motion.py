@@ -230,33 +230,26 @@ def _to_float(token: str) -> float:
     return float(token.translate(_D_TO_E))
 
 
-def _parse_values(lines: list[str], first_lineno: int, path: str) -> np.ndarray:
-    """Whitespace-separated numbers of ``lines`` (file line ``first_lineno`` is ``lines[0]``).
+def _numbers(rows: list[str], linenos, path: str) -> np.ndarray:
+    """The whitespace-separated numbers of ``rows`` (``linenos``: their line numbers in the file).
 
-    Fast path: tokenise everything at once. Only on failure scan line by line to name the
-    line and token in the error.
+    Fast path: tokenise everything at once. Only on failure scan row by row to name the line and
+    token in the error.
     """
-    body = "\n".join(lines)
-    tokens = body.translate(_D_TO_E).split()
     try:
-        values = np.array(tokens, dtype=np.float64)
+        values = np.array(" ".join(rows).translate(_D_TO_E).split(), dtype=np.float64)
     except ValueError:
         values = None
     if values is not None and np.isfinite(values).all():
         return values
-    # Slow path: locate the offending token.
-    for offset, line in enumerate(lines):
-        for tok in line.split():
+    for row, lineno in zip(rows, linenos):
+        for tok in row.split():
             try:
                 v = _to_float(tok)
             except ValueError:
-                raise RecordFormatError(
-                    f"{path}: line {first_lineno + offset}: non-numeric token {tok!r}"
-                ) from None
+                raise RecordFormatError(f"{path}: line {lineno}: non-numeric token {tok!r}") from None
             if not math.isfinite(v):
-                raise RecordFormatError(
-                    f"{path}: line {first_lineno + offset}: non-finite value {tok!r}"
-                )
+                raise RecordFormatError(f"{path}: line {lineno}: non-finite value {tok!r}")
     # np.array rejected something float() accepts (should not happen): be explicit.
     raise RecordFormatError(f"{path}: could not parse the values")  # pragma: no cover
 
@@ -370,7 +363,7 @@ def read_at2(path) -> GroundMotion:
         )
     npts, dt = _npts_dt_from_header(lines[3], p)
     factor = _units_from_header(lines[2], p)
-    values = _parse_values(lines[4:], 5, p)
+    values = _numbers(lines[4:], range(5, len(lines) + 1), p)
     if values.size != npts:
         raise RecordFormatError(
             f"{p}: value count {values.size} != NPTS {npts} given on header line 4"
@@ -427,7 +420,7 @@ def read_text(
     unit_key = str(units).strip().lower()
     if unit_key not in _UNIT_FACTORS:
         raise ValueError(f"read_text: units must be one of {sorted(_UNIT_FACTORS)}, got units={units!r}")
-    dt_arg = _dt_argument(dt)
+    dt_arg = None if dt is None else positive_float(dt, "read_text: dt [s]")
     if column is not None:
         if isinstance(column, bool) or not isinstance(column, (int, np.integer)) or column < 0:
             raise ValueError(
@@ -466,10 +459,6 @@ def read_text(
     )
 
 
-def _dt_argument(dt):
-    return None if dt is None else positive_float(dt, "read_text: dt [s]")
-
-
 def _text_table(p, lines, channels_only: bool = False):
     """The numeric (rows, columns) table of a text record and each row's line number.
 
@@ -497,22 +486,7 @@ def _text_table(p, lines, channels_only: bool = False):
         raise RecordFormatError(
             f"{p}: line {linenos[0]}: {ncol} columns; expected 1 (acceleration) or 2 (time, acceleration)"
         )
-    tokens = " ".join(data_lines).translate(_D_TO_E).split()
-    try:
-        flat = np.array(tokens, dtype=np.float64)
-        ok = bool(np.isfinite(flat).all())
-    except ValueError:
-        ok = False
-    if not ok:
-        for s, ln in zip(data_lines, linenos):
-            for tok in s.split():
-                try:
-                    v = _to_float(tok)
-                except ValueError:
-                    raise RecordFormatError(f"{p}: line {ln}: non-numeric token {tok!r}") from None
-                if not math.isfinite(v):
-                    raise RecordFormatError(f"{p}: line {ln}: non-finite value {tok!r}")
-        raise RecordFormatError(f"{p}: could not parse the values")  # pragma: no cover
+    flat = _numbers(data_lines, linenos, p)
     return flat.reshape(-1, ncol), linenos
 
 

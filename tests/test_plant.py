@@ -1,5 +1,6 @@
-"""Benchmark buildings, checked against independent computations (eigh, hand-built matrices,
-closed-form modal responses, scipy.signal)."""
+"""The plant: SDOF, shear and benchmark buildings, users' models and the open-loop simulation, checked
+against independent computations (eigh, hand-built matrices, closed-form modal responses,
+scipy.signal)."""
 
 import math
 
@@ -9,18 +10,154 @@ import scipy.io
 import scipy.linalg
 import scipy.signal
 
-from jaxrl_delay.physics.buildings import (
-    BENCHMARK_BUILDINGS,
-    Building,
+from jaxrl_delay.physics.ground_motion import GroundMotion, read_at2
+from jaxrl_delay.physics.plant import (
+    Plant,
     StateSpaceModel,
-    benchmark_building,
-    benchmark_fit_residuals,
     building_from_matrices,
     devices_matrix,
-    fit_story_stiffness,
     rayleigh_coefficients,
+    sdof,
+    sdof_from_period,
+    shear_building,
 )
-from jaxrl_delay.physics.structure import discretise, shear_building
+from jaxrl_delay.physics.presets import (
+    BENCHMARK_BUILDINGS,
+    benchmark_building,
+    benchmark_fit_residuals,
+    fit_story_stiffness,
+    preset,
+)
+from jaxrl_delay.physics.response import discretise, simulate
+
+def lsim_reference(structure, motion, interp):
+    """Responses from scipy.signal.lsim on the continuous state space."""
+    a, _, b_g = structure.state_space()
+    n = structure.n_dof
+    outs = structure.output_matrices()
+    c = np.vstack([outs["displacement"][0], outs["velocity"][0], outs["absolute_acceleration"][0]])
+    d = np.concatenate([outs["displacement"][2], outs["velocity"][2], outs["absolute_acceleration"][2]])
+    system = scipy.signal.StateSpace(a, b_g[:, None], c, d[:, None])
+    _, y, _ = scipy.signal.lsim(system, motion.acceleration, motion.time, interp=interp)
+    y = y.reshape(len(motion.time), -1)
+    return y[:, :n], y[:, n : 2 * n], y[:, 2 * n :]
+
+
+@pytest.mark.parametrize("name", ["paper", "paper_matched", "three_story"])
+@pytest.mark.parametrize("interpolation", ["linear", "hold"])
+def test_uncontrolled_peaks_match_lsim_on_real_records(records, name, interpolation):
+    structure = preset(name)
+    for path in records:
+        motion = read_at2(path)
+        ours = simulate(structure, motion, interpolation=interpolation)
+        u, v, acc = lsim_reference(structure, motion, interp=(interpolation == "linear"))
+        for got, want in (
+            (ours.displacement, u),
+            (ours.velocity, v),
+            (ours.absolute_acceleration, acc),
+        ):
+            np.testing.assert_allclose(np.abs(got).max(axis=0), np.abs(want).max(axis=0), rtol=1e-6)
+            assert np.abs(got - want).max() <= 1e-6 * np.abs(want).max()
+
+
+def test_free_vibration_matches_closed_form():
+    for zeta in (0.01, 0.3, 0.994):
+        structure = sdof_from_period(2000.0, 0.285, zeta)
+        w = 2 * np.pi / 0.285
+        wd = w * np.sqrt(1 - zeta**2)
+        u0, v0 = 0.02, -0.3
+        dt = 0.01
+        model = discretise(structure, dt)
+        x = np.array([u0, v0])
+        t = np.arange(400) * dt
+        got = []
+        for _ in t:
+            got.append(x[0])
+            x = model.phi @ x
+        want = np.exp(-zeta * w * t) * (u0 * np.cos(wd * t) + (v0 + zeta * w * u0) / wd * np.sin(wd * t))
+        np.testing.assert_allclose(got, want, atol=1e-10 * abs(u0) + 1e-12)
+
+
+def test_constant_force_step_response_closed_form():
+    structure = sdof_from_period(2000.0, 0.285, 0.05)
+    k = structure.stiffness[0, 0]
+    w = 2 * np.pi / 0.285
+    zeta = 0.05
+    wd = w * np.sqrt(1 - zeta**2)
+    motion = GroundMotion(dt=0.01, acceleration=np.zeros(300))
+    f0 = 1000.0
+    r = simulate(structure, motion, forces=np.full(300, f0))
+    t = motion.time
+    want = f0 / k * (1 - np.exp(-zeta * w * t) * (np.cos(wd * t) + zeta * w / wd * np.sin(wd * t)))
+    np.testing.assert_allclose(r.displacement[:, 0], want, atol=1e-9 * f0 / k)
+
+
+def test_presets_have_the_stated_properties():
+    paper = preset("paper")
+    assert paper.periods[0] == pytest.approx(0.1, abs=1e-3)
+    assert paper.damping_ratios[0] == pytest.approx(250e3 / (2 * np.sqrt(7.9e6 * 2000)), rel=1e-12)
+    matched = preset("paper_matched")
+    assert matched.periods[0] == pytest.approx(0.285, rel=1e-12)
+    assert matched.damping_ratios[0] == pytest.approx(0.01, rel=1e-12)
+    three = preset("three_story")
+    assert three.n_dof == 3 and three.periods[0] == pytest.approx(0.3, rel=1e-9)
+    np.testing.assert_allclose(three.damping_ratios[:2], 0.02, rtol=1e-9)
+
+
+def test_modal_damping_sets_every_mode():
+    b = shear_building([1000, 1500, 2000], [2e6, 3e6, 4e6], damping_ratio=0.03, damping="modal")
+    np.testing.assert_allclose(b.damping_ratios, 0.03, rtol=1e-9)
+
+
+def test_shear_building_stiffness_matrix():
+    b = shear_building([1.0, 1.0], [3.0, 2.0], damping_ratio=0.0)
+    np.testing.assert_allclose(b.stiffness, [[5.0, -2.0], [-2.0, 2.0]])
+
+
+def test_discretisation_is_stable_for_any_step():
+    structure = preset("paper_matched")
+    for dt in (1e-4, 0.01, 0.5, 10.0, 1000.0):
+        model = discretise(structure, dt)
+        assert np.max(np.abs(np.linalg.eigvals(model.phi))) < 1.0
+
+
+@pytest.mark.parametrize(
+    "call, field",
+    [
+        (lambda: sdof(0.0, 1.0, 0.0), "mass"),
+        (lambda: sdof(-1.0, 1.0, 0.0), "mass"),
+        (lambda: sdof(1.0, 0.0, 0.0), "stiffness"),
+        (lambda: sdof(1.0, 1.0, -5.0), "damping"),
+        (lambda: sdof_from_period(1.0, -0.2, 0.01), "period"),
+        (lambda: sdof_from_period(1.0, 0.2, -0.01), "damping_ratio"),
+        (lambda: shear_building([1.0, -2.0], [1.0, 1.0]), "floor_masses[1]"),
+        (lambda: shear_building([1.0], [1.0, 2.0]), "story_stiffnesses"),
+        (lambda: preset("nope"), "preset"),
+    ],
+)
+def test_bad_structures_are_refused_by_name(call, field):
+    with pytest.raises(ValueError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        call()
+
+
+def test_simulate_shear_building_gives_one_column_per_floor(lucerne):
+    r = simulate(preset("three_story"), lucerne)
+    assert r.displacement.shape == (lucerne.n_samples, 3)
+    # The roof moves more than the first floor in the first mode.
+    assert np.abs(r.displacement[:, 2]).max() > np.abs(r.displacement[:, 0]).max()
+
+
+def test_public_api_at_package_top_level(lucerne):
+    import jaxrl_delay as jd
+
+    s = jd.sdof(mass=2000.0, stiffness=7.9e6, damping=250e3)
+    r = jd.simulate(s, lucerne)
+    assert r.displacement.shape == (lucerne.n_samples, 1)
+    assert r.velocity.shape == r.absolute_acceleration.shape == r.displacement.shape
+    np.testing.assert_allclose(r.time[1], lucerne.dt)
+    with pytest.raises(AttributeError):
+        jd.no_such_thing
+
 
 # Ohtori et al. (2004): first three natural frequencies [Hz] and floor masses [kg].
 PUBLISHED = {
@@ -203,7 +340,7 @@ def test_presets_story_heights_weight_and_force_caps():
     custom = benchmark_building("ohtori_3story", devices_per_story=[0, 2, 0], force_cap=[1e5, 2e5])
     assert custom.n_devices == 2
     np.testing.assert_array_equal(custom.force_caps, [1e5, 2e5])
-    with pytest.raises(ValueError, match=r"building.force_caps.*3"):
+    with pytest.raises(ValueError, match=r"plant.force_caps.*3"):
         benchmark_building("ohtori_3story", force_cap=[1e5, 2e5])
     with pytest.raises(ValueError, match="building.name.*'ohtori_5story'"):
         benchmark_building("ohtori_5story")
@@ -265,7 +402,7 @@ def test_devices_matrix_refuses_bad_counts(n, counts, match):
 
 def two_story():
     m1, m2, k1, k2, c1, c2 = 2.0e5, 1.5e5, 4.0e7, 3.0e7, 1.0e5, 8.0e4
-    building = Building(
+    building = Plant(
         mass=np.diag([m1, m2]),
         stiffness=[[k1 + k2, -k2], [-k2, k2]],
         damping=[[c1 + c2, -c2], [-c2, c2]],
@@ -324,23 +461,18 @@ def test_device_force_step_matches_modal_solution_and_lsim(device):
     np.testing.assert_allclose(-np.linalg.solve(a, b[:, device] * force)[:n], static, rtol=1e-9, atol=1e-12 * np.abs(static).max())
 
 
-def test_structure_shares_the_matrices_and_discretises():
+def test_a_building_is_a_plant_with_devices_and_its_own_ground():
     building = benchmark_building("ohtori_9story")
-    structure = building.structure()
-    np.testing.assert_array_equal(structure.mass, building.mass)
-    np.testing.assert_array_equal(structure.stiffness, building.stiffness)
-    np.testing.assert_array_equal(structure.damping, building.damping)
-    np.testing.assert_array_equal(structure.actuator, building.devices[:, 0])
-    assert structure.monitored == 8
-    a, b, e = building.state_space()
-    a_s, b_f, b_g = structure.continuous_state_space()
-    np.testing.assert_allclose(a_s, a, rtol=1e-12, atol=1e-12 * np.abs(a).max())
-    np.testing.assert_allclose(b_f, b[:, 0], rtol=1e-12)
-    np.testing.assert_array_equal(b_g, e)
-    assert discretise(structure, 0.01).phi.shape == (18, 18)
-    tilted = Building(**{**vars(building), "influence": np.full(9, 0.5)})
-    with pytest.raises(ValueError, match="building.influence"):
-        tilted.structure()
+    np.testing.assert_array_equal(building.actuator, building.devices[:, 0])
+    assert building.monitored == 8  # the roof, as for the shear presets
+    assert discretise(building, 0.01).phi.shape == (18, 18)
+    assert discretise(building, 0.01).gamma_f.shape == (18, building.n_devices)
+    # The influence vector is the ground's: E = [0; -r], and the absolute acceleration adds r ag.
+    tilted = Plant(**{**vars(building), "influence": np.full(9, 0.5)})
+    _, _, e = tilted.state_space()
+    np.testing.assert_array_equal(e, np.r_[np.zeros(9), np.full(9, -0.5)])
+    np.testing.assert_array_equal(tilted.output_matrices()["absolute_acceleration"][2], np.zeros(9))
+    np.testing.assert_array_equal(tilted.output_matrices()["relative_acceleration"][2], np.full(9, -0.5))
 
 
 def test_state_space_model_frequencies_from_eigenvalues():
@@ -421,19 +553,19 @@ def test_building_from_matrices_names_file_key_and_value(tmp_path):
         building_from_matrices(tmp_path / "no_k.mat", **options)
 
     np.savez(tmp_path / "shape.npz", M=m, K=k[:2, :2], C=c)
-    with pytest.raises(ValueError, match=r"shape.npz\['K'\] \(building.stiffness\): expected shape \(3, 3\), got \(2, 2\)"):
+    with pytest.raises(ValueError, match=r"shape.npz\['K'\] \(plant.stiffness\): expected shape \(3, 3\), got \(2, 2\)"):
         building_from_matrices(tmp_path / "shape.npz", **options)
 
     skew = m.copy()
     skew[0, 1] = 5.0e4
     np.savez(tmp_path / "skew.npz", M=skew, K=k, C=c)
-    with pytest.raises(ValueError, match=r"skew.npz\['M'\] \(building.mass\): must be symmetric, got .*50000\."):
+    with pytest.raises(ValueError, match=r"skew.npz\['M'\] \(plant.mass\): must be symmetric, got .*50000\."):
         building_from_matrices(tmp_path / "skew.npz", **options)
 
     negative = m.copy()
     negative[1, 1] = -9.57e5
     _, _, texts = write_all_formats(tmp_path, negative, k, c)
-    with pytest.raises(ValueError, match=r"M.txt \(M\) \(building.mass\): must be positive definite, got diagonal .*-957000"):
+    with pytest.raises(ValueError, match=r"M.txt \(M\) \(plant.mass\): must be positive definite, got diagonal .*-957000"):
         building_from_matrices(texts, **options)
 
     (tmp_path / "junk.txt").write_text("1 2\nthree 4\n")
@@ -442,19 +574,19 @@ def test_building_from_matrices_names_file_key_and_value(tmp_path):
 
     with pytest.raises(ValueError, match="exactly one of devices and devices_per_story"):
         building_from_matrices({"M": m, "K": k, "C": c}, story_heights=[3.96] * 3)
-    with pytest.raises(ValueError, match=r"building.story_heights: expected shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"plant.story_heights: expected shape \(3,\)"):
         building_from_matrices({"M": m, "K": k, "C": c}, devices_per_story=[1, 1, 1], story_heights=[3.96] * 2)
 
 
 @pytest.mark.parametrize(
     "change, match",
     [
-        ({"force_caps": [1e5, -1.0]}, r"building.force_caps: must be positive, got \[ 1.e\+05 -1.e\+00\]"),
-        ({"devices": np.zeros((2, 1))}, r"building.devices: columns \[0\] are all zero"),
-        ({"devices": np.ones((3, 1))}, r"building.devices: expected shape \(2, n_devices\)"),
-        ({"influence": [1.0, np.nan]}, r"building.influence: must be finite"),
-        ({"story_heights": [3.0, 0.0]}, r"building.story_heights: must be positive"),
-        ({"damping": -np.eye(2)}, r"building.damping: must be positive semi-definite"),
+        ({"force_caps": [1e5, -1.0]}, r"plant.force_caps: must be positive, got \[ 1.e\+05 -1.e\+00\]"),
+        ({"devices": np.zeros((2, 1))}, r"plant.devices: columns \[0\] are all zero"),
+        ({"devices": np.ones((3, 1))}, r"plant.devices: expected shape \(2, n_devices\)"),
+        ({"influence": [1.0, np.nan]}, r"plant.influence: must be finite"),
+        ({"story_heights": [3.0, 0.0]}, r"plant.story_heights: must be positive"),
+        ({"damping": -np.eye(2)}, r"plant.damping: must be positive semi-definite"),
     ],
 )
 def test_building_validation_names_field_and_value(change, match):
@@ -463,7 +595,7 @@ def test_building_validation_names_field_and_value(change, match):
     if "devices" in change:
         fields["force_caps"] = np.full(np.shape(change["devices"])[1], 1e5)
     with pytest.raises(ValueError, match=match):
-        Building(**fields)
+        Plant(**fields)
 
 
 def test_building_arrays_are_read_only():

@@ -7,18 +7,11 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from jaxrl_delay.physics.building_response import (
-    Sensors,
-    measurement_matrices,
-    measurement_noise_rms,
-    n_sensors,
-    run_closed_loop,
-    simulate_building,
-    substeps_for,
-)
-from jaxrl_delay.physics.buildings import Building
 from jaxrl_delay.physics.criteria import criteria
 from jaxrl_delay.physics.ground_motion import GroundMotion
+from jaxrl_delay.physics.plant import Plant
+from jaxrl_delay.physics.response import run_closed_loop, simulate_building, substeps_for
+from jaxrl_delay.physics.sensors import Sensors, measurement_matrices, measurement_noise_rms, n_sensors
 
 MASSES = np.array([2.0e3, 1.5e3])  # kg
 STORY_STIFFNESS = np.array([4.0e6, 3.0e6])  # N/m
@@ -41,7 +34,7 @@ def hand_matrices():
 
 def two_story() -> Building:
     mass, stiffness, damping, devices = hand_matrices()
-    return Building(mass, stiffness, damping, np.ones(2), devices, CAPS, HEIGHTS, name="two_story")
+    return Plant(mass, stiffness, damping, np.ones(2), devices, CAPS, HEIGHTS, name="two_story")
 
 
 def hand_state_space():
