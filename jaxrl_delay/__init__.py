@@ -19,22 +19,27 @@ from .renamed import warn_renamed
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "physics.structure": ["Structure", "sdof", "sdof_from_period", "shear_building", "preset", "discretise", "PRESETS"],
+    "physics.plant": ["Plant", "sdof", "sdof_from_period", "shear_building"],
+    "physics.presets": ["preset", "PRESETS"],
     "physics.ground_motion": [
         "GroundMotion", "RecordFormatError", "read_at2", "read_text", "resample", "scale_to_pga", "fit_length",
         "SyntheticMotionSpec", "synthetic_acceleration", "synthetic_motion", "default_motion", "load_motion",
         "STANDARD_GRAVITY",
     ],
-    "physics.simulation": ["simulate", "Response"],
-    "envs.structural": ["Env", "EnvConfig", "EnvParams", "EnvState", "make_env", "make_params", "stack_params"],
+    "physics.response": ["simulate", "discretise"],
+    "physics.criteria": ["Response"],
+    "envs.structural": ["Env", "EnvConfig", "BuildingEnvConfig", "EnvParams", "EnvState", "make_env", "make_params",
+                        "stack_params"],
+    "envs.discrete": ["DiscreteForces"],
     "learn.targets": ["TargetSpec"],
     "envs.response_filter": ["build_filter", "impulse_response", "reflexive_gamma", "FilterWeights"],
     "learn.dqn": ["DQNConfig", "QNetwork"],
     "learn.td3": ["TD3Config", "TD3Learner"],
     "learn.sac": ["SACConfig", "SACLearner"],
-    "learn.contract": ["Learner"],
+    "learn.contract": ["Learner", "CanAbstain"],
+    "learn.registry": ["register", "LearnerEntry"],
     "learn.trainer": ["TrainSpec", "RunParams", "make_train", "make_batched"],
-    "baselines.lqr": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
+    "baselines.lqg": ["make_lqr", "lqr_gain", "lqr_policy_rollout"],
     "baselines.bounds": ["clairvoyant_bound", "tuned_lqr", "score_lqr"],
     "envs.contract": ["Environment", "HasStepMetrics", "HasCommandWindow", "action_dim_of"],
     "envs.gymnax_delay": ["DelayedAction", "DelayedObservation"],  # these two modules need the gymnax extra

@@ -14,7 +14,8 @@ import scipy.signal
 from jaxrl_delay.envs import contract
 from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params
 from jaxrl_delay.physics.ground_motion import GroundMotion
-from jaxrl_delay.physics.structure import preset, sdof
+from jaxrl_delay.physics.plant import sdof
+from jaxrl_delay.physics.presets import preset
 
 DT = 0.01  # s, the control step
 SMALL = EnvConfig(episode_steps=120, d_max_steps=8, n_actions=9, force_max=10e3)
@@ -131,15 +132,15 @@ def test_continuous_env_facts():
     contract.check_environment(env)
     assert contract.is_continuous(env) and contract.action_dim_of(env) == 1
     # The replay cannot rebuild float commands as values[action]: whole observations are stored.
-    assert env.command_window is None and contract.command_window_of(env) is None
-    assert float(params.force_max) == 10e3 and float(params.force_scale) == 10e3
+    assert contract.command_window_of(env) is None and not isinstance(env, contract.HasCommandWindow)
+    assert float(params.force_caps[0]) == 10e3 and float(params.command_scale) == 10e3
     np.testing.assert_array_equal(np.asarray(params.force_levels), [-10e3, 10e3])
     discrete = make_env(structure, dataclasses.replace(SMALL, observe_pending=True))
     assert not discrete.continuous and discrete.action_dim == 0 and discrete.command_window == (6, SMALL.d_max_steps)
     assert not contract.is_continuous(discrete)
     levels = (-300.0, 0.0, 1200.0)
     lopsided = make_params(structure, quiet_motion(), dataclasses.replace(SMALL, force_levels=levels))
-    assert float(lopsided.force_max) == 1200.0  # discrete: the largest |level| [N]
+    assert float(lopsided.force_caps[0]) == 1200.0  # discrete: the largest |level| [N]
 
 
 @pytest.mark.parametrize("penalise", ["applied", "commanded"])

@@ -12,7 +12,7 @@ gym = pytest.importorskip("gymnasium")
 from jaxrl_delay.envs.gym_adapter import make_gym_env  # noqa: E402
 from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params  # noqa: E402
 from jaxrl_delay.physics.ground_motion import default_motion, fit_length  # noqa: E402
-from jaxrl_delay.physics.structure import preset  # noqa: E402
+from jaxrl_delay.physics.presets import preset  # noqa: E402
 
 STEPS = 60
 DELAY_STEPS = 3

@@ -11,7 +11,7 @@ from jaxrl_delay.envs.measured_filter import measured_filter, reward_differences
 from jaxrl_delay.envs.response_filter import build_filter
 from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params
 from jaxrl_delay.physics.ground_motion import default_motion
-from jaxrl_delay.physics.structure import preset
+from jaxrl_delay.physics.presets import preset
 
 
 @pytest.mark.parametrize("delay", [0, 30])

@@ -16,7 +16,7 @@ import pytest
 from jaxrl_delay.envs import response_filter as RF
 from jaxrl_delay.envs import structural as E
 from jaxrl_delay.learn import targets
-from jaxrl_delay.physics import structure as S
+from jaxrl_delay.physics import presets as S
 from jaxrl_delay.physics.ground_motion import GroundMotion
 
 DT = 0.01

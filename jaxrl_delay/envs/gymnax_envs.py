@@ -8,7 +8,7 @@ with a Discrete or Box action space as an env the trainer runs
   ``force_max`` itself), ``observation_space``, and ``step(key, state, action, params) -> (obs, state, reward,
   terminated, truncated, info)`` with gymnax's auto-reset (``info["truncated"]``,
   ``info["final_observation"]``). ``overrides`` are :class:`EnvConfig` fields, plus ``structure``
-  (a preset name or a :class:`Structure`), ``motion`` (a :class:`GroundMotion`, default: the
+  (a preset name or a :class:`~jaxrl_delay.physics.plant.Plant`), ``motion`` (a :class:`GroundMotion`, default: the
   embedded synthetic one) and ``delay_s``.
 * ``GymnaxTask(env, params)`` runs a gymnax env (e.g. ``DelayedAction(gymnax.make(
   "CartPole-v1")[0], ...)``) in the trainer. A Discrete action space gives a discrete task
@@ -33,7 +33,8 @@ import numpy as np
 from gymnax.environments import environment, spaces
 
 from ..physics.ground_motion import GroundMotion, default_motion
-from ..physics.structure import Structure, preset
+from ..physics.plant import Plant
+from ..physics.presets import preset
 from .structural import Env, EnvConfig, EnvParams, make_env, make_params
 
 ENV_IDS = ("StructuralControl-v0",)
@@ -82,7 +83,7 @@ class StructuralControl(environment.Environment):
         return "StructuralControl-v0"
 
 
-def make(env_id: str, *, structure: str | Structure = "paper_matched", motion: GroundMotion | None = None,
+def make(env_id: str, *, structure: str | Plant = "paper_matched", motion: GroundMotion | None = None,
          delay_s: float = 0.0, **config):
     """``(env, params)`` like ``gymnax.make``; see the module docstring."""
     if env_id not in ENV_IDS:

@@ -137,8 +137,8 @@ def _probe(env: Env, params: EnvParams, n_steps: int):
     _, state = env.reset(jax.random.PRNGKey(0), params)
     actions = jnp.zeros((n_steps,), jnp.int32).at[0].set(1)
 
-    def body(state, action):
-        _, state, _, _, _, info = env.step(None, state, action, params)
+    def body(state, action):  # the force of level `action`, whatever the env's action form
+        _, state, _, _, _, info = env.step_command(None, state, params.force_levels[action], params)
         return state, info["displacement"][params.monitored]
 
     _, u = jax.lax.scan(body, state, actions)

@@ -1,25 +1,55 @@
-"""The delayed-actuator structural-control environment, as pure JAX functions.
+"""The structural-control environment: one plant under delayed actuation, as pure JAX functions.
 
-gymnax-style: an :class:`Env` holds only static facts (shapes); everything physical lives in
-an :class:`EnvParams` pytree, so runs with different delays, force penalties or ground motions
-are one vmapped program.
+gymnax-style: an :class:`Env` holds only static facts (shapes and which forms of reward,
+observation and base law it has); everything physical lives in an :class:`EnvParams` pytree, so
+runs with different delays, ground motions, caps or reward weights are one vmapped program.
+
+Plant (SI units): a :class:`~jaxrl_delay.physics.plant.Plant`, ``M u'' + C u' + K u = -M r ag +
+D f`` with floor displacements u [m] relative to the ground, ground acceleration ag [m/s^2] and
+device forces f [N], in the state x = [u, u'] (2n,). With ``actuator_lag_s = tau`` [s] each
+device is a first-order actuator, ``f' = (f_cmd - f) / tau``, whose force is appended to the
+state: x = [u, u', f].
 
 One environment step is one control step of ``control_dt`` seconds:
 
-1. the action sets the commanded force [N]: a discrete action (an int32 index) picks it from
-   ``force_levels``; a continuous action (``EnvConfig.action = "continuous"``: a float array of
-   shape ``(action_dim,)``, one entry per actuator, one actuator today) commands
-   ``clip(a, -1, 1) * force_max``;
-2. the command enters the delay line; the force applied over this step is the one commanded
-   ``delay`` steps ago (zero before any command has arrived);
-3. the structure advances exactly (matrix exponential) with that force held and the ground
-   acceleration linear (or held) between the record samples inside the step;
-4. the reward is computed from the monitored floor's response at the end of the step.
+1. the action a in [-1, 1]^n_devices commands ``clip(a, -1, 1) * caps`` [N] (the discrete
+   adapter, :mod:`jaxrl_delay.envs.discrete`, commands one of a list of force levels instead);
+   a residual env corrects its base law with it (below);
+2. the command enters the delay line; the command that acts over this step is the one issued
+   ``delay`` steps ago (zero before any has arrived);
+3. the plant advances exactly (matrix exponential, the lag's states included) with that
+   command held over the step and the ground acceleration linear (or held) between the record
+   samples inside the step;
+4. the reward and the observation are computed at the end of the step. Without a lag the force
+   in the readings is the one that acted during the step (its left limit); with a lag the force
+   is a state and continuous. Episodes end only by the time limit (``truncated``).
 
-Conventions: SI units; displacement is relative to the ground; a positive force acts in the
-positive displacement direction; the acceleration reported at the end of a step uses the
-force that acted during that step (its left limit). Episodes end only by the time limit
-(``truncated``), never by ``terminated``.
+Two forms of reward and observation, static facts of the env chosen by the config's type:
+
+* :class:`EnvConfig`, the paper's (``reward_form = observation_form = "response"``): the monitored floor's
+  ``w . (1 - |(u, v, a)| / (u, v, a)_max) - penalty |f|``, the maxima the uncontrolled peaks, and
+  the observation ``(u, u-1, u-2, v, a, ag)`` over those peaks;
+* :class:`BuildingEnvConfig`, the benchmark building's (``"drift_acceleration"``, ``"sensors"``):
+  ``w_drift (1 - max_i |d_i / h_i| / q_drift) + w_acc (1 - max_j |a_j| / q_acc) - penalty sum_k
+  |f_k| / cap_k`` over every story drift d_i and absolute floor acceleration a_j, q the peaks of
+  those maxima uncontrolled; the observation the chosen sensors, each over its uncontrolled peak,
+  with white Gaussian noise of ``noise_rms`` drawn from the step's key.
+
+Either observation may append the commands in flight (``observe_pending``: d_max_steps x
+n_devices, soonest first, zero beyond the delay, over a force scale) and the predicted state
+(``observe_predicted``): the state carried ``delay`` steps ahead through the commands in flight
+with zero ground motion ahead, ``phi^d x + sum_j phi^(d-1-j) gamma_f c_j`` (the Smith
+predictor's state). The response form predicts from the exact state and shows the monitored
+floor's (u, v); the sensors form predicts from the Kalman estimate of the LQG's filter on the
+env's own readings (noise included) and shows the whole [u, u'].
+
+Residual (``residual=True``, continuous actions): the action corrects a base law, the env
+commanding ``clip(s clip(a, -1, 1) caps + base, -caps, caps)`` (s the correction's reach,
+``correction_scale``; residual policy learning, Silver et al. 2018). The base law is the state
+feedback ``-base_gain @ x_pred`` on the exactly predicted state (``estimator = "state"``: the
+paper's face, a tuned LQR) or an LQG on the sensors (``estimator = "kalman"``, :class:`BaseLaw`,
+exported from :class:`jaxrl_delay.baselines.lqg.LQGController` by :func:`base_law_from_lqg`,
+so a zero action is that controller, step for step).
 """
 
 from __future__ import annotations
@@ -33,44 +63,84 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from ..physics.ground_motion import GroundMotion, resample
-from ..physics.simulation import recurse
-from ..physics.structure import Structure, discretise
+from ..physics.ground_motion import GroundMotion
+from ..physics.plant import Plant
+from ..physics.response import discretise, ground_windows, recurse, substeps_for
+from ..physics.sensors import Sensors, measurement_matrices
 from . import delay as delay_line
+from .contract import is_whole
 
 FORCE_UNITS = {"N": 1.0, "kN": 1e3}
-N_ACTUATORS = 1  # the structure's actuator is one force pattern; a continuous action has one entry per actuator
+RESPONSE, DRIFT_ACCELERATION, SENSORS = "response", "drift_acceleration", "sensors"
+STATE, KALMAN = "state", "kalman"
+
+
+def _finite_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and math.isfinite(float(value))
+
+
+def _bad(field, value, why):
+    raise ValueError(f"env.{field}: {why}, got {value!r}")
+
+
+class _Steps:
+    """The checks and the delay conversion both configs share (a mixin without fields)."""
+
+    def _check_steps(self) -> None:
+        if not (_finite_number(self.control_dt) and self.control_dt > 0):
+            _bad("control_dt", self.control_dt, "must be a positive number of seconds")
+        for field, least in (("episode_steps", 1), ("d_max_steps", 0)):
+            value = getattr(self, field)
+            if not is_whole(value) or value < least:
+                _bad(field, value, f"must be a whole number >= {least}")
+        for field in ("observe_pending", "observe_predicted", "residual"):
+            if not isinstance(getattr(self, field), (bool, np.bool_)):
+                _bad(field, getattr(self, field), "must be True or False")
+            object.__setattr__(self, field, bool(getattr(self, field)))
+        if not (_finite_number(self.force_penalty) and self.force_penalty >= 0):
+            _bad("force_penalty", self.force_penalty, "must be a number >= 0 (it is a penalty)")
+
+    def delay_steps(self, delay_s: float) -> int:
+        """A delay [s] as whole control steps, refusing one that is negative, not a whole number
+        of steps, not shorter than the episode or longer than ``d_max_steps``."""
+        delay_s = float(delay_s)
+        if not math.isfinite(delay_s) or delay_s < 0:
+            raise ValueError(f"delay: must be non-negative and finite, got {delay_s!r} s")
+        steps = delay_s / self.control_dt
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError(f"delay: {delay_s!r} s is not a whole number of control steps of {self.control_dt} s")
+        steps = int(round(steps))
+        if steps >= self.episode_steps:
+            raise ValueError(f"delay: {delay_s!r} s ({steps} steps) is not shorter than the episode "
+                             f"({self.episode_steps} steps = {self.episode_steps * self.control_dt:g} s)")
+        if steps > self.d_max_steps:
+            raise ValueError(f"delay: {delay_s!r} s ({steps} steps) exceeds env.d_max_steps = {self.d_max_steps}")
+        return steps
 
 
 @dataclasses.dataclass(frozen=True)
-class EnvConfig:
-    """Host-side environment settings. Defaults follow the paper where it is explicit.
+class EnvConfig(_Steps):
+    """The paper's face of the env (response reward and observation). Defaults follow the paper
+    where it is explicit.
 
     control_dt [s]: the sensor/control interval (paper: 100 Hz). episode_steps: control steps
     per episode (paper: 6000, i.e. 60 s; the record is padded with zeros, i.e. free
     vibration, or trimmed). d_max_steps: the longest delay the program can hold (static).
-    action: ``"discrete"`` (an action is an index into the force levels) or ``"continuous"`` (an
-    action is a float array of shape ``(action_dim,)`` in [-1, 1], one entry per actuator, and
-    commands ``clip(a, -1, 1) * force_max``; ``n_actions`` and ``force_levels`` are then ignored).
-    force_max [N] and n_actions: evenly spaced force levels in [-force_max, force_max], unless
-    ``force_levels`` [N] lists them. reward_weights: weights of the displacement, velocity
-    and acceleration terms. force_penalty per ``force_unit`` of |force| (see README: the
-    paper's 0.005 per N outweighs the whole response reward at 600 N, so the default is per
-    kN). penalise: ``"applied"`` (the force acting on the structure, the paper's
+    action: ``"discrete"`` (an action is an index into the force levels, through
+    :class:`~jaxrl_delay.envs.discrete.DiscreteForces`) or ``"continuous"`` (an action is a float
+    array of shape ``(1,)`` in [-1, 1] and commands ``clip(a, -1, 1) * force_max``; ``n_actions``
+    and ``force_levels`` are then ignored). force_max [N] and n_actions: evenly spaced force levels
+    in [-force_max, force_max], unless ``force_levels`` [N] lists them. reward_weights: weights of
+    the displacement, velocity and acceleration terms. force_penalty per ``force_unit`` of |force|
+    (see README: the paper's 0.005 per N outweighs the whole response reward at 600 N, so the
+    default is per kN). penalise: ``"applied"`` (the force acting on the structure, the paper's
     "actuation force at time t") or ``"commanded"``. acceleration: ``"absolute"`` or
-    ``"relative"`` acceleration in the state and reward. ground_interpolation: ``"linear"``
-    or ``"hold"`` between record samples. observe_pending: append the commands in flight
-    (padded to d_max_steps, zero beyond the delay) to the observation. observe_predicted: append
-    the monitored floor's displacement and velocity predicted for the step at which the command
-    issued now first acts, from the current state and the commands in flight, without ground
-    motion (the Smith predictor's state: two numbers that summarise the d_max forces in flight
-    for the dynamics). normalise_observation:
-    divide the observation by the uncontrolled peaks (the paper does not say; raw SI values
-    are ~1e-2 and train poorly). residual (continuous only): an action is a correction to a base
-    state-feedback law on the predicted state, the env commanding
-    ``clip(clip(a, -1, 1) force_max - K x_pred, -force_max, force_max)`` with the gain K
-    (``EnvParams.base_gain`` [N per unit of state], zero unless set: residual policy learning,
-    Silver et al. 2018; Johannink et al. 2019).
+    ``"relative"`` acceleration in the state and reward. ground_interpolation: ``"linear"`` or
+    ``"hold"`` between record samples. observe_pending, observe_predicted: see the module
+    docstring. normalise_observation: divide the observation by the uncontrolled peaks (the paper
+    does not say; raw SI values are ~1e-2 and train poorly). residual (continuous only): an action
+    corrects the state feedback ``-base_gain @ x_pred`` (``EnvParams.base_gain``, zero unless set).
     """
 
     control_dt: float = 0.01
@@ -92,43 +162,27 @@ class EnvConfig:
     residual: bool = False
 
     def __post_init__(self):
-        def bad(field, value, why):
-            raise ValueError(f"env.{field}: {why}, got {value!r}")
-
-        if not (math.isfinite(self.control_dt) and self.control_dt > 0):
-            bad("control_dt", self.control_dt, "must be positive")
-        if int(self.episode_steps) != self.episode_steps or self.episode_steps < 1:
-            bad("episode_steps", self.episode_steps, "must be a positive whole number")
-        if int(self.d_max_steps) != self.d_max_steps or self.d_max_steps < 0:
-            bad("d_max_steps", self.d_max_steps, "must be a non-negative whole number")
+        self._check_steps()
         if self.action not in ("discrete", "continuous"):
-            bad("action", self.action, "must be 'discrete' or 'continuous'")
-        if self.continuous and not (math.isfinite(self.force_max) and self.force_max >= 0):
-            bad("force_max", self.force_max, "must be non-negative")  # the continuous range, even with force_levels
+            _bad("action", self.action, "must be 'discrete' or 'continuous'")
+        if not (math.isfinite(self.force_max) and self.force_max >= 0) and (self.continuous or not self.force_levels):
+            _bad("force_max", self.force_max, "must be non-negative")  # the continuous range, or the levels'
         if self.force_levels is not None:
             if len(self.force_levels) == 0:
-                bad("force_levels", self.force_levels, "must list at least one force")
+                _bad("force_levels", self.force_levels, "must list at least one force")
             if not all(math.isfinite(f) for f in self.force_levels):
-                bad("force_levels", self.force_levels, "must be finite")
-        else:
-            if self.n_actions < 1:
-                bad("n_actions", self.n_actions, "must be at least 1")
-            if not (math.isfinite(self.force_max) and self.force_max >= 0):
-                bad("force_max", self.force_max, "must be non-negative")
+                _bad("force_levels", self.force_levels, "must be finite")
+        elif self.n_actions < 1:
+            _bad("n_actions", self.n_actions, "must be at least 1")
         if len(self.reward_weights) != 3:
-            bad("reward_weights", self.reward_weights, "needs 3 weights (displacement, velocity, acceleration)")
-        if not (math.isfinite(self.force_penalty) and self.force_penalty >= 0):
-            bad("force_penalty", self.force_penalty, "must be non-negative (it is a penalty)")
-        if self.force_unit not in FORCE_UNITS:
-            bad("force_unit", self.force_unit, f"must be one of {sorted(FORCE_UNITS)}")
-        if self.penalise not in ("applied", "commanded"):
-            bad("penalise", self.penalise, "must be 'applied' or 'commanded'")
-        if self.acceleration not in ("absolute", "relative"):
-            bad("acceleration", self.acceleration, "must be 'absolute' or 'relative'")
-        if self.ground_interpolation not in ("linear", "hold"):
-            bad("ground_interpolation", self.ground_interpolation, "must be 'linear' or 'hold'")
+            _bad("reward_weights", self.reward_weights, "needs 3 weights (displacement, velocity, acceleration)")
+        for field, allowed in (("force_unit", tuple(FORCE_UNITS)), ("penalise", ("applied", "commanded")),
+                               ("acceleration", ("absolute", "relative")),
+                               ("ground_interpolation", ("linear", "hold"))):
+            if getattr(self, field) not in allowed:
+                _bad(field, getattr(self, field), f"must be one of {sorted(allowed)}")
         if self.residual and not self.continuous:
-            bad("action", self.action, "a residual action corrects a continuous force: needs 'continuous'")
+            _bad("action", self.action, "a residual action corrects a continuous force: needs 'continuous'")
 
     @property
     def continuous(self) -> bool:
@@ -147,289 +201,493 @@ class EnvConfig:
             return np.zeros(1)
         return np.linspace(-self.force_max, self.force_max, self.n_actions)
 
-    def delay_steps(self, delay_s: float) -> int:
-        """Convert a delay [s] to whole control steps, refusing impossible values."""
-        delay_s = float(delay_s)
-        steps = delay_s / self.control_dt
-        if not math.isfinite(delay_s) or delay_s < 0:
-            raise ValueError(f"delay: must be non-negative, got {delay_s!r} s")
-        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+
+@dataclasses.dataclass(frozen=True)
+class BuildingEnvConfig(_Steps):
+    """The benchmark building's face of the env (drift/acceleration reward, sensors; see the module
+    docstring).
+
+    control_dt [s], episode_steps, d_max_steps: as :class:`EnvConfig`. actuator_lag_s: None
+    (forces follow their commands at once) or the first-order lag's time constant tau [s].
+    accelerometer_floors: 0-based floors with absolute accelerometers (None: every floor).
+    drift_stories: 0-based stories with drift sensors (story 0 joins the ground to floor 0).
+    observe_ground: append the ground acceleration. full_state: observe the state x (u [m], u'
+    [m/s], with a lag the actuator forces over their caps) instead of the accelerometers and drift
+    sensors (then leave those two unset). noise_rms [-]: measurement noise relative to each
+    sensor's uncontrolled peak (0: none). reward_weights: (w_drift, w_acc). force_penalty: reward
+    lost per unit of sum_k |f_k| / cap_k. observe_pending, observe_predicted (the estimator's
+    arrays are then given to :func:`make_params`), residual: see the module docstring.
+    correction_scale (0, 1]: the correction's reach as a fraction of each device's cap (residual only).
+    """
+
+    control_dt: float = 0.01
+    episode_steps: int = 2000
+    d_max_steps: int = 100
+    actuator_lag_s: float | None = None
+    accelerometer_floors: tuple[int, ...] | None = None
+    drift_stories: tuple[int, ...] = ()
+    observe_ground: bool = True
+    full_state: bool = False
+    noise_rms: float = 0.0
+    reward_weights: tuple[float, float] = (1.0, 1.0)
+    force_penalty: float = 0.0
+    observe_pending: bool = False
+    observe_predicted: bool = False
+    residual: bool = False
+    correction_scale: float = 1.0
+
+    def __post_init__(self):
+        self._check_steps()
+        if self.actuator_lag_s is not None and not (_finite_number(self.actuator_lag_s) and self.actuator_lag_s > 0):
+            _bad("actuator_lag_s", self.actuator_lag_s, "must be None or a positive time constant [s]")
+        if self.accelerometer_floors is not None:
+            object.__setattr__(self, "accelerometer_floors",
+                               _indices("accelerometer_floors", self.accelerometer_floors))
+        object.__setattr__(self, "drift_stories", _indices("drift_stories", self.drift_stories))
+        for field in ("observe_ground", "full_state"):
+            if not isinstance(getattr(self, field), (bool, np.bool_)):
+                _bad(field, getattr(self, field), "must be True or False")
+            object.__setattr__(self, field, bool(getattr(self, field)))
+        if self.full_state and (self.accelerometer_floors or self.drift_stories):
             raise ValueError(
-                f"delay: {delay_s!r} s is not a whole number of control steps of {self.control_dt} s"
+                f"env.full_state: observes the state instead of the sensors, so leave "
+                f"env.accelerometer_floors and env.drift_stories unset; got full_state=True with "
+                f"accelerometer_floors={self.accelerometer_floors!r}, drift_stories={self.drift_stories!r}"
             )
-        steps = int(round(steps))
-        if steps >= self.episode_steps:
-            raise ValueError(
-                f"delay: {delay_s!r} s ({steps} steps) is not shorter than the episode "
-                f"({self.episode_steps} steps = {self.episode_steps * self.control_dt:g} s)"
-            )
-        if steps > self.d_max_steps:
-            raise ValueError(
-                f"delay: {delay_s!r} s ({steps} steps) exceeds env.d_max_steps = {self.d_max_steps}"
-            )
-        return steps
+        if not self.full_state and self.accelerometer_floors == () and not self.drift_stories \
+                and not self.observe_ground:
+            _bad("accelerometer_floors", self.accelerometer_floors,
+                 "the observation would hold no sensor (no accelerometer, drift sensor, ground or state)")
+        if not (_finite_number(self.noise_rms) and self.noise_rms >= 0):
+            _bad("noise_rms", self.noise_rms, "must be a number >= 0 (relative to each sensor's peak)")
+        weights = tuple(self.reward_weights) if isinstance(self.reward_weights, (tuple, list)) else None
+        if weights is None or len(weights) != 2 or not all(_finite_number(w) for w in weights):
+            _bad("reward_weights", self.reward_weights, "needs 2 finite weights (drift ratio, absolute acceleration)")
+        object.__setattr__(self, "reward_weights", tuple(float(w) for w in weights))
+        if not (_finite_number(self.correction_scale) and 0 < self.correction_scale <= 1):
+            _bad("correction_scale", self.correction_scale, "must be in (0, 1], a fraction of each device's cap")
+        if self.correction_scale != 1 and not self.residual:
+            _bad("correction_scale", self.correction_scale,
+                 "scales a residual's correction: set residual=lqg, or leave it at 1")
+
+
+
+def _indices(field: str, value) -> tuple[int, ...]:
+    try:
+        values = tuple(value)
+    except TypeError:
+        raise ValueError(f"env.{field}: must be a list of 0-based indices, got {value!r}") from None
+    if not all(is_whole(i) and i >= 0 for i in values):
+        raise ValueError(f"env.{field}: must be non-negative whole 0-based indices, got {value!r}")
+    values = tuple(int(i) for i in values)
+    if len(set(values)) != len(values):
+        raise ValueError(f"env.{field}: indices must not repeat, got {value!r}")
+    return values
+
+
+@struct.dataclass
+class BaseLaw:
+    """A residual env's LQG, as :class:`jaxrl_delay.baselines.lqg.LQGController` runs it (SI units).
+
+    With the readings y [sensor units] and the innovation nu = y - c xs - d f_before: the shifted
+    estimate xs + gain nu, the ground estimate disturbance_gain @ nu [m/s^2], the state estimate
+    xs + gain nu + gamma_g1 ag [u in m, u' in m/s]; the command ``-feedback @ [estimate, commands in
+    flight]`` [N] (the in-flight part zero-padded to d_max_steps x n_devices, soonest first); and the
+    next prior ``phi xs' + gamma_f f_held + gamma_w ag``, f_held [N] the command acting over the step.
+    """
+
+    c: jnp.ndarray  # (n_sensors, 2n)
+    d: jnp.ndarray  # (n_sensors, n_devices)
+    gain: jnp.ndarray  # (2n, n_sensors)
+    disturbance_gain: jnp.ndarray  # (n_sensors,)
+    gamma_g1: jnp.ndarray  # (2n,)
+    phi: jnp.ndarray  # (2n, 2n)
+    gamma_f: jnp.ndarray  # (2n, n_devices)
+    gamma_w: jnp.ndarray  # (2n,)
+    feedback: jnp.ndarray  # (n_devices, 2n + d_max_steps * n_devices) N per unit of state / per N
 
 
 @struct.dataclass
 class EnvParams:
-    """Everything physical about one environment, as arrays (a pytree; vmappable).
+    """Everything physical about one run, as arrays (a pytree; vmappable over runs).
 
-    The structure advances over one control step as
-    ``x' = phi x + gamma_f f + gamma_g @ ground_windows[t]`` where ``ground_windows[t]`` holds
-    the record samples [m/s^2] inside control step t (both ends included).
+    Over one control step ``x' = phi x + gamma_f f + gamma_g @ ground_windows[t]``, f the command
+    acting over the step [N] (with a lag, the actuators' target) and ``ground_windows[t]`` the
+    record samples [m/s^2] inside step t, both ends included. Each reading is ``R_x x + R_f f +
+    R_g ag``; with a lag the force is in x and the ``_f`` matrices are zero and unused. Fields a
+    form does not read hold zeros.
     """
 
-    phi: jnp.ndarray  # (2n, 2n)
-    gamma_f: jnp.ndarray  # (2n,) per N
-    gamma_g: jnp.ndarray  # (2n, S+1) per m/s^2
+    phi: jnp.ndarray  # (n_x, n_x)
+    gamma_f: jnp.ndarray  # (n_x, n_devices) per N; every force matrix drops its device axis for one device
+    gamma_g: jnp.ndarray  # (n_x, S+1) per m/s^2
     ground_windows: jnp.ndarray  # (T, S+1) m/s^2
-    out_x: jnp.ndarray  # (4, n, 2n): displacement, velocity, rel. acc., abs. acc. from x
-    out_f: jnp.ndarray  # (4, n) from the applied force
+    out_x: jnp.ndarray  # (4, n, n_x): displacement, velocity, relative, absolute acceleration from x
+    out_f: jnp.ndarray  # (4, n, n_devices) from the held force (per N)
     out_g: jnp.ndarray  # (4, n) from the ground acceleration
-    force_levels: jnp.ndarray  # (A,) N; continuous env: [-force_max, force_max] (its range, not actions)
-    force_max: jnp.ndarray  # N: a continuous action a commands clip(a, -1, 1) * force_max; discrete: max |level|
+    drift_u: jnp.ndarray  # (n, n): story drifts [m] from the floor displacements
+    force_levels: jnp.ndarray  # (A,) N, the discrete adapter's; continuous: [-cap, cap] of device 0
+    force_caps: jnp.ndarray  # (n_devices,) N: an action a commands clip(a, -1, 1) * force_caps
     delay: jnp.ndarray  # int32, control steps
-    response_max: jnp.ndarray  # (3,) uncontrolled peaks of u [m], v [m/s], a [m/s^2] (monitored floor)
-    obs_scale: jnp.ndarray  # (6,) divisors for (u, u-1, u-2, v, a, ag)
-    force_scale: jnp.ndarray  # N, divisor for the pending commands in the observation
-    reward_weights: jnp.ndarray  # (3,)
-    force_penalty_per_newton: jnp.ndarray  # reward lost per N of |force|
-    penalise_commanded: jnp.ndarray  # 1.0: penalise the command; 0.0: the applied force
+    reward_weights: jnp.ndarray  # (3,) response (u, v, a); (2,) drift ratio, absolute acceleration
+    reward_scale: jnp.ndarray  # the uncontrolled peaks: (3,) u [m], v [m/s], a [m/s^2]; (2,) q_drift, q_acc
+    force_penalty: jnp.ndarray  # response: per N of |f|; drift_acceleration: per unit of sum |f_k| / cap_k
+    penalise_commanded: jnp.ndarray  # 1.0: penalise the command; 0.0: the applied force (response form)
+    story_heights: jnp.ndarray  # (n,) m
+    sensor_x: jnp.ndarray  # (n_sensors, n_x)
+    sensor_f: jnp.ndarray  # (n_sensors, n_devices)
+    sensor_g: jnp.ndarray  # (n_sensors,) per m/s^2 of ground acceleration
+    sensor_scale: jnp.ndarray  # observation divisors: (6,) response form, (n_sensors,) each sensor's peak
+    noise_rms: jnp.ndarray  # relative to sensor_scale
+    command_scale: jnp.ndarray  # N, divisors of the commands in flight in the observation, shaped like a command
     predict_phi: jnp.ndarray  # (2n, 2n) phi^delay: the state `delay` steps ahead, unforced
-    predict_pending: jnp.ndarray  # (d_max, 2n) row j: phi^(delay-1-j) gamma_f for j < delay, else 0 (per N)
-    base_gain: jnp.ndarray  # (2n,) N per unit of state: a residual env's base law -K x_pred (zero: none)
+    predict_pending: jnp.ndarray  # (d_max * n_devices, 2n) commands in flight (soonest first) -> the prediction
+    state_scale: jnp.ndarray  # (2n,) divisors of the predicted state in the observation (sensors form)
+    base_gain: jnp.ndarray  # (2n,) N per unit of state: the state-feedback base law -base_gain @ x_pred
+    correction_scale: jnp.ndarray  # a residual's correction reach, a fraction of each cap
+    base: BaseLaw  # the LQG base law and estimator (sensors form; zeros otherwise)
     monitored: int = struct.field(pytree_node=False, default=0)
-    acceleration_row: int = struct.field(pytree_node=False, default=3)
+    acceleration_row: int = struct.field(pytree_node=False, default=2)  # out_x row: 2 relative, 3 absolute
+
+    @property
+    def response_max(self):
+        """The response form's reward normalisers: uncontrolled peaks of u [m], v [m/s], a [m/s^2]."""
+        return self.reward_scale
+
+
+@struct.dataclass
+class BaseLawState:
+    """The LQG's memory: the readings at this state, its prior of the shifted state and the
+    command that acted over the last step."""
+
+    reading: jnp.ndarray  # (n_sensors,) in the sensors' units
+    prior: jnp.ndarray  # (2n,)
+    held: jnp.ndarray  # N, shaped like a command
 
 
 @struct.dataclass
 class EnvState:
-    x: jnp.ndarray  # (2n,) [u, u'] of every floor
-    u_prev: jnp.ndarray  # (2,) monitored displacement one and two steps ago [m]
-    force_applied: jnp.ndarray  # N, the force that acted during the last step
-    line: delay_line.DelayLine
+    x: jnp.ndarray  # (n_x,) [u, u'] and, with a lag, the actuator forces [N]
+    u_prev: jnp.ndarray  # (2,) the monitored floor's displacement one and two steps ago [m]
+    force_applied: jnp.ndarray  # N acting on the plant at the end of the last step, shaped like a command
+    line: delay_line.DelayLine  # commands [N], (d_max + 1,) for one device, else (d_max + 1, n_devices)
     t: jnp.ndarray  # int32 control step
+    base: BaseLawState | None  # None unless the env estimates (Env.estimates)
 
 
 @dataclasses.dataclass(frozen=True)
 class Env:
-    """Static facts about the environment: shapes only, hashable, safe as a jit static."""
+    """Static facts of the env: shapes and which forms it has (hashable, safe as a jit static).
 
-    n_dof: int
+    ``column_sum_max``: the widest matrix-vector product written as unrolled column sums (None:
+    every one). XLA:CPU runs those tiny products as fused elementwise code, faster than a dot
+    (benchmarks/); past a few columns the unrolled sum grows the program and a dot is as fast.
+    """
+
+    n_floors: int
+    n_devices: int
     episode_steps: int
     d_max_steps: int
-    n_actions: int  # discrete actions; a continuous env keeps len(force_levels) = 2 here, unused
+    n_sensors: int  # the observation's leading block: 6 (response form) or the sensors' count
+    reward_form: str = RESPONSE  # or DRIFT_ACCELERATION
+    observation_form: str = RESPONSE  # or SENSORS
+    estimator: str = STATE  # the base law and predictor: the exact state, or KALMAN on the sensors
+    lagged: bool = False
+    noisy: bool = False
     observe_pending: bool = False
     observe_predicted: bool = False
-    continuous: bool = False
-    residual: bool = False  # the action corrects the base law -base_gain @ predicted state (continuous)
+    residual: bool = False
+    column_sum_max: int | None = None
+
+    n_dof = property(lambda self: self.n_floors)
+    continuous = True  # a float action per device; the discrete adapter says False
 
     @property
     def action_dim(self) -> int:
-        """Entries of a continuous action, one per actuator (the structure has one); 0 if discrete
-        (see :func:`jaxrl_delay.envs.contract.action_dim_of`)."""
-        return N_ACTUATORS if self.continuous else 0
+        """One action entry per device (:func:`jaxrl_delay.envs.contract.action_dim_of`)."""
+        return self.n_devices
+
+    @property
+    def estimates(self) -> bool:
+        """Whether the env runs the LQG's Kalman filter (its residual, or its predicted observation)."""
+        return self.estimator == KALMAN and (self.residual or self.observe_predicted)
+
+    @property
+    def n_state(self) -> int:
+        return 2 * self.n_floors + (self.n_devices if self.lagged else 0)
 
     @property
     def observation_size(self) -> int:
-        return 6 + (self.d_max_steps if self.observe_pending else 0) + (2 if self.observe_predicted else 0)
+        predicted = 2 if self.observation_form == RESPONSE else 2 * self.n_floors
+        return (self.n_sensors + (self.d_max_steps * self.n_devices if self.observe_pending else 0)
+                + (predicted if self.observe_predicted else 0))
 
     @property
     def delay_free_size(self) -> int:
-        """The observation's leading entries that hold the structure's own state, without the
-        commands in flight (the optional hook of :class:`jaxrl_delay.envs.contract.HasDelayFreeState`)."""
-        return 6
+        """The leading observation entries that hold the plant's own readings, before the commands
+        in flight (:class:`jaxrl_delay.envs.contract.HasDelayFreeState`)."""
+        return self.n_sensors
 
     def delay_of(self, params: EnvParams):
         """The run's delay [control steps] (traced)."""
         return params.delay
 
     @property
-    def command_window(self) -> tuple[int, int] | None:
-        """``(offset, width)`` of the commands in flight in the observation (``observe_pending``),
-        else None: the optional hook of :class:`jaxrl_delay.envs.contract.HasCommandWindow`.
-        None for a continuous env: the window is rebuilt as ``values[action]``, a lookup that a
-        float action has no index for, so the replay stores whole observations instead."""
-        return (6, self.d_max_steps) if self.observe_pending and not self.continuous else None
+    def _entry(self) -> tuple[int, ...]:
+        """The shape of a force or command inside a step: a scalar for one device, else (n_devices,)."""
+        return () if self.n_devices == 1 else (self.n_devices,)
 
-    def command_values(self, params: EnvParams):
-        """``(delay, values)``: the window's entry j is ``values[a_(t - delay + j)]`` (see
-        :class:`jaxrl_delay.learn.replay.CommandWindow`), the commanded force over its scale."""
-        return params.delay, params.force_levels / params.force_scale
+    def _force_term(self, matrix, force):
+        """``matrix @ force`` for a force shaped like :attr:`_entry` (a one-device plant's force
+        matrices have no device axis, see :func:`make_params`)."""
+        return matrix * force if jnp.ndim(force) == 0 else self._mv(matrix, force)
+
+    def _in_flight(self, line, params: EnvParams, scale=None):
+        """The commands in flight [N] (d_max_steps * n_devices,), soonest first, over ``scale``."""
+        pending = delay_line.pending(line, params.delay)
+        if self.n_devices == 1:
+            return pending if scale is None else pending / scale
+        return (pending if scale is None else pending / scale).reshape(-1)
+
+    def _mv(self, a, x):
+        if self.column_sum_max is not None and x.shape[0] > self.column_sum_max:
+            return jnp.dot(a, x)
+        return _matvec(a, x)
 
     def reset(self, key, params: EnvParams):
-        del key  # the episode is deterministic given params
-        n2 = 2 * self.n_dof
+        dtype = params.phi.dtype
+        zeros = lambda *shape: jnp.zeros(shape, dtype)  # noqa: E731
         state = EnvState(
-            x=jnp.zeros((n2,), params.phi.dtype),
-            u_prev=jnp.zeros((2,), params.phi.dtype),
-            force_applied=jnp.zeros((), params.phi.dtype),
-            line=delay_line.init(self.d_max_steps, params.phi.dtype),
-            t=jnp.zeros((), jnp.int32),
+            x=zeros(self.n_state), u_prev=zeros(2), force_applied=zeros(*self._entry),
+            line=delay_line.full(self.d_max_steps, zeros(*self._entry)), t=jnp.zeros((), jnp.int32),
+            base=BaseLawState(reading=zeros(self.n_sensors), prior=zeros(2 * self.n_floors),
+                              held=zeros(*self._entry)) if self.estimates else None,
         )
-        return self.observation(state, params), state
-
-    def responses(self, state: EnvState, params: EnvParams, ground_now):
-        """(4, n) array: displacement, velocity, relative and absolute acceleration."""
-        return (
-            _matvec(params.out_x, state.x)
-            + params.out_f * state.force_applied
-            + params.out_g * ground_now
-        )
+        obs = self.observation(key, state, params)
+        if self.estimates:
+            state = state.replace(base=state.base.replace(reading=self._sensed(obs, params)))
+        return obs, state
 
     def _ground_now(self, state: EnvState, params: EnvParams):
-        # The sample at the start of step t; at the episode's end, the last window's far end.
+        # The sample at the start of step t; after the last step, the last window's far end.
         t = jnp.minimum(state.t, self.episode_steps - 1)
         row = params.ground_windows[t]
         return jnp.where(state.t < self.episode_steps, row[0], row[-1])
 
-    def observation(self, state: EnvState, params: EnvParams):
+    def _readings(self, matrix_x, matrix_f, x, force):
+        out = self._mv(matrix_x, x)
+        return out if self.lagged else out + self._force_term(matrix_f, force)
+
+    def outputs(self, x, force, ground, params: EnvParams) -> dict:
+        """The plant's responses with ``force`` [N] acting: every floor's displacement [m], velocity
+        [m/s] and absolute acceleration [m/s^2], and the relative acceleration (response form) or
+        the story drifts [m] (drift_acceleration form)."""
+        if self.reward_form == RESPONSE:
+            resp = self._mv(params.out_x, x) + self._force_term(params.out_f, force) + params.out_g * ground
+            return dict(zip(("displacement", "velocity", "relative_acceleration", "absolute_acceleration"), resp))
+        n = self.n_floors
+        return {"displacement": x[:n], "velocity": x[n:2 * n],
+                "absolute_acceleration": self._readings(params.out_x[3], params.out_f[3], x, force),
+                "drift": self._mv(params.drift_u, x[:n])}
+
+    def observation(self, key, state: EnvState, params: EnvParams):
+        """The observation of ``state`` (what :meth:`step` returns with it), noise from ``key``."""
         ground = self._ground_now(state, params)
-        resp = self.responses(state, params, ground)
-        return self._observe(resp, state.u_prev, ground, state.line, state.x, params)
+        outputs = self.outputs(state.x, state.force_applied, ground, params)
+        return self._observe(key, state.x, state.force_applied, ground, outputs, state.u_prev, state.line,
+                             state.base, params)
 
-    def predicted_state(self, x, line, params: EnvParams):
-        """The state (2n,) at the step where a command issued now first acts, if the ground stood
-        still from now on: ``phi^d x + sum_j phi^(d-1-j) gamma_f f_j`` over the forces in flight."""
-        return _matvec(params.predict_phi, x) + delay_line.pending(line, params.delay) @ params.predict_pending
+    def _sensed(self, obs, params: EnvParams):
+        """The sensors' readings in their own units, noise included: what the LQG measures."""
+        return obs[:self.n_sensors] * params.sensor_scale
 
-    def predicted_response(self, x, line, params: EnvParams):
-        """Monitored-floor (u [m], v [m/s]) of :meth:`predicted_state`."""
-        x_ahead = self.predicted_state(x, line, params)
-        m = params.monitored
-        return jnp.stack([_matvec(params.out_x[0, m], x_ahead), _matvec(params.out_x[1, m], x_ahead)])
-
-    def _observe(self, resp, u_prev, ground, line, x, params: EnvParams):
-        m = params.monitored
-        base = jnp.stack(
-            [resp[0, m], u_prev[0], u_prev[1], resp[1, m], resp[params.acceleration_row, m], ground]
-        ) / params.obs_scale
-        parts = [base]
+    def _observe(self, key, x, force, ground, outputs, u_prev, line, memory, params: EnvParams):
+        """``memory``: the estimator's prior for this state (used by the Kalman prediction only)."""
+        if self.observation_form == RESPONSE:
+            m, resp = params.monitored, outputs
+            acceleration = resp[("relative_acceleration", "absolute_acceleration")[params.acceleration_row - 2]]
+            readings = jnp.stack([resp["displacement"][m], u_prev[0], u_prev[1], resp["velocity"][m],
+                                  acceleration[m], ground]) / params.sensor_scale
+        else:
+            readings = (self._readings(params.sensor_x, params.sensor_f, x, force) + params.sensor_g * ground) \
+                / params.sensor_scale
+        if self.noisy:
+            readings = readings + params.noise_rms * jax.random.normal(key, readings.shape, readings.dtype)
+        parts = [readings]
         if self.observe_pending:
-            parts.append(delay_line.pending(line, params.delay) / params.force_scale)
+            parts.append(self._in_flight(line, params, params.command_scale))
         if self.observe_predicted:
-            parts.append(self.predicted_response(x, line, params) / params.obs_scale[jnp.array([0, 3])])
-        return jnp.concatenate(parts) if len(parts) > 1 else base
+            reading = readings * params.sensor_scale if self.estimator == KALMAN else None
+            ahead = self.predicted_state(x, line, params, memory, reading)
+            if self.observation_form == RESPONSE:  # the monitored floor's (u, v)
+                m = params.monitored
+                ahead = jnp.stack([_matvec(params.out_x[0, m], ahead), _matvec(params.out_x[1, m], ahead)])
+                parts.append(ahead / params.sensor_scale[jnp.array([0, 3])])  # over the observed u and v's scales
+            else:
+                parts.append(ahead / params.state_scale)
+        return parts[0] if len(parts) == 1 else jnp.concatenate(parts)
 
-    def step_metrics(self, info, params: EnvParams) -> dict:
-        """Per-step magnitudes whose episode maxima the trainer logs (monitored floor); the
-        optional hook of :class:`jaxrl_delay.envs.contract.HasStepMetrics`."""
-        m = params.monitored
-        return {
-            "displacement": jnp.abs(info["displacement"][m]),
-            "velocity": jnp.abs(info["velocity"][m]),
-            "absolute_acceleration": jnp.abs(info["absolute_acceleration"][m]),
-            "relative_acceleration": jnp.abs(info["relative_acceleration"][m]),
-            "force": jnp.abs(info["force_applied"]),
-        }
+    def predicted_state(self, x, line, params: EnvParams, memory: BaseLawState | None = None, reading=None):
+        """The state [u [m], u' [m/s]] (2n,) predicted for the step at which a command issued now
+        first acts, if the ground stood still from now on: ``phi^d x + sum_j phi^(d-1-j) gamma_f
+        c_j`` over the commands in flight c_j. From the exact state ``x`` (``estimator = "state"``)
+        or from the Kalman estimate of ``memory`` updated with ``reading`` (the sensors in their units)."""
+        in_flight = self._in_flight(line, params)
+        if self.estimator == KALMAN:
+            _, _, estimate = self._kalman_update(params.base, memory, reading)
+            return jnp.dot(params.predict_phi, estimate) + jnp.dot(in_flight, params.predict_pending)
+        return _matvec(params.predict_phi, x) + in_flight @ params.predict_pending
+
+    def _kalman_update(self, law: BaseLaw, memory: BaseLawState, reading):
+        """``(shifted estimate, ground estimate [m/s^2], state estimate)`` after one Kalman update of
+        ``memory``'s prior with ``reading`` (the sensors in their units)."""
+        innovation = reading - self._mv(law.c, memory.prior) - self._force_term(law.d, memory.held)
+        shifted = memory.prior + jnp.dot(law.gain, innovation)
+        ground = jnp.dot(law.disturbance_gain, innovation)
+        return shifted, ground, shifted + law.gamma_g1 * ground
+
+    def base_command(self, state: EnvState, params: EnvParams):
+        """The base law's command [N] at ``state``: the state feedback on the predicted state, or the
+        LQG's (one Kalman update from its readings, then the feedback on the estimate and the
+        commands in flight, clipped to the caps)."""
+        if self.estimator == STATE:
+            return -jnp.dot(params.base_gain, self.predicted_state(state.x, state.line, params))
+        _, _, estimate = self._kalman_update(params.base, state.base, state.base.reading)
+        in_flight = self._in_flight(state.line, params)
+        command = -jnp.dot(params.base.feedback, jnp.concatenate([estimate, in_flight]))
+        return jnp.clip(command, -params.force_caps, params.force_caps)
 
     def commanded_force(self, action, params: EnvParams):
-        """The force [N] an action commands: ``force_levels[action]`` (discrete), or
-        ``clip(action, -1, 1) * force_max`` of the one actuator (continuous; ``action`` of shape
-        ``(action_dim,)``). ``self.continuous`` is static, so this is a Python branch."""
-        if not self.continuous:
-            return params.force_levels[action]
+        """``clip(action, -1, 1) * caps`` [N] for an action of shape ``(n_devices,)``."""
         action = jnp.asarray(action)
         if action.shape != (self.action_dim,):
-            raise ValueError(
-                f"action: a continuous env takes a float array of shape ({self.action_dim},) in [-1, 1], "
-                f"got shape {action.shape} ({action.dtype})"
-            )
-        forces = jnp.clip(action.astype(params.force_max.dtype), -1.0, 1.0) * params.force_max  # (actuators,) N
-        return forces[0]  # gamma_f drives the structure's one actuator
-
-    def base_force(self, state: EnvState, params: EnvParams):
-        """A residual env's base force [N], ``-base_gain @ predicted_state``: the law acts on where
-        the commands in flight take the structure when the command issued now first acts."""
-        return -jnp.dot(params.base_gain, self.predicted_state(state.x, state.line, params))
+            raise ValueError(f"action: a continuous env takes a float array of shape ({self.action_dim},) in "
+                             f"[-1, 1], one entry per device, got shape {action.shape} ({action.dtype})")
+        return jnp.clip(action.astype(params.force_caps.dtype), -1.0, 1.0) * params.force_caps
 
     def step(self, key, state: EnvState, action, params: EnvParams):
         """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
-        del key
-        commanded = self.commanded_force(action, params)
+        commanded = self.commanded_force(action, params).reshape(self._entry)
         if self.residual:  # static: a plain env's program is unchanged
-            commanded = jnp.clip(commanded + self.base_force(state, params), -params.force_max, params.force_max)
+            if self.estimator == KALMAN:  # the state feedback's correction has the whole reach
+                commanded = params.correction_scale * commanded
+            caps = params.force_caps.reshape(self._entry)
+            commanded = jnp.clip(commanded + self.base_command(state, params).reshape(self._entry), -caps, caps)
+        return self.step_command(key, state, commanded, params)
+
+    def step_command(self, key, state: EnvState, commanded, params: EnvParams):
+        """:meth:`step` with the commands [N] given, (n_devices,) or for one device a scalar: the delay
+        line, the plant, the reward, the observation and the info."""
+        commanded = jnp.reshape(commanded, self._entry)
         line = delay_line.push(state.line, commanded)
-        applied = delay_line.read(line, params.delay)
-        t = jnp.minimum(state.t, self.episode_steps - 1)
-        window = params.ground_windows[t]
-        x = _matvec(params.phi, state.x) + params.gamma_f * applied + _matvec(params.gamma_g, window)
-        m = params.monitored
-        new_state = EnvState(
-            x=x,
-            u_prev=jnp.stack([state.x[m], state.u_prev[0]]),
-            force_applied=applied,
-            line=line,
-            t=state.t + 1,
-        )
-        resp = self.responses(new_state, params, window[-1])
-        u, v, a = resp[0, m], resp[1, m], resp[params.acceleration_row, m]
-        closeness = 1.0 - jnp.abs(jnp.stack([u, v, a])) / params.response_max
-        penalised = jnp.where(params.penalise_commanded > 0, jnp.abs(commanded), jnp.abs(applied))
-        reward = _matvec(params.reward_weights, closeness) - params.force_penalty_per_newton * penalised
-        truncated = new_state.t >= self.episode_steps
-        info = {
-            "displacement": resp[0],
-            "velocity": resp[1],
-            "relative_acceleration": resp[2],
-            "absolute_acceleration": resp[3],
+        arrived = delay_line.read(line, params.delay)
+        window = params.ground_windows[jnp.minimum(state.t, self.episode_steps - 1)]
+        x = self._mv(params.phi, state.x) + self._force_term(params.gamma_f, arrived) \
+            + self._mv(params.gamma_g, window)
+        n, m = self.n_floors, params.monitored
+        applied = x[2 * n:].reshape(self._entry) if self.lagged else arrived
+        out = self.outputs(x, applied, window[-1], params)
+        if self.reward_form == RESPONSE:
+            acceleration = out[("relative_acceleration", "absolute_acceleration")[params.acceleration_row - 2]]
+            closeness = 1.0 - jnp.abs(jnp.stack([out["displacement"][m], out["velocity"][m], acceleration[m]])) \
+                / params.reward_scale
+            penalised = jnp.where(params.penalise_commanded > 0, jnp.abs(commanded), jnp.abs(applied))
+            reward = _matvec(params.reward_weights, closeness) - params.force_penalty * penalised  # one device
+        else:
+            closeness = 1.0 - jnp.stack([jnp.max(jnp.abs(out["drift"]) / params.story_heights),
+                                         jnp.max(jnp.abs(out["absolute_acceleration"]))]) / params.reward_scale
+            usage = jnp.sum(jnp.abs(applied) / params.force_caps)
+            reward = jnp.sum(params.reward_weights * closeness) - params.force_penalty * usage
+        memory = state.base
+        if self.estimates:
+            law = params.base
+            shifted, ground_estimate, _ = self._kalman_update(law, state.base, state.base.reading)
+            memory = memory.replace(prior=self._mv(law.phi, shifted) + self._force_term(law.gamma_f, arrived)
+                                    + law.gamma_w * ground_estimate, held=arrived)
+        new_state = EnvState(x=x, u_prev=jnp.stack([state.x[m], state.u_prev[0]]), force_applied=applied,
+                             line=line, t=state.t + 1, base=memory)
+        info = out | {
             "force_applied": applied,
             "force_commanded": commanded,
             "ground_acceleration": window[-1],
         }
         # The step's own responses are the next observation's (ground_windows[t+1][0] == window[-1]).
-        obs = self._observe(resp, new_state.u_prev, window[-1], line, x, params)
+        obs = self._observe(key, x, applied, window[-1], out, new_state.u_prev, line, memory,
+                            params)
+        if self.estimates:
+            new_state = new_state.replace(base=memory.replace(reading=self._sensed(obs, params)))
+        truncated = new_state.t >= self.episode_steps
         return obs, new_state, reward, jnp.zeros((), bool), truncated, info
+
+    def step_metrics(self, info, params: EnvParams) -> dict:
+        """Per-step magnitudes whose episode maxima the trainer logs
+        (:class:`jaxrl_delay.envs.contract.HasStepMetrics`): the monitored floor's responses (response
+        reward), or the worst story drift ratio [-], the worst absolute floor acceleration [m/s^2]
+        and the largest device force [N]."""
+        if self.reward_form == RESPONSE:
+            m = params.monitored
+            metrics = {k: jnp.abs(info[k][m]) for k in
+                       ("displacement", "velocity", "absolute_acceleration", "relative_acceleration")}
+            return metrics | {"force": jnp.max(jnp.abs(info["force_applied"]))}
+        return {
+            "drift_ratio": jnp.max(jnp.abs(info["drift"]) / params.story_heights),
+            "absolute_acceleration": jnp.max(jnp.abs(info["absolute_acceleration"])),
+            "force": jnp.max(jnp.abs(info["force_applied"])),
+        }
 
 
 def _matvec(a, x):
-    """``a @ x`` over the last axis, written as a sum of columns: XLA:CPU runs these tiny
-    products as fused elementwise code, measured 1.3-1.6x faster than a dot (benchmarks/)."""
+    """``a @ x`` over the last axis, written as a sum of columns (see :class:`Env`'s ``column_sum_max``)."""
     total = a[..., 0] * x[0]
     for j in range(1, x.shape[0]):
         total = total + a[..., j] * x[j]
     return total
 
 
-def control_model(structure: Structure, record_dt: float, control_dt: float, interpolation: str):
-    """Exact map over one control step made of S record sub-steps.
-
-    Returns (substeps S, phi, gamma_f, gamma_g) with gamma_g of shape (2n, S+1): the weight of
-    each record sample inside the control step. All in float64.
-    """
-    ratio = control_dt / record_dt
-    substeps = max(1, int(round(ratio)))
-    if abs(ratio - substeps) > 1e-9 * ratio:
-        substeps = int(math.ceil(ratio))
-    sub = discretise(structure, control_dt / substeps, interpolation)
-    n2 = sub.phi.shape[0]
-    phi = np.eye(n2)
-    gamma_f = np.zeros(n2)
-    gamma_g = np.zeros((n2, substeps + 1))
-    for i in range(substeps):
-        gamma_f = sub.phi @ gamma_f + sub.gamma_f
-        gamma_g = sub.phi @ gamma_g
-        gamma_g[:, i] += sub.gamma_g0
-        gamma_g[:, i + 1] += sub.gamma_g1
-        phi = sub.phi @ phi
-    return substeps, phi, gamma_f, gamma_g
+# --------------------------------------------------------------------------------------
+# Host side: the exact model, the sensors and the normalisers (float64)
+# --------------------------------------------------------------------------------------
 
 
-def ground_windows(motion: GroundMotion, control_dt: float, substeps: int, episode_steps: int) -> np.ndarray:
-    """(T, S+1) record samples per control step, resampled to control_dt/S and zero-padded."""
-    dt = control_dt / substeps
-    if abs(motion.dt - dt) > 1e-12 * dt:
-        motion = resample(motion, dt)
-    need = episode_steps * substeps + 1
-    samples = np.zeros(need)
-    k = min(need, motion.n_samples)
-    samples[:k] = motion.acceleration[:k]
-    idx = np.arange(episode_steps)[:, None] * substeps + np.arange(substeps + 1)[None, :]
-    return samples[idx]
+def prediction_operators(phi, gamma_f, delay: int, d_max: int):
+    """Host float64 ``(phi^delay, G)``: the state ``delay`` steps ahead is ``phi^delay x + c @ G``
+    (zero ground ahead), ``c`` the commands in flight flattened soonest first, each slot's
+    ``n_devices`` block ``G[j] = (phi^(delay-1-j) gamma_f)^T`` [per N] for j < delay, zero beyond.
+    ``gamma_f`` is (n_x, n_devices), or (n_x,) for one device."""
+    phi = np.asarray(phi, np.float64)
+    gamma_f = np.asarray(gamma_f, np.float64).reshape(phi.shape[0], -1)
+    n_x, n_dev = gamma_f.shape
+    g = np.zeros((d_max, n_dev, n_x))
+    power = np.eye(n_x)  # phi^k, k = 0 .. delay-1
+    for k in range(delay):
+        g[delay - 1 - k] = (power @ gamma_f).T
+        power = phi @ power
+    return power, g.reshape(d_max * n_dev, n_x)
+
+
+def _step_model(plant: Plant, motion: GroundMotion, config, interpolation: str = "linear", lag=None):
+    """The exact control step and the ground windows (T, S+1) of ``motion``, zero-padded."""
+    substeps = substeps_for(motion.dt, config.control_dt)
+    model = discretise(plant, config.control_dt, substeps, interpolation, lag)
+    return model, ground_windows(motion, config.control_dt, substeps, int(config.episode_steps))
+
+
+def output_arrays(plant: Plant, lagged: bool = False):
+    """``(out_x, out_f, out_g)``, (4, n, n_x), (4, n, n_devices), (4, n): every floor's displacement,
+    velocity, relative and absolute acceleration from the state, the held force and the ground
+    (:meth:`~jaxrl_delay.physics.plant.Plant.output_matrices`). With a lag the forces are states:
+    their columns move from ``out_f`` into ``out_x``."""
+    outputs = plant.output_matrices()
+    names = ("displacement", "velocity", "relative_acceleration", "absolute_acceleration")
+    out_x, out_f, out_g = (np.stack([outputs[k][i] for k in names]) for i in range(3))
+    if lagged:
+        return np.concatenate([out_x, out_f], axis=-1), np.zeros_like(out_f), out_g
+    return out_x, out_f, out_g
 
 
 def uncontrolled_peaks(phi, gamma_g, windows, out_x, out_g, monitored, acceleration_row):
-    """Peaks of |u|, |v|, |a| of the monitored floor at control steps, from rest, no force."""
+    """Peaks of |u|, |v|, |a| of the monitored floor at control steps, from rest, no force; the
+    outputs stacked as (displacement, velocity, relative, absolute acceleration)."""
     x = recurse(phi, windows @ gamma_g.T)
     ground = np.concatenate([windows[:, 0], windows[-1:, -1]])
     resp = np.einsum("rnj,tj->trn", out_x, x) + out_g[None] * ground[:, None, None]
@@ -439,52 +697,23 @@ def uncontrolled_peaks(phi, gamma_g, windows, out_x, out_g, monitored, accelerat
     )
 
 
-def prediction_operators(phi, gamma_f, delay: int, d_max: int):
-    """Host float64 (phi^delay, G) with G[j] = phi^(delay-1-j) gamma_f for j < delay, else 0.
-
-    The state ``delay`` steps ahead is ``phi^delay x + pending @ G`` plus the ground's part,
-    where ``pending[j]`` [N] acts during the (j+1)-th step from now.
-    """
-    phi = np.asarray(phi, np.float64)
-    gamma_f = np.asarray(gamma_f, np.float64)
-    g = np.zeros((d_max, phi.shape[0]))
-    p = np.eye(phi.shape[0])  # phi^k, k = 0 .. delay-1
-    for k in range(delay):
-        g[delay - 1 - k] = p @ gamma_f
-        p = phi @ p
-    return p, g
+def _zero_law(n_sensors: int, n_x: int, n_dev: int, d_max: int) -> dict:
+    shapes = {"c": (n_sensors, n_x), "d": (n_sensors, n_dev), "gain": (n_x, n_sensors),
+              "disturbance_gain": (n_sensors,), "gamma_g1": (n_x,), "phi": (n_x, n_x), "gamma_f": (n_x, n_dev),
+              "gamma_w": (n_x,), "feedback": (n_dev, n_x + d_max * n_dev)}
+    return {k: np.zeros(shape) for k, shape in shapes.items()}
 
 
-def make_params(
-    structure: Structure,
-    motion: GroundMotion,
-    config: EnvConfig,
-    delay_s: float = 0.0,
-    response_max: Sequence[float] | None = None,
-    dtype=jnp.float32,
-    base_gain: Sequence[float] | None = None,
-) -> EnvParams:
-    """Build validated EnvParams on the host.
-
-    ``response_max`` [m, m/s, m/s^2] overrides the reward normalisers; by default they are the
-    uncontrolled peaks of the monitored floor under ``motion`` (the paper's u_max, v_max,
-    a_max), computed here. ``base_gain`` (2n,) [N per m, N per m/s]: a residual env's base law
-    (``config.residual``; default zero).
-    """
+def _response_params(plant: Plant, motion: GroundMotion, config: EnvConfig, delay_s, response_max, base_gain):
+    """The float64 arrays of the paper's face (see :func:`make_params`)."""
     delay = config.delay_steps(delay_s)
-    substeps, phi, gamma_f, gamma_g = control_model(
-        structure, motion.dt, config.control_dt, config.ground_interpolation
-    )
-    windows = ground_windows(motion, config.control_dt, substeps, config.episode_steps)
-    outputs = structure.output_matrices()
-    names = ("displacement", "velocity", "relative_acceleration", "absolute_acceleration")
-    out_x = np.stack([outputs[k][0] for k in names])
-    out_f = np.stack([outputs[k][1] for k in names])
-    out_g = np.stack([outputs[k][2] for k in names])
-    acc_row = 3 if config.acceleration == "absolute" else 2
-    m = structure.monitored
+    model, windows = _step_model(plant, motion, config, config.ground_interpolation)
+    phi, gamma_f = model.phi, model.gamma_f
+    out_x, out_f, out_g = output_arrays(plant)
+    absolute = config.acceleration == "absolute"
+    m, n = plant.monitored, plant.n_floors
     if response_max is None:
-        response_max = uncontrolled_peaks(phi, gamma_g, windows, out_x, out_g, m, acc_row)
+        response_max = uncontrolled_peaks(phi, model.gamma_g, windows, out_x, out_g, m, 3 if absolute else 2)
     response_max = np.asarray(response_max, dtype=np.float64)
     if response_max.shape != (3,) or not np.all(np.isfinite(response_max)) or np.any(response_max <= 0):
         raise ValueError(
@@ -499,52 +728,211 @@ def make_params(
         obs_scale = np.array([response_max[0]] * 3 + [response_max[1], response_max[2], pga])
         force_scale = max(force_max, 1.0)  # the pending commands then lie in [-1, 1]
     else:
-        obs_scale = np.ones(6)
-        force_scale = 1.0
+        obs_scale, force_scale = np.ones(6), 1.0
     predict_phi, predict_pending = prediction_operators(phi, gamma_f, delay, int(config.d_max_steps))
-    n_states = phi.shape[0]
-    base_gain = np.zeros(n_states) if base_gain is None else np.asarray(base_gain, np.float64)
-    if base_gain.shape != (n_states,) or not np.all(np.isfinite(base_gain)):
-        raise ValueError(f"base_gain: needs {n_states} finite gains (one per state), got {base_gain.tolist()}")
+    base_gain = np.zeros(2 * n) if base_gain is None else np.asarray(base_gain, np.float64)
+    if base_gain.shape != (2 * n,) or not np.all(np.isfinite(base_gain)):
+        raise ValueError(f"base_gain: needs {2 * n} finite gains (one per state), got {base_gain.tolist()}")
     if np.any(base_gain != 0) and not config.residual:
         raise ValueError("base_gain: only a residual env (env config residual=True) has a base law")
+    heights = np.ones(n) if plant.story_heights is None else plant.story_heights
+    arrays = dict(
+        phi=phi, gamma_f=gamma_f, gamma_g=model.gamma_g, ground_windows=windows, out_x=out_x, out_f=out_f,
+        out_g=out_g, drift_u=plant.interstory_drift_matrix(),
+        force_levels=levels, force_caps=[force_max], delay=delay, reward_weights=config.reward_weights,
+        reward_scale=response_max, force_penalty=config.force_penalty / FORCE_UNITS[config.force_unit],
+        penalise_commanded=1.0 if config.penalise == "commanded" else 0.0, story_heights=heights,
+        sensor_x=np.zeros((6, 2 * n)), sensor_f=np.zeros((6, 1)), sensor_g=np.zeros(6), sensor_scale=obs_scale,
+        noise_rms=0.0, command_scale=force_scale, predict_phi=predict_phi, predict_pending=predict_pending,
+        state_scale=np.ones(2 * n), base_gain=base_gain, correction_scale=1.0,
+        base=_zero_law(6, 2 * n, 1, int(config.d_max_steps)),
+    )
+    return arrays, dict(monitored=m, acceleration_row=3 if absolute else 2)
+
+
+def check_against(plant: Plant, config: BuildingEnvConfig) -> None:
+    """Refuse sensor indices outside the plant, naming the field and the value."""
+    n = plant.n_floors
+    for field in ("accelerometer_floors", "drift_stories"):
+        indices = getattr(config, field) or ()
+        outside = [i for i in indices if i >= n]
+        if outside:
+            raise ValueError(f"env.{field}: index {outside[0]} is outside the {n}-story building "
+                             f"(0-based 0..{n - 1}), got {indices!r}")
+
+
+def sensor_matrices(plant: Plant, config: BuildingEnvConfig):
+    """``(S_x, S_f, S_g, force_rows)``: readings ``S_x x + S_f f + S_g ag`` in observation order,
+    and the rows that are actuator forces (with ``full_state`` and a lag), whose scale is the cap.
+
+    The readings are :func:`~jaxrl_delay.physics.sensors.measurement_matrices`'s (the LQG measures
+    the same rows); with a lag the device forces are the last states, so their columns move from
+    ``S_f`` into ``S_x`` and the full state also holds them."""
+    check_against(plant, config)
+    n, n_dev = plant.n_floors, plant.n_devices
+    floors = range(n) if config.accelerometer_floors is None else config.accelerometer_floors
+    sensors = Sensors(acceleration_floors=() if config.full_state else tuple(floors),
+                      drift_stories=() if config.full_state else tuple(config.drift_stories),
+                      ground=config.observe_ground, state=config.full_state)
+    s_x, s_f, s_g = measurement_matrices(plant, sensors)
+    force_rows = np.zeros(s_x.shape[0], bool)
+    if config.actuator_lag_s is None:
+        return s_x, s_f, s_g, force_rows
+    s_x, s_f = np.hstack([s_x, s_f]), np.zeros_like(s_f)
+    if config.full_state:  # the actuator forces follow [u, u'] in the state, and in the observation
+        forces = np.hstack([np.zeros((n_dev, 2 * n)), np.eye(n_dev)])
+        s_x = np.vstack([s_x[:2 * n], forces, s_x[2 * n:]])
+        s_f = np.vstack([s_f[:2 * n], np.zeros((n_dev, n_dev)), s_f[2 * n:]])
+        s_g = np.concatenate([s_g[:2 * n], np.zeros(n_dev), s_g[2 * n:]])
+        force_rows = np.concatenate([force_rows[:2 * n], np.ones(n_dev, bool), force_rows[2 * n:]])
+    return s_x, s_f, s_g, force_rows
+
+
+def _sensor_params(plant: Plant, motion: GroundMotion, config: BuildingEnvConfig, delay_s, base_law):
+    """The float64 arrays of the benchmark building's face (see :func:`make_params`)."""
+    check_against(plant, config)
+    delay = config.delay_steps(delay_s)
+    lagged = config.actuator_lag_s is not None
+    model, windows = _step_model(plant, motion, config, lag=config.actuator_lag_s)
+    n, n_dev, d_max = plant.n_floors, plant.n_devices, int(config.d_max_steps)
+    out_x, out_f, out_g = output_arrays(plant, lagged)
+    x = recurse(model.phi, windows @ model.gamma_g.T)  # the uncontrolled response at t_0 .. t_T
+    acceleration, drift = x @ out_x[3].T, x[:, :n] @ plant.interstory_drift_matrix().T
+    ground = np.concatenate([windows[:, 0], windows[-1:, -1]])
+    heights = np.asarray(plant.story_heights, np.float64)
+    peaks = np.array([np.abs(drift / heights).max(), np.abs(acceleration).max()])
+    if not np.all(peaks > 0):
+        raise ValueError(f"motion: {motion.name!r} gives no uncontrolled response within the episode "
+                         f"(peak drift ratio {peaks[0]}, peak acceleration {peaks[1]} m/s^2), "
+                         "so the reward has nothing to normalise by")
+    sensor_x, sensor_f, sensor_g, force_rows = sensor_matrices(plant, config)
+    readings = np.abs(x @ sensor_x.T + ground[:, None] * sensor_g).max(axis=0)
+    caps = np.asarray(plant.force_caps, np.float64)
+    # The actuator-force rows (full state with a lag, one per device in order) have no
+    # uncontrolled response; their natural scale is the cap.
+    readings[force_rows] = caps[: int(force_rows.sum())]
+    law = _checked_base_law(base_law, n, n_dev, config, sensor_x.shape[0])
+    predict_phi, predict_pending = prediction_operators(law["phi"], law["gamma_f"], delay, d_max)
+    state_peaks = np.abs(x[:, :2 * n]).max(axis=0)
+    arrays = dict(
+        phi=model.phi, gamma_f=model.gamma_f, gamma_g=model.gamma_g, ground_windows=windows,
+        out_x=out_x, out_f=out_f, out_g=out_g, drift_u=plant.interstory_drift_matrix(),
+        force_levels=[-caps[0], caps[0]], force_caps=caps, delay=delay, reward_weights=config.reward_weights,
+        reward_scale=peaks, force_penalty=config.force_penalty, penalise_commanded=0.0, story_heights=heights,
+        sensor_x=sensor_x, sensor_f=sensor_f, sensor_g=sensor_g, sensor_scale=np.where(readings > 0, readings, 1.0),
+        noise_rms=config.noise_rms, command_scale=caps if n_dev > 1 else caps[0], predict_phi=predict_phi,
+        predict_pending=predict_pending,
+        state_scale=np.where(state_peaks > 0, state_peaks, 1.0), base_gain=np.zeros(2 * n),
+        correction_scale=config.correction_scale, base=law,
+    )
+    return arrays, {}
+
+
+def _checked_base_law(law: dict | None, n: int, n_dev: int, config: BuildingEnvConfig, n_sensors: int) -> dict:
+    zeros = _zero_law(n_sensors, 2 * n, n_dev, int(config.d_max_steps))
+    needs = config.residual or config.observe_predicted
+    if law is None:
+        if needs:
+            raise ValueError("base_law: a residual env (residual=True) needs its base law, a predicting env "
+                             "(observe_predicted=True) its estimator")
+        return zeros
+    if not needs:
+        raise ValueError("base_law: only a residual env (residual=True) or a predicting env "
+                         "(observe_predicted=True) has a base law")
+    for k, zero in zeros.items():
+        value = np.asarray(law.get(k), np.float64) if k in law else None
+        if value is None or value.shape != zero.shape or not np.all(np.isfinite(value)):
+            raise ValueError(f"base_law[{k!r}]: needs a finite array of shape {zero.shape}, got "
+                             f"{None if value is None else value.shape}")
+    return {k: np.asarray(law[k], np.float64) for k in zeros}
+
+
+def make_params(
+    plant: Plant,
+    motion: GroundMotion,
+    config: EnvConfig | BuildingEnvConfig,
+    delay_s: float = 0.0,
+    response_max: Sequence[float] | None = None,
+    dtype=jnp.float32,
+    base_gain: Sequence[float] | None = None,
+    base_law: dict | None = None,
+) -> EnvParams:
+    """Validated params of one run: the exact model of ``plant`` under ``motion`` with the commands
+    delayed by ``delay_s`` [s] (a whole number of control steps, shorter than the episode, at most
+    ``d_max_steps``), in the face ``config`` chooses.
+
+    The reward normalisers and the observation's scales are the peaks of the uncontrolled response
+    to ``motion``, computed here; ``response_max`` [m, m/s, m/s^2] overrides the paper face's.
+    ``base_gain`` (2n,) [N per m, N per m/s]: the paper face's residual base law (default zero).
+    ``base_law``: the building face's LQG, :func:`base_law_from_lqg`'s arrays (float64; required
+    with ``config.residual`` or ``config.observe_predicted``, whose prediction runs its Kalman
+    filter, and refused without them)."""
+    if isinstance(config, BuildingEnvConfig):
+        if response_max is not None or base_gain is not None:
+            raise ValueError("make_params: response_max and base_gain belong to the paper face (EnvConfig); "
+                             "the building face normalises by its own peaks and takes base_law")
+        arrays, static = _sensor_params(plant, motion, config, delay_s, base_law)
+    else:
+        _one_device(plant)
+        if base_law is not None:
+            raise ValueError("base_law: the paper face (EnvConfig) takes base_gain; base_law is the building face's")
+        arrays, static = _response_params(plant, motion, config, delay_s, response_max, base_gain)
+    if plant.n_devices == 1:  # forces are scalars inside a step: their matrices drop the device axis
+        for table, keys in ((arrays, ("gamma_f", "out_f", "sensor_f")), (arrays["base"], ("d", "gamma_f"))):
+            table.update({k: np.asarray(table[k])[..., 0] for k in keys})
     as_array = lambda v: jnp.asarray(v, dtype)  # noqa: E731
-    return EnvParams(
-        phi=as_array(phi),
-        gamma_f=as_array(gamma_f),
-        gamma_g=as_array(gamma_g),
-        ground_windows=as_array(windows),
-        out_x=as_array(out_x),
-        out_f=as_array(out_f),
-        out_g=as_array(out_g),
-        force_levels=as_array(levels),
-        force_max=as_array(force_max),
-        delay=jnp.asarray(delay, jnp.int32),
-        response_max=as_array(response_max),
-        obs_scale=as_array(obs_scale),
-        force_scale=as_array(force_scale),
-        reward_weights=as_array(config.reward_weights),
-        force_penalty_per_newton=as_array(config.force_penalty / FORCE_UNITS[config.force_unit]),
-        penalise_commanded=as_array(1.0 if config.penalise == "commanded" else 0.0),
-        predict_phi=as_array(predict_phi),
-        predict_pending=as_array(predict_pending),
-        base_gain=as_array(base_gain),
-        monitored=m,
-        acceleration_row=acc_row,
-    )
+    base = BaseLaw(**{k: as_array(v) for k, v in arrays.pop("base").items()})
+    delay = jnp.asarray(arrays.pop("delay"), jnp.int32)
+    return EnvParams(**{k: as_array(v) for k, v in arrays.items()}, delay=delay, base=base, **static)
 
 
-def make_env(structure: Structure, config: EnvConfig) -> Env:
-    return Env(
-        n_dof=structure.n_dof,
-        episode_steps=int(config.episode_steps),
-        d_max_steps=int(config.d_max_steps),
-        n_actions=len(config.levels),
-        observe_pending=bool(config.observe_pending),
-        observe_predicted=bool(config.observe_predicted),
-        continuous=config.continuous,
-        residual=bool(config.residual),
-    )
+def _one_device(plant: Plant) -> None:
+    if plant.n_devices != 1:
+        raise ValueError(f"env: the paper face (EnvConfig) drives one actuator; {plant.name or 'the plant'} has "
+                         f"{plant.n_devices} devices (use BuildingEnvConfig)")
+
+
+def make_env(plant: Plant, config: EnvConfig | BuildingEnvConfig):
+    """The static env for ``plant`` under ``config``: a :class:`Env`, or for the paper face's
+    discrete actions its :class:`~jaxrl_delay.envs.discrete.DiscreteForces` adapter."""
+    common = dict(n_floors=plant.n_floors, n_devices=plant.n_devices, episode_steps=int(config.episode_steps),
+                  d_max_steps=int(config.d_max_steps), observe_pending=config.observe_pending,
+                  observe_predicted=config.observe_predicted, residual=config.residual)
+    if isinstance(config, BuildingEnvConfig):
+        return Env(**common, n_sensors=int(sensor_matrices(plant, config)[0].shape[0]), reward_form=DRIFT_ACCELERATION,
+                   observation_form=SENSORS, estimator=KALMAN, lagged=config.actuator_lag_s is not None,
+                   noisy=config.noise_rms > 0, column_sum_max=8)
+    _one_device(plant)
+    env = Env(**common, n_sensors=6)
+    if config.continuous:
+        return env
+    from .discrete import DiscreteForces
+
+    return DiscreteForces(env, n_actions=len(config.levels))
+
+
+def without_base_law(params: EnvParams) -> EnvParams:
+    """``params`` with the base law's feedback zeroed: a zero action then commands zero force, so a
+    residual env runs as the uncontrolled plant (an LQG's estimator still runs, on nothing it acts
+    on). A plain env's params come back unchanged in value."""
+    return params.replace(base_gain=jnp.zeros_like(params.base_gain),
+                          base=params.base.replace(feedback=jnp.zeros_like(params.base.feedback)))
+
+
+def base_law_from_lqg(controller, d_max_steps: int) -> dict:
+    """The arrays of :class:`BaseLaw` (float64) from a :class:`jaxrl_delay.baselines.lqg.LQGController`
+    designed for this env's sensors, delay and control step: its feedback's in-flight columns are
+    zero-padded from its own delay to ``d_max_steps``."""
+    kf, model, fb = controller.kalman, controller.model, controller.feedback
+    n_x, n_dev = model.gamma_f.shape
+    d = fb.delay_steps
+    if d > d_max_steps:
+        raise ValueError(f"base_law: the LQG is designed for {d} steps of delay, more than d_max_steps = {d_max_steps}")
+    feedback = np.zeros((n_dev, n_x + d_max_steps * n_dev))
+    feedback[:, :n_x + d * n_dev] = fb.gain
+    return {"c": kf.c, "d": kf.d, "gain": kf.gain, "disturbance_gain": kf.disturbance_gain,
+            "gamma_g1": model.gamma_g1, "phi": model.phi, "gamma_f": model.gamma_f, "gamma_w": model.gamma_w,
+            "feedback": feedback}
 
 
 def stack_params(params: Sequence[EnvParams]) -> EnvParams:
