@@ -10,9 +10,10 @@ import pytest
 
 from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params
 from jaxrl_delay.learn import dqn, replay, targets
+from jaxrl_delay.learn.dqn_learner import make_update
 from jaxrl_delay.learn.trainer import RunParams, TrainSpec, make_batched
 from jaxrl_delay.physics.ground_motion import default_motion, fit_length
-from jaxrl_delay.physics.structure import preset
+from jaxrl_delay.physics.presets import preset
 
 STEPS, D_MAX = 48, 8
 CONFIG = EnvConfig(episode_steps=STEPS, d_max_steps=D_MAX, observe_pending=True, observe_predicted=True)
@@ -100,8 +101,8 @@ def test_every_update_reads_the_same_observations(setup, precompute, pack_obs, d
     out = {}
     for store in (True, False):
         spec = TrainSpec(env=env, agent=agent, n_episodes=2, store_commands=store)
-        update = spec.make_update(precompute=precompute, pack_obs=pack_obs)
-        net = spec.network
+        update = make_update(spec, precompute=precompute, pack_obs=pack_obs)
+        net = spec.learner.network
         params0 = net.init(jax.random.PRNGKey(0), jnp.zeros((env.observation_size,)))
         learner = dqn.LearnerState(params=params0, target_params=params0, opt_state=update.optimizer.init(params0))
         buf = replay.init(spec.capacity_episodes, STEPS, spec.stored_obs_size)

@@ -264,9 +264,9 @@ def test_probe_value_through_the_time_limit(name):
 
 def test_learner_and_env_kinds_must_match():
     with pytest.raises(ValueError, match="agent: td3 needs continuous actions"):
-        TrainSpec(env=_DiscreteEnv(), agent=TD3Config(), n_episodes=1).learner
-    with pytest.raises(ValueError, match="agent: DQN picks one of n discrete actions"):
-        TrainSpec(env=TargetActionEnv(), agent=DQNConfig(), n_episodes=1).learner
+        TrainSpec(env=_DiscreteEnv(), agent=TD3Config(), n_episodes=1)
+    with pytest.raises(ValueError, match="agent: dqn picks one of n discrete actions"):
+        TrainSpec(env=TargetActionEnv(), agent=DQNConfig(), n_episodes=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -284,7 +284,7 @@ class _DiscreteEnv:
 
 def test_learners_follow_the_contract():
     for learner in (TD3Learner(TD3Config(), 1), SACLearner(SACConfig(), 1)):
-        assert isinstance(learner, contract.Learner)
+        assert isinstance(learner, contract.Learner) and isinstance(learner, contract.CanAbstain)
 
 
 def test_config_refusals_name_the_field():

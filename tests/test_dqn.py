@@ -157,7 +157,8 @@ def test_gradient_clipping_bounds_the_step(tiny):
     opt = dqn.make_optimizer(cfg)
     state = dqn.LearnerState(params=online, target_params=target, opt_state=opt.init(online))
     new, _, _ = update(state, batch, NET, opt, cfg)
-    step = np.sqrt(sum(float(jnp.sum((a - b) ** 2)) for a, b in zip(jax.tree.leaves(new.params), jax.tree.leaves(online))))
+    pairs = zip(jax.tree.leaves(new.params), jax.tree.leaves(online))
+    step = np.sqrt(sum(float(jnp.sum((a - b) ** 2)) for a, b in pairs))
     np.testing.assert_allclose(step, 1e-3, rtol=1e-4)
 
 
@@ -261,6 +262,31 @@ def test_train_spec_refuses_train_every_not_dividing_the_episode():
         TrainSpec(env=env, agent=dqn.DQNConfig(train_every=5), n_episodes=0)
     spec = TrainSpec(env=env, agent=dqn.DQNConfig(train_every=5, buffer_transitions=100), n_episodes=3)
     assert spec.capacity_episodes == 3  # whole episodes: 100 // 30
+
+
+@dataclasses.dataclass(frozen=True)
+class _IdleEnv(ConstantRewardEnv):
+    """Three actions, of which action 1 applies no control (the env's ``idle_action`` hook)."""
+
+    n_actions: int = 3
+    idle_action: int = 1
+
+
+def test_the_dqn_learner_abstains_to_the_envs_idle_action():
+    """It is built once with the spec, takes the idle action from the env, and abstains as
+    :func:`dqn.abstaining_greedy` does; on an env without an idle action it refuses to abstain."""
+    spec = TrainSpec(env=_IdleEnv(), agent=dqn.DQNConfig(hidden=(8,)), n_episodes=2)
+    learner = spec.learner
+    assert learner is spec.learner and learner.idle_action == 1
+    params = learner.init_params(jax.random.PRNGKey(0), 1)
+    obs = jnp.ones((1,), jnp.float32)
+    q = learner.network.apply(params, obs)
+    for margin in (0.0, 0.5, jnp.inf):
+        assert int(learner.abstain(params, obs, margin)) == int(dqn.abstaining_greedy(q, margin, 1))
+    assert int(learner.abstain(params, obs, jnp.inf)) == 1
+    plain = TrainSpec(env=ConstantRewardEnv(), agent=dqn.DQNConfig(hidden=(8,)), n_episodes=2).learner
+    with pytest.raises(ValueError, match="abstain.margins: DQN abstains by taking the env's idle action"):
+        plain.abstain(params, obs, 0.0)
 
 
 # --------------------------------------------------------------------------

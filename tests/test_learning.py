@@ -100,7 +100,7 @@ def test_constant_reward_probe_learns_q_star_one_step_and_n_step():
     seeds = [0, 1, 2, 3]
     methods = [targets.one_step(g, 8), targets.one_step(g, 8), targets.n_step(5, g, 8), targets.n_step(5, g, 8)]
     states, metrics = train_runs(spec, make_runs(P.params_for(seeds), methods, seeds))
-    q = np.asarray(P.batched_q(spec.network, states.learner.params, [[1.0]]))[:, 0]  # (runs, actions)
+    q = np.asarray(P.batched_q(spec.learner.network, states.learner.params, [[1.0]]))[:, 0]  # (runs, actions)
     q_star = 1.0 / (1.0 - g)
     print("constant-reward Q (one-step, one-step, 5-step, 5-step):", q.round(3).tolist())
     np.testing.assert_allclose(q, q_star, rtol=0.05)
@@ -117,7 +117,7 @@ def test_match_cue_probe_learns_plus_minus_one_at_gamma_zero():
     spec = TrainSpec(env=env, agent=probe_agent(gamma=0.0), n_episodes=20)
     seeds = [0, 1]
     states, _ = train_runs(spec, make_runs(P.params_for(seeds), [targets.one_step(0.0, 2)] * 2, seeds))
-    q = np.asarray(P.batched_q(spec.network, states.learner.params, CUE_OBS))  # (runs, cue, action)
+    q = np.asarray(P.batched_q(spec.learner.network, states.learner.params, CUE_OBS))  # (runs, cue, action)
     print("match-cue Q:", q.round(3).tolist())
     want = np.where(np.eye(2, dtype=bool), 1.0, -1.0)
     assert np.abs(q - want[None]).max() <= 0.15
@@ -139,7 +139,7 @@ def test_next_step_reward_probe_learns_the_delayed_consequence():
     # it is not a state the learner is asked to get right.
     cases = [(c, p) for c in (0, 1) for p in (-1.0, 1.0)]
     obs = [[1.0 - c, float(c), p] for c, p in cases]
-    q = np.asarray(P.batched_q(spec.network, states.learner.params, obs))  # (runs, case, action)
+    q = np.asarray(P.batched_q(spec.learner.network, states.learner.params, obs))  # (runs, case, action)
     want = np.array([[env.q_star(c, p, a, g) for a in (0, 1)] for c, p in cases])
     err = np.abs(q - want[None])
     print("next-step-reward max |Q - Q*| per (cue, pending):", dict(zip(cases, err.max(axis=(0, 2)).round(4).tolist())))
@@ -350,9 +350,9 @@ def test_delay_aware_target_learns_a_delayed_effect_that_one_step_dqn_misses():
     runs = make_runs(P.params_for(seeds + seeds), [one] * n + [aware] * n, seeds + seeds)
     states, _ = train_runs(spec, runs)
 
-    q = np.asarray(P.batched_q(spec.network, states.learner.params, CUE_OBS))  # (runs, cue, action)
+    q = np.asarray(P.batched_q(spec.learner.network, states.learner.params, CUE_OBS))  # (runs, cue, action)
     gap = 0.5 * ((q[:, 0, 0] - q[:, 0, 1]) + (q[:, 1, 1] - q[:, 1, 0]))  # Q(match) - Q(miss)
-    rewards = np.asarray(P.batched_greedy_rewards(env, spec.network, states.learner.params, runs.env))
+    rewards = np.asarray(P.batched_greedy_rewards(env, spec.learner.network, states.learner.params, runs.env))
     greedy = rewards[:, DELAY:].mean(axis=1)  # from the first step an action can pay
     print("delayed probe gap one-step:", gap[:n].round(3).tolist(), "delay-aware:", gap[n:].round(3).tolist())
     print("delayed probe greedy reward one-step:", greedy[:n].round(3).tolist(),
@@ -377,11 +377,11 @@ _TRACES = {"step": 0}
 
 
 def _counting_env_class():
-    from jaxrl_delay.envs.structural import Env
+    from jaxrl_delay.envs.discrete import DiscreteForces
 
     @dataclasses.dataclass(frozen=True)
-    class CountingEnv(Env):
-        """The structural env, counting how often ``step`` is traced."""
+    class CountingEnv(DiscreteForces):
+        """The structural env with force levels, counting how often ``step`` is traced."""
 
         def step(self, key, state, action, params):
             _TRACES["step"] += 1
@@ -393,17 +393,15 @@ def _counting_env_class():
 @pytest.mark.slow
 def test_structural_env_trains_finitely_and_runs_compile_once():
     from jaxrl_delay.envs import response_filter
-    from jaxrl_delay.envs.structural import EnvConfig, make_params, stack_params
+    from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params
     from jaxrl_delay.physics.ground_motion import default_motion, fit_length
-    from jaxrl_delay.physics.structure import preset
+    from jaxrl_delay.physics.presets import preset
 
     structure = preset("paper_matched")
     motion = default_motion()
     motion = fit_length(motion, int(round(4.0 / motion.dt)) + 1)  # 4 s
     config = EnvConfig(episode_steps=400, d_max_steps=50)
-    env = _counting_env_class()(
-        n_dof=structure.n_dof, episode_steps=400, d_max_steps=50, n_actions=len(config.levels)
-    )
+    env = _counting_env_class()(make_env(structure, config).env, n_actions=len(config.levels))
     delays = [0, 10, 50]
     params = {d: make_params(structure, motion, config, delay_s=d * config.control_dt) for d in delays}
     filters = {d: response_filter.build_filter(env, params[d]) for d in delays}
@@ -471,7 +469,7 @@ def test_a_random_env_gets_fresh_keys_learns_and_its_seeds_reproduce():
     seeds = [0, 1]
     runs = make_runs(P.params_for(seeds), [targets.one_step(0.0, 2)] * 2, seeds)
     states, metrics = train_runs(spec, runs)
-    q = np.asarray(P.batched_q(spec.network, states.learner.params, CUE_OBS))
+    q = np.asarray(P.batched_q(spec.learner.network, states.learner.params, CUE_OBS))
     assert np.abs(q - np.where(np.eye(2, dtype=bool), 1.0, -1.0)[None]).max() <= 0.15
     again, again_metrics = train_runs(spec, runs, chunks=(5, 11))
     assert_trees_equal(states, again)
@@ -491,7 +489,7 @@ def test_termination_stops_bootstrapping_and_truncation_bootstraps(terminate, q_
                      agent=probe_agent(gamma=g, learning_rate=1e-2, batch_size=16), n_episodes=150)
     seeds = [0, 1]
     states, metrics = train_runs(spec, make_runs(P.params_for(seeds), [targets.n_step(3, g, 4)] * 2, seeds))
-    q = np.asarray(P.batched_q(spec.network, states.learner.params, [[1.0]]))[:, 0]
+    q = np.asarray(P.batched_q(spec.learner.network, states.learner.params, [[1.0]]))[:, 0]
     print(f"ending env (terminate={terminate}) Q:", q.round(3).tolist())
     np.testing.assert_allclose(q, q_star, rtol=0.05)
     assert np.all(metrics["length"] == 1)

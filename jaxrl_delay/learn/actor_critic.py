@@ -21,7 +21,7 @@ from flax import struct
 
 from . import replay
 from . import contract
-from .dqn import ACTIVATIONS, check_learner_fields
+from .dqn import ACTIVATIONS, check_learner_fields, refuse
 
 
 @dataclasses.dataclass(frozen=True)
@@ -32,8 +32,9 @@ class ActorCriticConfig:
     hidden: hidden widths of the actor and of each critic. learning_rate: Adam's, for the actor,
     the critics (and SAC's temperature). gamma: the discount of the method's targets. tau: the
     target networks' Polyak step. batch_size, train_every (env steps between training rounds),
-    updates_per_step, learning_starts_episodes (slots of uniform random actions before the first
-    update), buffer_transitions and max_grad_norm (``inf``: no clipping) as for DQN.
+    updates_per_step (gradient updates per training round, i.e. per ``train_every`` env steps),
+    learning_starts_episodes (slots of uniform random actions before the first update),
+    buffer_transitions and max_grad_norm (``inf``: no clipping) as for DQN.
     """
 
     hidden: tuple[int, ...] = (256, 256)
@@ -50,16 +51,12 @@ class ActorCriticConfig:
 
     def __post_init__(self):
         check_learner_fields(self)
-
-        def bad(field, value, why):
-            raise ValueError(f"agent.{field}: {why}, got {value!r}")
-
         if not 0 < self.tau <= 1:
-            bad("tau", self.tau, "must be in (0, 1]")
+            refuse("tau", self.tau, "must be in (0, 1]")
         if self.learning_starts_episodes < 1:
-            bad("learning_starts_episodes", self.learning_starts_episodes, "must be at least 1")
+            refuse("learning_starts_episodes", self.learning_starts_episodes, "must be at least 1")
         if not self.max_grad_norm > 0:
-            bad("max_grad_norm", self.max_grad_norm, "must be positive (inf: no clipping)")
+            refuse("max_grad_norm", self.max_grad_norm, "must be positive (inf: no clipping)")
 
 
 class MLP(nn.Module):
@@ -228,7 +225,8 @@ class ActorCriticLearner:
         q1, q2 = self.critic.apply(params["critic"], self.critic_input(obs), action)
         return jnp.minimum(q1, q2)
 
-    def abstaining(self, params, obs, margin):
+    def abstain(self, params, obs, margin):
+        """The greedy action, or zero (no force) where it gains too little (:func:`abstaining_action`)."""
         action = self.greedy(params, obs)
         return abstaining_action(action, self.q_value(params, obs, action),
                                  self.q_value(params, obs, jnp.zeros_like(action)), margin)

@@ -6,7 +6,7 @@ but a critic on it must learn over ``d`` extra action inputs. BPQL's critic ("be
 on the delay-free state that a simulation has: ``Q_beta(s_(t+d), a_t)``, the state at which the
 action chosen at t takes effect. The actor acts on the augmented state, and is trained to maximise
 ``Q_beta(s_(t+d), a) - alpha log pi(a | x_t)``. The critic's target is the delay-shifted n-step target
-(``agent.methods=[delay_shifted]``; ``target.n_step=1`` is the paper's) with the soft value
+(``methods=delay_shifted``; ``target.n_step=1`` is the paper's) with the soft value
 
     V = min_i Q_beta_target_i(s_(t+d+n), a') - alpha log pi(a' | x_(t+n)),   a' ~ pi(. | x_(t+n))
 

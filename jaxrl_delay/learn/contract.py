@@ -32,8 +32,15 @@ actor update) stays a real branch under vmap. ``key_of(stream)`` gives the slot'
 random stream (the ids below), derived from the run's seed and the slot index only, so a run
 resumed from a checkpoint continues bit for bit.
 
-Hyperparameters the trainer itself reads, every learner's config has: ``gamma``, ``batch_size``,
-``train_every``, ``updates_per_step``, ``learning_starts_episodes`` and ``buffer_transitions``.
+Hyperparameters the trainer itself reads, every learner's config has: ``gamma`` (the discount
+of the targets), ``batch_size`` (transitions per update), ``train_every`` (env steps per training
+round), ``updates_per_step`` (gradient updates per training round, that is per ``train_every``
+env steps: not per env step), ``learning_starts_episodes`` (slots played before the first update)
+and ``buffer_transitions`` (the replay's size in transitions).
+
+Abstention is optional (:class:`CanAbstain`), like the env hooks of
+:mod:`jaxrl_delay.envs.contract`: a learner that can abstain has ``abstain``, one that cannot
+lacks it. Which learner a config names is :mod:`jaxrl_delay.learn.registry`'s.
 """
 
 from __future__ import annotations
@@ -77,3 +84,13 @@ class Learner(Protocol):
 
     def greedy(self, params, obs):
         """The greedy (evaluation) action at ``obs``."""
+
+
+@runtime_checkable
+class CanAbstain(Protocol):
+    """A learner that can abstain: act only where its critic expects acting to help."""
+
+    def abstain(self, params, obs, margin):
+        """The greedy action at ``obs``, unless its value exceeds the idle action's (no control: the
+        zero force) by at most ``margin * |Q(idle)|``: then the idle action. ``margin`` 0 acts
+        wherever the critic prefers acting, ``inf`` never acts."""

@@ -28,7 +28,8 @@ class DQNConfig:
     "rmsprop"): the paper's "learning rate 0.99" cannot be a gradient step size and is read
     as the discount; ``gamma`` is 0.99. loss: "huber" or "squared". double: double DQN.
     batch_size (paper: 50). train_every: env steps between training rounds;
-    updates_per_step: gradient updates per round. target_period_episodes: target-network
+    updates_per_step: gradient updates per training round (per ``train_every`` env steps, not per
+    env step). target_period_episodes: target-network
     sync period (paper: every 50 episodes). epsilon decays linearly from epsilon_start to
     epsilon_end over the first epsilon_decay_fraction of the episodes. learning_starts_episodes:
     episodes collected before the first update (whole episodes: targets are computed when an
@@ -56,50 +57,48 @@ class DQNConfig:
 
     def __post_init__(self):
         check_learner_fields(self)
-
-        def bad(field, value, why):
-            raise ValueError(f"agent.{field}: {why}, got {value!r}")
-
         if self.optimizer not in ("adam", "sgd", "rmsprop"):
-            bad("optimizer", self.optimizer, "must be adam, sgd or rmsprop")
+            refuse("optimizer", self.optimizer, "must be adam, sgd or rmsprop")
         if self.loss not in ("huber", "squared"):
-            bad("loss", self.loss, "must be 'huber' or 'squared'")
+            refuse("loss", self.loss, "must be 'huber' or 'squared'")
         if self.target_period_episodes < 1:
-            bad("target_period_episodes", self.target_period_episodes, "must be at least 1")
+            refuse("target_period_episodes", self.target_period_episodes, "must be at least 1")
         if self.learning_starts_episodes < 1:
-            bad("learning_starts_episodes", self.learning_starts_episodes,
-                "must be at least 1 (targets exist only for finished episodes)")
+            refuse("learning_starts_episodes", self.learning_starts_episodes,
+                   "must be at least 1 (targets exist only for finished episodes)")
         for field in ("epsilon_start", "epsilon_end"):
             if not 0 <= getattr(self, field) <= 1:
-                bad(field, getattr(self, field), "must be in [0, 1]")
+                refuse(field, getattr(self, field), "must be in [0, 1]")
         if not 0 < self.epsilon_decay_fraction <= 1:
-            bad("epsilon_decay_fraction", self.epsilon_decay_fraction, "must be in (0, 1]")
+            refuse("epsilon_decay_fraction", self.epsilon_decay_fraction, "must be in (0, 1]")
         if not (math.isfinite(self.max_grad_norm) and self.max_grad_norm > 0):
-            bad("max_grad_norm", self.max_grad_norm, "must be positive")
+            refuse("max_grad_norm", self.max_grad_norm, "must be positive")
 
 
 ACTIVATIONS = {"relu": nn.relu, "tanh": nn.tanh, "elu": nn.elu}
 
 
+def refuse(field: str, value, why: str):
+    """Raise the error of a bad agent config value, naming the key and the value."""
+    raise ValueError(f"agent.{field}: {why}, got {value!r}")
+
+
 def check_learner_fields(config) -> None:
     """Refuse impossible values of the fields every learner's config has (the network, the step
     size, the discount and the loop the trainer reads), naming the field."""
-    def bad(field, value, why):
-        raise ValueError(f"agent.{field}: {why}, got {value!r}")
-
     if not config.hidden or any(int(h) != h or h < 1 for h in config.hidden):
-        bad("hidden", config.hidden, "needs positive whole layer widths")
+        refuse("hidden", config.hidden, "needs positive whole layer widths")
     if config.activation not in ACTIVATIONS:
-        bad("activation", config.activation, f"must be one of {sorted(ACTIVATIONS)}")
+        refuse("activation", config.activation, f"must be one of {sorted(ACTIVATIONS)}")
     if not (math.isfinite(config.learning_rate) and config.learning_rate > 0):
-        bad("learning_rate", config.learning_rate, "must be positive")
+        refuse("learning_rate", config.learning_rate, "must be positive")
     if not 0 <= config.gamma <= 1:
-        bad("gamma", config.gamma, "must be in [0, 1]")
+        refuse("gamma", config.gamma, "must be in [0, 1]")
     for field in ("batch_size", "train_every", "buffer_transitions"):
         if getattr(config, field) < 1:
-            bad(field, getattr(config, field), "must be at least 1")
+            refuse(field, getattr(config, field), "must be at least 1")
     if config.updates_per_step < 0:
-        bad("updates_per_step", config.updates_per_step, "must be non-negative")
+        refuse("updates_per_step", config.updates_per_step, "must be non-negative")
 
 
 class QNetwork(nn.Module):

@@ -1,9 +1,10 @@
 """DQN under the learner contract (:mod:`jaxrl_delay.learn.contract`).
 
-Epsilon-greedy over ``n_actions`` discrete actions; the update is :class:`jaxrl_delay.learn.update.Update`
-(its target source and observation source chosen by size when the trainer is built). Inside a
-slot the online parameters and the optimiser state are flat vectors (``live``); the target
-network syncs every ``target_period_episodes`` slots.
+Epsilon-greedy over ``n_actions`` discrete actions; the update is
+:class:`jaxrl_delay.learn.dqn_update.Update` (its target source and observation source chosen by
+size when the learner is built, :func:`make_update`). Inside a slot the online parameters and the
+optimiser state are flat vectors (``live``); the target network syncs every
+``target_period_episodes`` slots.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from . import contract, dqn
-from .update import Update
+from . import contract, dqn, replay
+from .dqn_update import StoredView, Update, WindowView, choose
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,6 +23,7 @@ class DQNLearner:
     config: dqn.DQNConfig
     n_actions: int
     update_rule: Update
+    idle_action: int | None = None  # the env's action that applies no control (what abstain picks instead)
 
     @property
     def network(self) -> dqn.QNetwork:
@@ -72,3 +74,33 @@ class DQNLearner:
 
     def greedy(self, params, obs):
         return jnp.argmax(self.network.apply(params, obs), axis=-1)
+
+    def abstain(self, params, obs, margin):
+        """argmax Q, or the idle action where acting gains at most ``margin * |Q(idle)|``
+        (:func:`jaxrl_delay.learn.dqn.abstaining_greedy`)."""
+        if self.idle_action is None:
+            raise ValueError("abstain.margins: DQN abstains by taking the env's idle action, and the env "
+                             "names none (an `idle_action` property: the action that applies no control)")
+        return dqn.abstaining_greedy(self.network.apply(params, obs), margin, self.idle_action)
+
+
+def make_update(spec, precompute: bool | None = None, pack_obs: bool | None = None) -> Update:
+    """DQN's update for a :class:`jaxrl_delay.learn.trainer.TrainSpec`; ``None`` lets the sizes
+    choose (see :func:`jaxrl_delay.learn.dqn_update.choose`)."""
+    cfg, steps = spec.agent, spec.slot_steps
+    sampled = (steps // cfg.train_every) * cfg.updates_per_step * cfg.batch_size
+    rows = replay.slot_rows(steps, spec.segments)
+    obs_source, target_source = choose(cfg, spec.stored_obs_size, spec.capacity_episodes * rows,
+                                       sampled, precompute=precompute, pack_obs=pack_obs)
+    network = dqn.QNetwork(cfg.hidden, spec.env.n_actions, cfg.activation)
+    params_shape = jax.eval_shape(network.init, jax.random.PRNGKey(0),
+                                  jnp.zeros((spec.env.observation_size,), jnp.float32))
+    window = spec.command_window
+    view = StoredView() if window is None else WindowView(window)
+    return Update(obs_source, target_source, dqn.FlatParams.of(params_shape), dqn.make_optimizer(cfg), cfg, view)
+
+
+def make(config: dqn.DQNConfig, spec) -> DQNLearner:
+    """The registry's maker: DQN for the spec's discrete env."""
+    idle = getattr(spec.env, "idle_action", None)
+    return DQNLearner(config, int(spec.env.n_actions), make_update(spec), None if idle is None else int(idle))

@@ -84,7 +84,7 @@ def add_episode(replay: EpisodeReplay, obs, actions, partial_return, bootstrap_i
 
 
 # --------------------------------------------------------------------------
-# Sampling (see jaxrl_delay.learn.update): a whole episode's samples are drawn at once, as flat
+# Sampling (see jaxrl_delay.learn.dqn_update): a whole episode's samples are drawn at once, as flat
 # transition indices ``e * T + t``, and served from tables built once per episode.
 # --------------------------------------------------------------------------
 

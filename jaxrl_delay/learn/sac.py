@@ -91,9 +91,8 @@ class SACLearner(ActorCriticLearner):
     def update(self, live: ActorCriticState, tables, buf, index, key, number):
         batch, (target_key, actor_key) = read_batch(buf, index), jax.random.split(key)
         params, opt_state = live.params, live.opt_state
-        target = jax.lax.stop_gradient(
-            batch.partial_return
-            + batch.bootstrap_weight * self.bootstrap_value(params, live.target_params, batch.bootstrap_obs, target_key))
+        value = self.bootstrap_value(params, live.target_params, batch.bootstrap_obs, target_key)
+        target = jax.lax.stop_gradient(batch.partial_return + batch.bootstrap_weight * value)
 
         def critic_loss(critic):
             q1, q2 = self.critic.apply(critic, batch.obs, batch.actions)

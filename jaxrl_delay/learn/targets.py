@@ -193,7 +193,8 @@ def delay_shifted(delay_steps, n, gamma, l_max, scale="none") -> TargetSpec:
     return make_spec(w, d + n, gamma**n, l_max, scale)
 
 
-def filtered(filter_weights, l_max, bootstrap="after_cut", gamma=0.99, after_cut_value=None, scale="none") -> TargetSpec:
+def filtered(filter_weights, l_max, bootstrap="after_cut", gamma=0.99, after_cut_value=None,
+             scale="none") -> TargetSpec:
     """The paper's reflexive-gamma ("filtered") target.
 
     ``filter_weights`` are ``gamma_0 .. gamma_n`` (length ``n + 1``) and are used as the reward

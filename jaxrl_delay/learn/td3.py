@@ -26,6 +26,7 @@ from .actor_critic import (
     polyak,
     read_batch,
 )
+from .dqn import refuse
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,10 +43,10 @@ class TD3Config(ActorCriticConfig):
     def __post_init__(self):
         super().__post_init__()
         if self.policy_delay < 1:
-            raise ValueError(f"agent.policy_delay: must be at least 1, got {self.policy_delay!r}")
+            refuse("policy_delay", self.policy_delay, "must be at least 1")
         for field in ("exploration_noise", "target_noise", "noise_clip"):
             if not getattr(self, field) >= 0:
-                raise ValueError(f"agent.{field}: must be non-negative, got {getattr(self, field)!r}")
+                refuse(field, getattr(self, field), "must be non-negative")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,8 +27,8 @@ starts after ``learning_starts_episodes`` and the target net syncs every
 The env is known only through its contract (:mod:`jaxrl_delay.envs.contract`): every reset
 and step gets its own key, an episode ends at the first ``terminated`` or ``truncated`` step (or
 the time limit ``episode_steps``), and targets bootstrap through a truncation but not through a
-termination. The update is :class:`jaxrl_delay.learn.update.Update`, chosen when the trainer is
-built; inside the update loop the online parameters and the optimiser state are flat vectors.
+termination. The learner is the one the agent's config names (:mod:`jaxrl_delay.learn.registry`),
+built once with the spec.
 
 Counters that gate work (the episode index: learning starts, target sync, epsilon) are
 *unbatched* arguments, so the ``lax.cond`` they drive stays a real branch under vmap
@@ -54,9 +54,8 @@ from ..envs.contract import (
     command_window_of,
     step_metrics_of,
 )
-from . import contract, dqn, replay, targets
+from . import contract, registry, replay, targets
 from .contract import Learner
-from .update import StoredView, Update, WindowView, choose
 
 
 @struct.dataclass
@@ -99,14 +98,17 @@ class TrainSpec:
     ``segment_steps``: None plays one episode per slot; a number plays slots of that many env
     steps with episodes restarting inside them (see the module docstring). ``n_episodes`` counts
     slots either way.
+    ``learner`` is built once, when the spec is, from the agent's config
+    (:func:`jaxrl_delay.learn.registry.make_learner`).
     """
 
     env: Environment
-    agent: Any  # the learner's config: dqn.DQNConfig, td3.TD3Config or sac.SACConfig
+    agent: Any  # the learner's config: the config type of a registered learner (jaxrl_delay.learn.registry)
     n_episodes: int
     episode_params: Callable | None = None
     store_commands: bool = True  # store an env's command window as actions only (see command_window)
     segment_steps: int | None = None
+    learner: Learner = dataclasses.field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         check_environment(self.env)
@@ -123,6 +125,7 @@ class TrainSpec:
             )
         if self.n_episodes < 1:
             raise ValueError(f"n_episodes: must be at least 1, got {self.n_episodes}")
+        object.__setattr__(self, "learner", registry.make_learner(self))  # a frozen field, set once
 
     @property
     def segments(self) -> bool:
@@ -136,18 +139,6 @@ class TrainSpec:
     @property
     def continuous(self) -> bool:
         return action_dim_of(self.env) > 0
-
-    @property
-    def network(self) -> dqn.QNetwork:
-        """The DQN learner's Q-network (DQN only)."""
-        return dqn.QNetwork(self.agent.hidden, self.env.n_actions, self.agent.activation)
-
-    @property
-    def learner(self) -> Learner:
-        """The learner the agent's config names (:func:`jaxrl_delay.learn.learners.make_learner`)."""
-        from .learners import make_learner
-
-        return make_learner(self)
 
     @property
     def capacity_episodes(self) -> int:
@@ -170,19 +161,6 @@ class TrainSpec:
         """One action as the replay stores it: ``()`` int32 (discrete) or ``(action_dim,)`` float32."""
         dim = action_dim_of(self.env)
         return (dim,) if dim else ()
-
-    def make_update(self, precompute: bool | None = None, pack_obs: bool | None = None) -> Update:
-        """DQN's update; ``None`` lets the sizes choose (see :func:`update.choose`)."""
-        cfg, steps = self.agent, self.slot_steps
-        sampled = (steps // cfg.train_every) * cfg.updates_per_step * cfg.batch_size
-        rows = replay.slot_rows(steps, self.segments)
-        obs_source, target_source = choose(cfg, self.stored_obs_size, self.capacity_episodes * rows,
-                                           sampled, precompute=precompute, pack_obs=pack_obs)
-        params_shape = jax.eval_shape(self.network.init, jax.random.PRNGKey(0),
-                                      jnp.zeros((self.env.observation_size,), jnp.float32))
-        window = self.command_window
-        view = StoredView() if window is None else WindowView(window)
-        return Update(obs_source, target_source, dqn.FlatParams.of(params_shape), dqn.make_optimizer(cfg), cfg, view)
 
 
 def run_key(seed, episode, stream):
@@ -233,7 +211,8 @@ class _Program:
     def episode_step(self, carry, action, key, env_params):
         """One step of an episode slot: ``carry`` is ``(env_state, obs)``; no reset."""
         env_state, _ = carry
-        next_obs, env_state, reward, terminated, truncated, info = self.spec.env.step(key, env_state, action, env_params)
+        step = self.spec.env.step(key, env_state, action, env_params)
+        next_obs, env_state, reward, terminated, truncated, info = step
         return (env_state, next_obs), (reward, terminated, truncated, self.step_metrics(info, env_params))
 
     def segment_step(self, carry: EpisodeCarry, action, key, env_params):

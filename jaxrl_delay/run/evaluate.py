@@ -14,7 +14,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..envs.structural import Env, EnvParams
-from ..learn.dqn import QNetwork, abstaining_greedy
 
 RESPONSES = ("displacement", "velocity", "absolute_acceleration", "relative_acceleration")
 
@@ -48,32 +47,22 @@ def _rollout(env: Env, policy, params: EnvParams):
     return rewards, info
 
 
-def make_greedy_rollout(env: Env, greedy):
-    """rollout(learner_params, env_params) -> (rewards (T,), info histories (T, ...)) for ONE run;
-    ``greedy(learner_params, obs)`` is the learner's greedy action."""
-
-    def rollout(learner_params, params: EnvParams):
-        return _rollout(env, lambda obs: greedy(learner_params, obs), params)
-
-    return rollout
-
-
-def dqn_abstaining(network: QNetwork, default_action: int):
-    """DQN's abstaining greedy policy ``(q_params, obs, margin) -> action``
-    (:func:`jaxrl_delay.learn.dqn.abstaining_greedy`; ``default_action``: the zero force)."""
-    return lambda q_params, obs, margin: abstaining_greedy(network.apply(q_params, obs), margin, default_action)
+def _scored(env: Env, policy, params: EnvParams):
+    """``(metrics, info histories)`` of one episode under ``policy(obs)``: the response metrics
+    (:func:`history_metrics`) and the mean reward."""
+    rewards, info = _rollout(env, policy, params)
+    m = history_metrics(info, params.monitored)
+    m["mean_reward"] = rewards.mean()
+    return m, info
 
 
 def make_abstaining_evaluator(env: Env, abstaining):
     """jit(vmap) ``metrics(learner_params, margin, env_params)`` over runs, for an abstaining greedy
-    policy ``abstaining(learner_params, obs, margin) -> action`` (:func:`dqn_abstaining`, or a
-    continuous learner's ``abstaining``): each run has its own margin."""
+    policy ``abstaining(learner_params, obs, margin) -> action`` (a learner's ``abstain``,
+    :class:`jaxrl_delay.learn.contract.CanAbstain`): each run has its own margin."""
 
     def metrics_one(learner_params, margin, params):
-        policy = lambda obs: abstaining(learner_params, obs, margin)  # noqa: E731
-        rewards, info = _rollout(env, policy, params)
-        m = history_metrics(info, params.monitored)
-        m["mean_reward"] = rewards.mean()
+        m, info = _scored(env, lambda obs: abstaining(learner_params, obs, margin), params)
         m["acting_fraction"] = jnp.mean(info["force_commanded"] != 0)  # steps that command a force
         return m
 
@@ -83,7 +72,7 @@ def make_abstaining_evaluator(env: Env, abstaining):
 def uncontrolled_rollout(env: Env, params: EnvParams):
     """The structure with the actuator switched off (every force level, or the force cap, zero)."""
     silent = params.replace(force_levels=jnp.zeros_like(params.force_levels),
-                            force_max=jnp.zeros_like(params.force_max))
+                            force_caps=jnp.zeros_like(params.force_caps))
     action = jnp.zeros((env.action_dim,), jnp.float32) if env.action_dim else jnp.zeros((), jnp.int32)
     return _rollout(env, lambda obs: action, silent)
 
@@ -91,16 +80,12 @@ def uncontrolled_rollout(env: Env, params: EnvParams):
 def make_evaluator(env: Env, greedy):
     """jit(vmap) functions over runs: metrics of greedy policies (``greedy(learner_params, obs)``),
     and full histories."""
-    rollout = make_greedy_rollout(env, greedy)
 
-    def metrics_one(q_params, params):
-        rewards, info = rollout(q_params, params)
-        m = history_metrics(info, params.monitored)
-        m["mean_reward"] = rewards.mean()
-        return m
+    def metrics_one(learner_params, params):
+        return _scored(env, lambda obs: greedy(learner_params, obs), params)[0]
 
-    def histories_one(q_params, params):
-        return rollout(q_params, params)[1]
+    def histories_one(learner_params, params):
+        return _rollout(env, lambda obs: greedy(learner_params, obs), params)[1]
 
     return jax.jit(jax.vmap(metrics_one)), jax.jit(jax.vmap(histories_one))
 

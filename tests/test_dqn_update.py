@@ -1,6 +1,6 @@
-"""The trainer's one update against a plain reference DQN update on the same batch.
+"""DQN's update against a plain reference DQN update on the same batch.
 
-The trainer runs :class:`jaxrl_delay.learn.update.Update` (flat parameters, per-episode tables,
+The DQN learner runs :class:`jaxrl_delay.learn.dqn_update.Update` (flat parameters, per-episode tables,
 last layer evaluated for the taken action only); :func:`_reference.update` is the textbook step
 through ``QNetwork.apply``. Every combination of double DQN, target precomputation and
 observation packing is checked, with a small observation and with one of about 1000 inputs
@@ -20,8 +20,8 @@ from _reference import batch_at
 from _reference import update as reference_update
 
 from jaxrl_delay.learn import dqn, replay
-from jaxrl_delay.learn.trainer import TrainSpec
-from jaxrl_delay.learn.update import (
+from jaxrl_delay.learn.dqn_learner import make_update
+from jaxrl_delay.learn.dqn_update import (
     BatchDoubleTarget,
     BatchTarget,
     PackedObs,
@@ -29,6 +29,7 @@ from jaxrl_delay.learn.update import (
     PrecomputedTarget,
     ReplayObs,
 )
+from jaxrl_delay.learn.trainer import TrainSpec
 
 STEPS, EPISODES, BATCH = 24, 3, 32
 
@@ -51,8 +52,8 @@ def _filled_replay(obs_size, rng):
 def _learner(spec, rng):
     """Online and target nets that differ (so the double-DQN argmax matters) and a used optimiser."""
     obs = jnp.zeros((spec.env.observation_size,), jnp.float32)
-    params = spec.network.init(jax.random.PRNGKey(int(rng.integers(1 << 30))), obs)
-    target = spec.network.init(jax.random.PRNGKey(int(rng.integers(1 << 30))), obs)
+    params = spec.learner.network.init(jax.random.PRNGKey(int(rng.integers(1 << 30))), obs)
+    target = spec.learner.network.init(jax.random.PRNGKey(int(rng.integers(1 << 30))), obs)
     optimizer = dqn.make_optimizer(spec.agent)
     opt_state = optimizer.init(params)
     # One step on some gradient so Adam's moments are not zero.
@@ -69,13 +70,13 @@ UPDATES = [pytest.param(*flags, obs_size, marks=() if (*flags, obs_size) in FAST
 
 
 @pytest.mark.parametrize("double,precompute,pack_obs,obs_size", UPDATES)
-def test_the_trainers_update_equals_a_plain_dqn_update(obs_size, double, precompute, pack_obs):
+def test_the_dqn_update_equals_a_plain_dqn_update(obs_size, double, precompute, pack_obs):
     rng = np.random.default_rng(obs_size + 2 * double + 4 * precompute + 8 * pack_obs)
     agent = dqn.DQNConfig(hidden=(16, 16), double=double, batch_size=BATCH, train_every=4,
                           learning_rate=3e-3, loss="huber", huber_delta=0.7)
     spec = TrainSpec(env=ConstantRewardEnv(episode_steps=STEPS, n_actions=3, observation_size=obs_size),
                      agent=agent, n_episodes=5)
-    update = spec.make_update(precompute=precompute, pack_obs=pack_obs)
+    update = make_update(spec, precompute=precompute, pack_obs=pack_obs)
     assert isinstance(update.obs_source, PackedObs if pack_obs else ReplayObs)
     expected_target = {(True, False): PrecomputedTarget, (True, True): PrecomputedDoubleTarget,
                        (False, False): BatchTarget, (False, True): BatchDoubleTarget}[(precompute, double)]
@@ -85,7 +86,7 @@ def test_the_trainers_update_equals_a_plain_dqn_update(obs_size, double, precomp
     index = replay.draw_transitions(buf, jax.random.PRNGKey(3), (BATCH,))
 
     got, loss, q = jax.jit(update.apply)(learner, buf, index)
-    want, want_loss, want_q = reference_update(learner, batch_at(buf, index), spec.network, optimizer, agent)
+    want, want_loss, want_q = reference_update(learner, batch_at(buf, index), spec.learner.network, optimizer, agent)
 
     np.testing.assert_allclose(float(loss), float(want_loss), rtol=2e-5)
     np.testing.assert_allclose(float(q), float(want_q), rtol=2e-5, atol=1e-6)
@@ -99,11 +100,11 @@ def test_the_trainers_update_equals_a_plain_dqn_update(obs_size, double, precomp
     assert moved > 1e-4
 
 
-def test_the_trainer_chooses_its_sources_by_size():
-    small = TrainSpec(env=ConstantRewardEnv(episode_steps=STEPS, observation_size=6),
-                      agent=dqn.DQNConfig(train_every=4, buffer_transitions=STEPS * 3), n_episodes=2).make_update()
-    wide = TrainSpec(env=ConstantRewardEnv(episode_steps=STEPS, observation_size=1006),
-                     agent=dqn.DQNConfig(train_every=4, buffer_transitions=STEPS * 100, double=True),
-                     n_episodes=2).make_update()
+def test_the_dqn_learner_chooses_its_sources_by_size():
+    small = make_update(TrainSpec(env=ConstantRewardEnv(episode_steps=STEPS, observation_size=6),
+                      agent=dqn.DQNConfig(train_every=4, buffer_transitions=STEPS * 3), n_episodes=2))
+    wide = make_update(TrainSpec(env=ConstantRewardEnv(episode_steps=STEPS, observation_size=1006),
+                                 agent=dqn.DQNConfig(train_every=4, buffer_transitions=STEPS * 100, double=True),
+                                 n_episodes=2))
     assert isinstance(small.obs_source, PackedObs) and type(small.target_source) is PrecomputedTarget
     assert isinstance(wide.obs_source, ReplayObs) and type(wide.target_source) is BatchDoubleTarget

@@ -1,4 +1,4 @@
-"""One DQN update on the episode replay, arranged for XLA:CPU: the trainer's only update.
+"""One DQN update on the episode replay, arranged for XLA:CPU: the DQN learner's update.
 
 During an episode the replay and the target network do not change (the episode joins the
 replay, and the target net syncs, when it ends). So each episode builds, once, the *tables*
@@ -10,7 +10,8 @@ gradient step (:func:`jaxrl_delay.learn.dqn.flat_update`) on
 which is the plain DQN step on the same batch, up to float rounding (a test checks it against
 a plain reference update written in the test).
 
-Two choices are fixed when the trainer is built, each by picking one implementation:
+Two choices are fixed when the learner is built (:func:`jaxrl_delay.learn.dqn_learner.make_update`),
+each by picking one implementation:
 
 * the *target source*: where ``y_t`` comes from. :class:`PrecomputedTarget` computes ``y`` of
   every stored transition once per episode in large matmuls; :class:`BatchTarget` evaluates
