@@ -18,8 +18,9 @@ from pathlib import Path
 
 # XLA:CPU runs faster with the run axis split over two host devices on a 2-core machine (measured
 # about 2.8x at 30 runs, with bit-identical results); this must be set before jax is imported.
-if "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "") and (os.cpu_count() or 1) > 1:
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={min(os.cpu_count(), 2)}").strip()
+_FLAGS = os.environ.get("XLA_FLAGS", "")
+if "--xla_force_host_platform_device_count" not in _FLAGS and (os.cpu_count() or 1) > 1:
+    os.environ["XLA_FLAGS"] = f"{_FLAGS} --xla_force_host_platform_device_count={min(os.cpu_count(), 2)}".strip()
 
 import logging  # noqa: E402
 
@@ -45,10 +46,12 @@ def with_sweeps(argv: list[str]) -> list[str]:
     return list(argv) if given else [*argv, f"--config-dir={SWEEPS_DIR}"]
 
 
-def main() -> None:
-    """The command line (``python -m jaxrl_delay``, ``jaxrl-delay``): the Hydra app, with the
-    packaged sweeps folder on the search path when no ``--config-dir`` is given."""
-    sys.argv = with_sweeps(sys.argv)
+def main(argv: list[str] | None = None) -> None:
+    """The command line (``python -m jaxrl_delay``, ``jaxrl-delay``; ``argv``: the overrides, else
+    ``sys.argv[1:]``): the Hydra app, with the packaged sweeps folder on the search path when no
+    ``--config-dir`` is given. Old names of agents and keys are upgraded wherever Hydra composes a
+    config (:func:`jaxrl_delay.renamed.upgrade_in_hydra`, each with a warning)."""
+    sys.argv = with_sweeps([sys.argv[0], *(sys.argv[1:] if argv is None else argv)])
     app()
 
 

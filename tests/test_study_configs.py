@@ -1,8 +1,7 @@
 """The study configs (``sweeps/study.yaml``, ``sweeps/delay_curve.yaml``, ``sweeps/safe_learner.yaml``):
-each is one multirun over its config group of jobs (``sweeps/<study>_part/``), and every job composes
-exactly the config its study's job list composed before the studies became Hydra configs, lands in the
-folder its report reads, and is scored on the held-out records its archived run in ``docs/results/``
-used. Composing only: nothing is trained."""
+each is one multirun over its config group of jobs (``sweeps/<study>_part/``), the reports read the same
+jobs, and every job is valid, lands in the folder its report reads, and is scored on the held-out records
+its archived run in ``docs/results/`` used. Composing only: nothing is trained."""
 
 from __future__ import annotations
 
@@ -15,8 +14,8 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from jaxrl_delay.analysis import delay_curve, safe_learner, study
-from jaxrl_delay.run.config import check_known_keys, records_dir, register, validate
+from jaxrl_delay.analysis import cli, study
+from jaxrl_delay.run.config import check_known_keys, register, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ROOT / "sweeps"
@@ -34,44 +33,7 @@ def study_jobs() -> dict[tuple[str, str], Path]:
     return {(s, path.stem): path for s in STUDIES for path in sorted((SWEEPS / group(s)).glob("*.yaml"))}
 
 
-# The job lists the analysis modules ran before (study.parts(seeds=10, episodes=400, curve_seeds=5),
-# delay_curve.JOBS and safe_learner.JOBS with their default seeds and episodes), each with the name the
-# job was run under (python -m jaxrl_delay <overrides> name=<job>). The study's delay-curve and
-# safe-learner parts are those studies' own jobs (docs/results/study links to their folders): their
-# names are the jobs' names there.
-S10, S5, E = "grid.seeds=[0,1,2,3,4,5,6,7,8,9]", "grid.seeds=[0,1,2,3,4]", "train.episodes=400"
-BESIDE_LUCERNE = "eval.records=[" + ",".join(f"{records_dir()}/{n}" for n in (
-    "RSN879_LANDERS_LCN345.AT2", "RSN6_IMPVALL.I_I-ELC180.AT2", "elCentro.AT2")) + "]"
-BOTH = ["experiment=paper_matched", S10, E, "grid.delays=[0.0,5.0]", "agent.methods=[one_step,filtered]",
-        "eval.lqr=false"]
-FILTERED = ["experiment=paper_matched", S10, E, "grid.delays=[0.0,5.0]", "agent.methods=[filtered]", "eval.lqr=false"]
-EXPECTED = {
-    ("study", "methods"): ["experiment=paper_matched", S10, E, "agent.methods=[one_step,n_step,delay_shifted,filtered]",
-                           BESIDE_LUCERNE],
-    ("study", "paper_structure"): ["experiment=paper", S10, E, "grid.delays=[0.0]",
-                                   "agent.methods=[one_step,filtered]"],
-    ("study", "synthetic_training"): ["experiment=generalisation", S10, E, "grid.delays=[0.0,5.0]",
-                                      "agent.methods=[one_step,filtered]"],
-    ("study", "delay_aware"): ["experiment=paper_matched", S10, E, "agent=delay_aware", "grid.delays=[5.0]",
-                               BESIDE_LUCERNE, "eval.lqr=false"],
-    ("study", "delay_predicted"): ["experiment=paper_matched", S10, E, "agent=delay_predicted",
-                                   "grid.delays=[5.0,10.0]", BESIDE_LUCERNE, "eval.lqr=false"],
-    ("study", "ablation_sync20"): [*BOTH, "agent.target_period_episodes=20"],
-    ("study", "ablation_penalty_per_N"): [*BOTH, "env.force_unit=N"],
-    ("study", "ablation_no_penalty"): [*BOTH, "env.force_penalty=0.0"],
-    ("study", "ablation_unscaled"): [*FILTERED, "target.scaling=none"],
-    ("study", "ablation_p05"): [*FILTERED, "target.filter_threshold=0.05"],
-    ("study", "ablation_p30"): [*FILTERED, "target.filter_threshold=0.30"],
-    ("study", "ablation_geometric_bootstrap"): [*FILTERED, "target.filter_bootstrap=geometric"],
-    ("delay_curve", "in_sample"): ["experiment=delay_curve", S5, E],
-    ("delay_curve", "in_sample_predicted"): ["experiment=delay_curve", "agent=delay_predicted", S5, E],
-    ("delay_curve", "held_out"): ["experiment=delay_curve_held_out", S5, E],
-    ("delay_curve", "held_out_predicted"): ["experiment=delay_curve_held_out", "agent=delay_predicted", S5, E],
-    ("safe_learner", "held_out"): ["experiment=delay_curve_held_out", "agent=safe",
-                                   "agent.methods=[one_step,delay_shifted]", S10, E],
-    ("safe_learner", "in_sample_0s"): ["experiment=delay_curve", "agent=safe", "grid.delays=[0.0]", S10, E],
-}
-JOBS = sorted(EXPECTED)
+JOBS = sorted(study_jobs())
 
 
 def compose_in(config_dir: Path, name: str, overrides, hydra_node=False):
@@ -103,22 +65,13 @@ def compose_job(study_name: str, job: str):
 
 
 def test_every_study_job_is_a_part_file_and_every_part_file_a_swept_job():
-    assert set(study_jobs()) == set(EXPECTED)
     for s in STUDIES:
         assert sorted(swept_jobs(s)) == sorted(j for st, j in study_jobs() if st == s), s
-    # The analysis modules read the same jobs.
-    assert tuple(swept_jobs("delay_curve")) == delay_curve.JOBS
-    assert tuple(swept_jobs("safe_learner")) == safe_learner.JOBS
-    assert {(p["sweep"], p["job"]) for p in study.PARTS.values()} == set(EXPECTED)
+    # The reports read their jobs from the sweeps, in the order the multirun runs them.
+    for s in STUDIES:
+        assert cli.jobs(s) == swept_jobs(s)
+    assert {(p["sweep"], p["job"]) for p in study.PARTS.values()} == set(study_jobs())
     assert swept_jobs("study") == [p["job"] for p in study.PARTS.values() if p["sweep"] == "study"]
-
-
-@pytest.mark.parametrize("study_name, job", JOBS)
-def test_each_job_composes_the_config_its_job_list_composed(study_name, job):
-    new = OmegaConf.to_container(compose_job(study_name, job), resolve=True)
-    old = OmegaConf.to_container(compose_in(ROOT / "conf", "config", [*EXPECTED[study_name, job], f"name={job}"]),
-                                 resolve=True)
-    assert new == old
 
 
 @pytest.mark.parametrize("study_name, job", JOBS)

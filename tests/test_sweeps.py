@@ -81,18 +81,18 @@ def make_job(sweep: Path, overrides: list[str], per_seed: dict, finished=True):
 
 def test_sweep_table_pairs_each_job_against_the_reference(tmp_path):
     seeds = range(5)
-    make_job(tmp_path, ["agent.target_period_episodes=50", "grid.seeds=[0,1,2,3,4]"],
+    make_job(tmp_path, ["agent.target_period_slots=50", "grid.seeds=[0,1,2,3,4]"],
              {("one_step", 0.0): {s: 0.030 for s in seeds}})
-    make_job(tmp_path, ["agent.target_period_episodes=1", "grid.seeds=[0,1,2,3,4]"],
+    make_job(tmp_path, ["agent.target_period_slots=1", "grid.seeds=[0,1,2,3,4]"],
              {("one_step", 0.0): {s: 0.010 for s in seeds}})
-    make_job(tmp_path, ["agent.target_period_episodes=7", "grid.seeds=[0,1,2,3,4]"], {}, finished=False)
-    text = collect(tmp_path, reference="agent.target_period_episodes=1").read_text()
+    make_job(tmp_path, ["agent.target_period_slots=7", "grid.seeds=[0,1,2,3,4]"], {}, finished=False)
+    text = collect(tmp_path, reference="agent.target_period_slots=1").read_text()
     assert "2 of 3 jobs finished" in text
-    assert "reference job `agent.target_period_episodes=1`" in text
-    (row,) = [ln for ln in text.splitlines() if ln.startswith("| agent.target_period_episodes=50 |")]
+    assert "reference job `agent.target_period_slots=1`" in text
+    (row,) = [ln for ln in text.splitlines() if ln.startswith("| agent.target_period_slots=50 |")]
     # 0.030 against 0.010 of an uncontrolled 0.04: 25 % against 75 %, on every seed.
-    assert "| 25.0 [25.0, 25.0] |" in row and "-50.0 [-50.0, -50.0]" in row and "| 0.062 |" in row
-    assert "Not finished (no results.json): `agent.target_period_episodes=7`" in text
+    assert "| 25.0 |" in row and "| -50.0 |" in row and "| 0.062 |" in row
+    assert "Not finished (no results.json): `agent.target_period_slots=7`" in text
     assert (tmp_path / "sweep.csv").read_text().count("\n") == 3
 
 

@@ -4,7 +4,9 @@ defaults:
   - env: structural
   - structure: paper_matched
   - ground_motion: default
-  - agent: paper
+  - agent: dqn
+  - methods: paper
+  - abstain: none
   - grid: paper
   - _self_
   - optional experiment: null
@@ -33,25 +35,29 @@ hydra:
                        discrete or Box action space: env.id=CartPole-v1, Acrobot-v1, Pendulum-v1,
                        MountainCarContinuous-v0, ...; delays in env steps; env.noop_action acts while the
                        line fills)
-        agent          the learner and its target methods. DQN: paper (one-step and filtered side by
-                       side), dqn, nstep, delay_shifted, filtered, delay_aware (observes the commands in
-                       flight), delay_predicted (the Smith predictor's state), safe (abstains where it
-                       cannot help), delay_curve. Continuous actions: td3, sac, sac_augmented
-                       (observes the actions in flight), bpql (its critic on the delay-free state),
-                       td3_predicted, sac_predicted (the Smith predictor's state), td3_safe,
-                       sac_safe (abstain where they cannot help), sac_residual (a correction to
-                       the tuned LQR)
+        agent          the learner: dqn (discrete actions; the default), td3, sac, bpql (continuous
+                       actions: env.action=continuous, or a Box gymnax env), or any registered learner
+        methods        the target methods trained side by side: paper (one-step and filtered; the
+                       default), one_step, n_step, delay_shifted, filtered, delay_curve, shifted
+                       (methods.names=[...] for any list)
+        abstain        none, or validated (abstain where the policy cannot help; its margin chosen
+                       per run on synthetic validation motions)
+      Choices of one key: observe=paper|pending|predicted (what the learner observes: the commands in
+      flight, or the Smith predictor's state), residual=none|lqr_tuned|lqg (the base controller a
+      continuous learner corrects). For example: agent=sac observe=predicted residual=lqg abstain=validated.
+      The old agent names (agent=safe, sac_residual, ...) still work for one release: docs/configuration.md.
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
                        (env=building trains on synthetic)
-        grid           the vmapped axes: grid.seeds, grid.delays
+        grid           the vmapped axes (grid.seeds, grid.delays): paper (the default), single,
+                       delay_curve (11 delays from 0 to 10 s), benchmark (0 to 50 ms)
         experiment     a whole protocol: smoke, paper, paper_matched, generalisation, delay_curve,
                        delay_curve_held_out, continuous_curve, continuous_curve_held_out (TD3 and
-                       SAC on a continuous force), benchmark_3story, benchmark_8story,
+                       SAC on a continuous force), benchmark, benchmark_3story, benchmark_8story,
                        benchmark_20story (env=building), classic_control; with -m, a whole study:
                        classic_control_cartpole, classic_control_acrobot, pendulum_delay (one job
                        per learner)
-      Other nodes: train (train.env_steps or train.episodes, chunks, checkpoints), eval (evaluation,
+      Other nodes: train (train.env_steps or train.slots, chunks, checkpoints), eval (evaluation,
       held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
       scaling), tracking (TensorBoard, W&B).
 

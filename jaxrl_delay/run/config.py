@@ -1,32 +1,17 @@
 """Structured Hydra configs: the schema every YAML under ``conf/`` is checked against.
 
-The schema is registered in Hydra's ConfigStore, so a wrong type or an unknown key is refused
-by Hydra itself, naming the key. Values that are well typed but impossible (a negative mass,
-a delay longer than the episode) are refused by :func:`validate`, which builds the validated
-host objects (:class:`EnvConfig`, :class:`DQNConfig`, ...) and names the key too. Both happen
-before anything is compiled.
+The schema is registered in Hydra's ConfigStore, so a wrong type, an unknown key or a value
+outside a closed set (every closed set is an Enum: :class:`Observe`, :class:`Action`, ...) is
+refused by Hydra itself, naming the key. Values that are well typed but impossible (a negative
+mass, a delay longer than the episode) are refused by :func:`validate`, which builds the library's
+objects (:class:`EnvConfig`, the learner's config, ...) and names the key too. Both happen before
+anything is compiled.
 
 One source of defaults: the ``env``, ``agent`` and ``tracking`` nodes are *derived* from the
-library's dataclasses (:func:`schema_of`): same fields, same defaults, with Hydra-friendly types
-(lists for tuples). A node adds only what the command line needs beyond the library (the agent's
-``name``, its target ``methods`` and what it ``observe``-s) and :func:`library_config` converts
-back. Each config group writes only its own node, so ``agent=X`` runs learner X.
-
-The ``env`` group picks the environment: ``env=structural`` (the default: the structure, the
-``structure`` and ``ground_motion`` groups, delays in seconds), ``env=gymnax`` (any discrete or
-Box gymnax env under :class:`jaxrl_delay.envs.gymnax_delay.DelayedAction`, delays in its own steps)
-or ``env=building`` (a benchmark building, one continuous force per device, delays in seconds,
-trained on synthetic motions and scored on held-out records: :class:`BuildingEnvConf`).
-``agent.learner`` picks DQN (discrete actions) or TD3 / SAC (continuous: ``env.action=continuous``
-for the structural env, or a Box gymnax env).
-Both run through the same stages (:mod:`jaxrl_delay.run.runner`).
-
-Choices that change array shapes (structure size, episode length, network widths, what the
-learner observes) are separate programs: sweep them with Hydra multirun. The ``grid`` axes
-(seeds, delays) and the agent's ``methods`` share shapes and run inside one vmapped program.
-
-Settled choices are Enums (:class:`Protocol`, :class:`Observe`, ...): Hydra itself refuses a value
-that is not one of their members, naming the key.
+library's dataclasses (:func:`schema_of`; the ``agent`` node from the learner's registered config
+type, :func:`learner_schema`), and :func:`library_config` converts back. The agent is chosen in
+orthogonal parts (``agent=<learner> observe=... residual=... abstain=... methods=...``), each its
+own node; the groups and keys are in docs/configuration.md.
 """
 
 from __future__ import annotations
@@ -37,21 +22,23 @@ import math
 import types
 import typing
 from dataclasses import dataclass, field
-from typing import Any, List, Optional, Union
+from operator import attrgetter
+from pathlib import Path
+from typing import Any, Callable, List, Optional, Union
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
 from .. import data
 from ..envs.structural import EnvConfig
-from ..learn.dqn import DQNConfig
-from ..learn.learners import NAMES as LEARNER_NAMES
-from ..learn.sac import SACConfig
-from ..learn.td3 import TD3Config
-from ..renamed import warn_renamed
+from ..learn import registry as learner_registry
+from ..renamed import AGENTS, upgrade_in_hydra
 from .tracking import TrackingConfig
 
-METHODS = ("one_step", "n_step", "delay_shifted", "filtered")
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+# Old names keep working in every composition. Here, not in register(): a launcher's worker that
+# unpickles a config imports this module before it composes its job.
+upgrade_in_hydra()
 
 
 class Choice(str, enum.Enum):
@@ -66,17 +53,28 @@ def _choice(name: str, members: str):
     return Choice(name, [(m, m) for m in members.split()], module=__name__)
 
 
-Protocol = _choice("Protocol", "in_sample held_out")  # train and score on one record | score on others
 Observe = _choice("Observe", "paper pending predicted")  # what the learner observes beyond the env's state
+Residual = _choice("Residual", "none lqr_tuned lqg")  # the base controller a residual learner corrects
+Method = _choice("Method", "one_step n_step delay_shifted filtered")  # a target method (learn/targets.py)
 FilterBootstrap = _choice("FilterBootstrap", "after_cut geometric")
 FilterInterpolation = _choice("FilterInterpolation", "geometric linear")
 TargetScaling = _choice("TargetScaling", "none sum")
 FilterSource = _choice("FilterSource", "shifted measured")
-# The learner each agent.learner names (the one table: jaxrl_delay.learn.learners.NAMES).
-LEARNER_CONFIGS = {name: config for config, name in LEARNER_NAMES.items()}
-LearnerName = _choice("LearnerName", " ".join(LEARNER_CONFIGS))  # DQN: discrete actions | TD3, SAC, BPQL: continuous
+Action = _choice("Action", "discrete continuous")  # env.action: 11 force levels (DQN) or a continuous force
+Penalise = _choice("Penalise", "applied commanded")  # which force the penalty prices
+Acceleration = _choice("Acceleration", "relative absolute")  # the acceleration the reward scores
+GroundInterpolation = _choice("GroundInterpolation", "linear hold")  # the ground motion between samples
+ForceUnit = _choice("ForceUnit", "N kN")  # the unit env.force_penalty is per
+StructurePreset = _choice("StructurePreset", "paper paper_matched three_story")
+BuildingDamping = _choice("BuildingDamping", "rayleigh modal")
+MotionUnits = _choice("MotionUnits", "m/s2 g cm/s2")  # a one-column text record's units
 
 OBSERVATIONS = {"paper": {}, "pending": {"observe_pending": True}, "predicted": {"observe_predicted": True}}
+# The config keys of learner fields that count slots; the library fields keep their own names.
+SLOT_KEYS = {"target_period_episodes": "target_period_slots", "learning_starts_episodes": "learning_starts_slots"}
+# Closed sets of the env's library fields, typed as Enums in the env schema.
+ENV_CHOICES = {"action": Action, "penalise": Penalise, "acceleration": Acceleration,
+               "ground_interpolation": GroundInterpolation, "force_unit": ForceUnit}
 
 
 def _hydra_type(hint):
@@ -96,37 +94,49 @@ def _default(value):
     return field(default=value)
 
 
-def schema_of(library_class, *, name: str, exclude=(), replace=None, extra=()):
+def schema_of(library_class, *, name: str, exclude=(), replace=None, extra=(), choices=None, keys=None):
     """A Hydra schema dataclass with ``library_class``'s fields and defaults.
 
     ``exclude``: library fields the command line sets another way. ``replace``: ``{field:
     (annotation, default)}`` for fields whose schema default differs on purpose. ``extra``:
-    ``(name, annotation, default)`` fields the library class does not have.
+    ``(name, annotation, default)`` fields the library class does not have. ``choices``: ``{field:
+    Enum}`` for string fields with a closed set of values. ``keys``: ``{field: config key}`` for
+    fields whose config key has another name (:func:`library_config` maps them back).
     """
     hints = typing.get_type_hints(library_class)
-    replace = replace or {}
+    replace, choices, keys = replace or {}, choices or {}, keys or {}
     fields = []
     for f in dataclasses.fields(library_class):
-        if f.name in exclude:
+        if f.name in exclude or typing.get_origin(hints[f.name]) is Callable or hints[f.name] is Callable:
             continue
         hint, default = replace.get(f.name, (_hydra_type(hints[f.name]), f.default))
-        fields.append((f.name, hint, _default(default)))
+        if f.name in choices:
+            hint, default = choices[f.name], choices[f.name](default)
+        fields.append((keys.get(f.name, f.name), hint, _default(default)))
     fields += [(n, hint, _default(default)) for n, hint, default in extra]
     schema = dataclasses.make_dataclass(name, fields)
     schema.__module__ = __name__  # so the class pickles by reference (launchers ship configs to workers)
+    globals()[name] = schema
     schema.__doc__ = f"The Hydra schema of :class:`{library_class.__module__}.{library_class.__name__}`."
     return schema
 
 
-def library_config(library_class, node, **values):
-    """``library_class`` from a schema node (lists back to tuples); ``values`` override fields."""
+def _plain(value):
+    return value.value if isinstance(value, enum.Enum) else value
+
+
+def library_config(library_class, node, keys=None, **values):
+    """``library_class`` from a schema node (lists back to tuples, Enum members back to strings);
+    ``keys``: ``{field: config key}`` as given to :func:`schema_of`; ``values`` override fields."""
     hints = typing.get_type_hints(library_class)
+    keys = keys or {}
     kwargs = {}
     for f in dataclasses.fields(library_class):
+        key = keys.get(f.name, f.name)
         if f.name in values:
             kwargs[f.name] = values[f.name]
-        elif hasattr(node, f.name):
-            value = getattr(node, f.name)
+        elif hasattr(node, key):
+            value = _plain(getattr(node, key))
             hint = hints[f.name]
             tuple_typed = tuple in (typing.get_origin(hint), *map(typing.get_origin, typing.get_args(hint)))
             kwargs[f.name] = tuple(value) if tuple_typed and value is not None else value
@@ -137,6 +147,7 @@ STRUCTURAL_ENV_ID = "StructuralControl-v0"
 EnvConf = schema_of(
     EnvConfig, name="EnvConf", exclude=("observe_pending", "observe_predicted", "residual"),  # the agent sets them
     replace={"d_max_steps": (Optional[int], None)},  # null: sized to the grid's longest delay
+    choices=ENV_CHOICES,
     extra=(("id", str, STRUCTURAL_ENV_ID),),  # env=structural: the structure under an earthquake (delays in s)
 )
 
@@ -146,7 +157,8 @@ class GymnaxFilterConf:
     """How the filtered method's reward response filter is measured from a gymnax env
     (:func:`jaxrl_delay.envs.measured_filter.measured_filter`; ``target.filter_threshold`` is its p)."""
 
-    source: FilterSource = FilterSource.shifted  # shifted: measured without delay, moved by each delay | measured: at each
+    # shifted: measured without delay, moved by each delay | measured: at each delay
+    source: FilterSource = FilterSource.shifted
     horizon: int = 200  # env steps the probe follows an action
     n_states: int = 1024  # states along random rollouts at which one action is perturbed
     spacing: int = 10  # env steps between those states
@@ -176,14 +188,14 @@ class GymnaxEnvConf:
 
 
 BUILDING_ENV_ID = "Building-v0"
-# The held-out benchmark records (labels of jaxrl_delay.run.benchmark_lqg.RECORDS), never trained on.
+# The held-out benchmark records (labels of jaxrl_delay.run.lqg_reference.RECORDS), never trained on.
 BENCHMARK_RECORDS = ("El Centro", "Kobe", "Northridge")
 
 
 @dataclass
 class BuildingEnvConf:
-    """env=building: a benchmark building (:func:`jaxrl_delay.physics.buildings.benchmark_building`)
-    with one continuous action per device (:mod:`jaxrl_delay.envs.building`); delays in seconds.
+    """env=building: a benchmark building (:func:`jaxrl_delay.physics.presets.benchmark_building`)
+    with one continuous action per device (:mod:`jaxrl_delay.envs.structural`); delays in seconds.
 
     Floors and stories are numbered as engineers write them: floor 1 is the first floor above the
     ground, story 1 joins the ground to floor 1 (converted to the env's 0-based indices). Training
@@ -206,50 +218,73 @@ class BuildingEnvConf:
     d_max_steps: Optional[int] = None  # null: sized to the grid's longest delay
     reward_weights: List[float] = field(default_factory=lambda: [1.0, 1.0])  # drift ratio, absolute acceleration
     force_penalty: float = 0.0  # reward lost per unit of sum_k |f_k| / cap_k
-    correction_scale: float = 1.0  # agent.residual_on=lqg: the correction's reach, a fraction of each cap
+    correction_scale: float = 1.0  # residual=lqg: the correction's reach, a fraction of each cap
     records: List[str] = field(default_factory=lambda: list(BENCHMARK_RECORDS))
     intensities: Optional[List[List[float]]] = None  # one list per record; null: the benchmark's
     records_folder: Optional[str] = None  # a folder that holds every env.records file; null: each looked up by name
 
 
-def _continuous_fields():
-    """TD3's and SAC's own fields (not DQN's), with their defaults: the agent node carries every
-    learner's fields; the one ``agent.learner`` names reads its own and ignores the rest."""
-    hints = {**typing.get_type_hints(TD3Config), **typing.get_type_hints(SACConfig)}
-    dqn_fields = {f.name for f in dataclasses.fields(DQNConfig)}
-    seen = {}
-    for cls in (TD3Config, SACConfig):
-        for f in dataclasses.fields(cls):
-            if f.name not in dqn_fields and f.name not in seen:
-                seen[f.name] = (f.name, _hydra_type(hints[f.name]), f.default)
-    return tuple(seen.values())
+LEARNER_SCHEMAS: dict[str, type] = {}  # learner name -> its agent node's schema, built once
+_SCHEMA_SOURCES: dict[str, type] = {}  # learner name -> the config type its schema was built from
 
 
-AgentConf = schema_of(DQNConfig, name="AgentConf", extra=(
-    ("name", str, "dqn"),  # the agent group's label
-    ("learner", LearnerName, LearnerName.dqn),  # which learner trains: dqn | td3 | sac
-    ("methods", List[str], ("one_step",)),  # target methods trained side by side (see METHODS)
-    # paper: the env's observation | pending: plus the commands in flight | predicted: plus the Smith
-    # predictor's state (structural env only)
-    ("observe", Observe, Observe.paper),
-    # Abstention (empty: off): after training, each run's final policy acts only where its advantage over
-    # the zero force exceeds margin * |Q(zero force)| (DQN: its best action's; TD3, SAC, BPQL: the actor's
-    # action by the critic), with the margin chosen from this list, or "never act", on `validation_motions`
-    # synthetic draws (never a scored record): by the mean peak-displacement improvement (env=structural) or
-    # the mean of 100 (1 - max(J1, J2)), the benchmark's peak drift ratio and acceleration (env=building).
-    ("abstain_margins", List[float], ()),
-    ("validation_motions", int, 5),
+def learner_schema(entry) -> type:
+    """The ``agent`` node of a registered learner (:mod:`jaxrl_delay.learn.registry`): its config
+    type's fields and defaults (the slot-counting ones under their :data:`SLOT_KEYS`), its
+    ``learner`` name and an optional ``name`` (the results' agent label, :func:`agent_label`).
+    Built once per learner, so that a config composed with it stays an instance of it."""
+    if _SCHEMA_SOURCES.get(entry.name) is not entry.config_type:
+        LEARNER_SCHEMAS[entry.name] = schema_of(
+            entry.config_type, name=f"AgentConf_{entry.name}", keys=SLOT_KEYS, extra=(
+                ("learner", str, entry.name),  # which learner trains: pick it with agent=<name>
+                ("name", Optional[str], None),  # the results' agent label; null: the combination's (agent_label)
+            ))
+        _SCHEMA_SOURCES[entry.name] = entry.config_type
+    return LEARNER_SCHEMAS[entry.name]
+
+
+def __getattr__(name: str):
+    """``AgentConf_<learner>``, built on first use: a config pickled to a launcher's worker (joblib,
+    submitit) names its agent node's class before anything in the worker has registered it."""
+    if name.startswith("AgentConf_") and name.removeprefix("AgentConf_") in learner_registry.names():
+        return learner_schema(learner_registry.entry(name.removeprefix("AgentConf_")))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _store_learner(entry) -> None:
+    """ConfigStore ``agent/<name>_schema`` for every learner, and ``agent/<name>`` for one that has no
+    YAML of its own in ``conf/agent/`` (a learner registered from outside the package)."""
+    schema = learner_schema(entry)
+    cs = ConfigStore.instance()
+    cs.store(group="agent", name=f"{entry.name}_schema", node=schema)
+    if not (CONF_DIR / "agent" / f"{entry.name}.yaml").exists():
+        cs.store(group="agent", name=entry.name, node=schema)
+
+
+@dataclass
+class AbstainConf:
+    """Abstention (``abstain=validated``; empty ``margins``: off). After training, each run's final
+    policy acts only where its advantage over the idle action (zero force, or a zero correction)
+    exceeds margin * |Q(idle)| (DQN: its best action's; TD3, SAC, BPQL: the actor's action by the
+    critic), with the margin chosen from ``margins``, or "never act", on ``validation_motions``
+    synthetic draws (never a scored record): by the mean peak-displacement improvement
+    (env=structural) or the mean of 100 (1 - max(J1, J2)) (env=building)."""
+
+    margins: List[float] = field(default_factory=list)
+    validation_motions: int = 5
     # Each validation draw is also played at these multiples of its intensity (the benchmark scores records
     # at 0.5, 1 and 1.5 times theirs), so a margin must hold up on weaker and stronger shaking too.
-    ("validation_intensities", List[float], (1.0,)),
-    # Residual policy learning (null: off; continuous learners): the action is a correction added to a base
-    # controller's force. lqr_tuned (env=structural): the tuned LQR's law (the LQR on the exact
-    # predictor's state, its force price tuned per delay on the training record, continuous force). lqg
-    # (env=building): the LQG sample controller on the env's sensors, designed for each delay.
-    ("residual_on", Optional[str], None),
-) + _continuous_fields())
-RESIDUAL_BASES = ("lqr_tuned", "lqg")
-LEGACY_RESIDUAL_BASES = {"causal_lqr": "lqr_tuned"}  # old value -> its name now (accepted with a warning)
+    validation_intensities: List[float] = field(default_factory=lambda: [1.0])
+
+
+@dataclass
+class MethodsConf:
+    """The target methods trained side by side in one program (``methods=paper`` or a list in
+    ``methods.names``), each for every delay and seed of the grid."""
+
+    names: List[Method] = field(default_factory=lambda: [Method.one_step])
+
+
 TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 
 
@@ -257,7 +292,7 @@ TrackingConf = schema_of(TrackingConfig, name="TrackingConf")
 class StructureConf:
     """A preset, or a custom SDOF / shear building (SI units)."""
 
-    preset: Optional[str] = "paper_matched"  # paper | paper_matched | three_story | null (custom)
+    preset: Optional[StructurePreset] = StructurePreset.paper_matched  # null: a custom SDOF or shear building
     mass: Optional[float] = None  # kg (custom SDOF)
     stiffness: Optional[float] = None  # N/m (custom SDOF, or give period)
     damping: Optional[float] = None  # N s/m (custom SDOF, or give damping_ratio)
@@ -266,7 +301,7 @@ class StructureConf:
     floor_masses: Optional[List[float]] = None  # kg (custom shear building)
     story_stiffnesses: Optional[List[float]] = None  # N/m
     actuator_floor: int = 0
-    building_damping: str = "rayleigh"  # rayleigh | modal
+    building_damping: BuildingDamping = BuildingDamping.rayleigh
 
 
 @dataclass
@@ -276,7 +311,7 @@ class GroundMotionConf:
 
     source: str = "default"
     dt: Optional[float] = None  # s, for one-column text files
-    units: str = "m/s2"  # text files: m/s2 | g | cm/s2
+    units: MotionUnits = MotionUnits["m/s2"]  # one-column text files
     scale_to_pga: Optional[float] = None  # m/s^2
     seed: int = 1992  # for source=synthetic: the reference draw that sets the reward normalisers
 
@@ -295,7 +330,7 @@ class TargetConf:
 @dataclass
 class GridConf:
     """The vmapped axes: every (method, delay, seed) combination is one run inside one program
-    (the methods are the agent's, ``agent.methods``)."""
+    (the methods: ``methods.names``)."""
 
     seeds: List[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     delays: List[float] = field(default_factory=lambda: [0.0, 5.0, 10.0])  # s (env=structural) or env steps (gymnax)
@@ -306,16 +341,16 @@ class TrainConf:
     """The budget and the loop. Schedules count *slots*: an episode of the structural env, or a
     segment of ``env.segment_steps`` env steps of a gymnax env."""
 
-    env_steps: Optional[int] = None  # the budget in env steps per run (a whole number of slots); null: episodes
-    episodes: int = 1000  # the budget in slots when env_steps is null
-    chunk_episodes: int = 10  # slots per compiled call; progress, evaluation and checkpoints between
+    env_steps: Optional[int] = None  # the budget in env steps per run (a whole number of slots); null: slots
+    slots: int = 1000  # the budget in slots when env_steps is null
+    chunk_slots: int = 10  # slots per compiled call; progress, evaluation and checkpoints between
     devices: Optional[int] = None  # null: all local devices
     checkpoint_every_chunks: int = 1
 
 
 @dataclass
 class EvalConf:
-    every_episodes: int = 10  # greedy evaluation every this many slots (for best-of)
+    every_slots: int = 10  # greedy evaluation every this many slots (for best-of)
     records: List[str] = field(default_factory=list)  # held-out motions (.AT2 or text), never trained on
     chance_level: bool = True  # evaluate as many untrained networks as checkpoints, same best-of
     lqr: bool = True
@@ -328,11 +363,19 @@ class EvalConf:
 @dataclass
 class Config:
     name: str = "paper_matched"
-    protocol: Protocol = Protocol.in_sample  # in_sample (the paper's: train and test on one record) | held_out
     env: Any = MISSING  # the env group: EnvConf (env=structural), GymnaxEnvConf (env=gymnax), BuildingEnvConf
     structure: StructureConf = field(default_factory=StructureConf)  # env=structural only
     ground_motion: GroundMotionConf = field(default_factory=GroundMotionConf)  # env=structural only
-    agent: AgentConf = field(default_factory=AgentConf)
+    agent: Any = MISSING  # the learner (agent=dqn|td3|sac|bpql|<registered>): its own node, learner_schema
+    # paper: the env's observation | pending: plus the commands in flight | predicted: plus the Smith
+    # predictor's state (the state the commands in flight lead to)
+    observe: Observe = Observe.paper
+    # The base controller a continuous learner's action corrects: lqr_tuned (env=structural: the LQR on the
+    # exact predictor's state, its force price tuned per delay on the training record) or lqg (env=building:
+    # the LQG sample controller on the env's sensors, designed for each delay).
+    residual: Residual = Residual.none
+    abstain: AbstainConf = field(default_factory=AbstainConf)  # abstain=none|validated
+    methods: MethodsConf = field(default_factory=MethodsConf)  # methods=paper|one_step|...|delay_curve
     target: TargetConf = field(default_factory=TargetConf)
     grid: GridConf = field(default_factory=GridConf)
     train: TrainConf = field(default_factory=TrainConf)
@@ -340,15 +383,12 @@ class Config:
     tracking: TrackingConf = field(default_factory=TrackingConf)
     figures: bool = True
     resume: bool = True  # continue from the run directory's checkpoint if there is one
-    paper_reference: bool = True  # print the paper's reported numbers beside ours
 
 
 def records_dir() -> str:
-    """Where ``${records:}`` in a config points, the folder of the records the package does not ship:
-    ``$JAXRL_DELAY_RECORDS``, else (in a source checkout) ``../shared/data/records`` beside the clone,
-    else the package's own records; never relative to where the command runs. A config names a
-    record by file name with ``${record:NAME}`` (:func:`jaxrl_delay.data.default_path`: looked up in
-    every folder of :func:`jaxrl_delay.data.search_folders`)."""
+    """Where ``${records:}`` points: the folder of the records the package does not ship
+    (:func:`jaxrl_delay.data.user_folder`). ``${record:NAME}`` names one record by file name
+    (:func:`jaxrl_delay.data.default_path`)."""
     return str(data.user_folder())
 
 
@@ -367,6 +407,7 @@ def register() -> None:
     OmegaConf.register_new_resolver("records", records_dir, replace=True)
     OmegaConf.register_new_resolver("record", data.default_path, replace=True)
     OmegaConf.register_new_resolver("run_name", run_name, replace=True)
+    learner_registry.on_register(_store_learner)  # agent=<name> for every learner, also one registered later
 
 
 class ConfigError(ValueError):
@@ -414,42 +455,68 @@ def validate_gymnax_grid(grid: GridConf, episode_limit: int):
                f"a delay must be shorter than the episode limit ({episode_limit} steps)")
 
 
-def upgrade_residual_base(agent):
-    """Rename an old ``agent.residual_on`` value (:data:`LEGACY_RESIDUAL_BASES`) in place, warning with the new one."""
-    old = agent.residual_on
-    if old in LEGACY_RESIDUAL_BASES:
-        new = LEGACY_RESIDUAL_BASES[old]
-        warn_renamed(f"agent.residual_on={old}", f"agent.residual_on={new}", "the tuned LQR is a baseline, not a bound",
-                     FutureWarning, stacklevel=4)
-        agent.residual_on = new
+def residual_base(cfg: "Config") -> Optional[str]:
+    """The base controller a residual learner corrects (``residual``), or None."""
+    return None if cfg.residual == Residual.none else str(cfg.residual)
 
 
-def validate_agent(agent):
-    upgrade_residual_base(agent)
-    methods = list(agent.methods)
-    require(len(methods) > 0, "agent.methods", methods, "needs at least one method")
-    require(len(set(methods)) == len(methods), "agent.methods", methods, "has duplicates")
-    for m in methods:
-        require(m in METHODS, "agent.methods", m, f"each method must be one of {list(METHODS)}")
-    require(agent.observe in OBSERVATIONS, "agent.observe", agent.observe, f"must be one of {list(OBSERVATIONS)}")
-    for m in agent.abstain_margins:
-        require(math.isfinite(m) and m >= 0, "agent.abstain_margins", m,
+def methods_of(cfg: "Config") -> list[str]:
+    """The target methods trained side by side (``methods.names``), as plain strings."""
+    return [str(m) for m in cfg.methods.names]
+
+
+def _choices(overrides: str) -> dict:
+    """The choices a combination of :data:`jaxrl_delay.renamed.AGENTS` makes, every group named
+    (``observe=paper``, ``residual=none``, ``abstain=none`` where it names none), its methods as a tuple."""
+    given = dict(o.split("=", 1) for o in overrides.split())
+    choices = {"observe": "paper", "residual": "none", "abstain": "none", **given}
+    choices["methods"] = tuple(OmegaConf.load(CONF_DIR / "methods" / f"{choices['methods']}.yaml").names)
+    return choices
+
+
+def agent_label(cfg: "Config") -> str:
+    """The results' ``agent`` label: ``agent.name`` if set, else the name the combination of learner,
+    observation, residual base, abstention and methods has in :data:`jaxrl_delay.renamed.AGENTS`
+    (``paper``, ``safe``, ``td3``, ...), else those choices joined (``sac_pending_lqg_abstain``)."""
+    if cfg.agent.name:
+        return str(cfg.agent.name)
+    mine = {"agent": str(cfg.agent.learner), "observe": str(cfg.observe), "residual": str(cfg.residual),
+            "abstain": "validated" if cfg.abstain.margins else "none", "methods": tuple(methods_of(cfg))}
+    for old, overrides in AGENTS.items():
+        if "agent.name=" not in overrides and {k: v for k, v in _choices(overrides).items() if k in mine} == mine:
+            return old
+    parts = [mine["agent"], mine["observe"] * (mine["observe"] != "paper"),
+             mine["residual"] * (mine["residual"] != "none"), "abstain" * bool(cfg.abstain.margins)]
+    return "_".join(p for p in parts if p)
+
+
+def validate_agent(cfg: "Config"):
+    learner = str(cfg.agent.learner)
+    entry = learner_registry.entry(learner)
+    require(isinstance(cfg.agent, LEARNER_SCHEMAS[learner]), "agent.learner", learner,
+            f"pick the learner with agent={learner} (the agent node holds {type(cfg.agent).__name__}'s fields)")
+    methods = methods_of(cfg)
+    require(len(methods) > 0, "methods.names", methods, "needs at least one method")
+    require(len(set(methods)) == len(methods), "methods.names", methods, "has duplicates")
+    abstain = cfg.abstain
+    for m in abstain.margins:
+        require(math.isfinite(m) and m >= 0, "abstain.margins", m,
                "each margin must be finite and non-negative (never acting is always a candidate)")
-    require(agent.validation_motions >= 1, "agent.validation_motions", agent.validation_motions, "must be at least 1")
-    intensities = list(agent.validation_intensities)
+    require(abstain.validation_motions >= 1, "abstain.validation_motions", abstain.validation_motions,
+            "must be at least 1")
+    intensities = list(abstain.validation_intensities)
     require(len(intensities) > 0 and all(math.isfinite(i) and i > 0 for i in intensities),
-            "agent.validation_intensities", intensities, "needs positive, finite multiples of the draws' intensity")
-    require(len(set(intensities)) == len(intensities), "agent.validation_intensities", intensities, "has repeats")
-    if agent.residual_on is not None:
-        require(agent.residual_on in RESIDUAL_BASES, "agent.residual_on", agent.residual_on,
-                f"must be null or one of {list(RESIDUAL_BASES)}")
-        require(str(agent.learner) != "dqn", "agent.residual_on", agent.residual_on,
-                "a residual corrects a continuous force: use a continuous learner (agent=sac, td3, ...)")
-    if str(agent.learner) == "bpql":
-        require(methods == ["delay_shifted"], "agent.methods", methods,
-                "bpql's critic learns Q(s_(t+d), a_t) from the delay-shifted target: [delay_shifted]")
-        require(agent.observe == "pending", "agent.observe", str(agent.observe),
-                "bpql's actor acts on the augmented state: pending")
+            "abstain.validation_intensities", intensities, "needs positive, finite multiples of the draws' intensity")
+    require(len(set(intensities)) == len(intensities), "abstain.validation_intensities", intensities, "has repeats")
+    if cfg.residual != Residual.none:
+        require(entry.continuous, "residual", str(cfg.residual),
+                f"a residual corrects a continuous force: use a continuous learner (agent=sac, td3, ...), "
+                f"not {learner}")
+    if learner == "bpql":
+        require(methods == ["delay_shifted"], "methods.names", methods,
+                "bpql's critic learns Q(s_(t+d), a_t) from the delay-shifted target: methods=delay_shifted")
+        require(cfg.observe == Observe.pending, "observe", str(cfg.observe),
+                "bpql's actor acts on the augmented state: observe=pending")
 
 
 def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
@@ -469,14 +536,9 @@ def check_known_keys(cfg, schema=Config, prefix: str = "") -> None:
 
 
 def _validate_loop(cfg: Config):
-    if cfg.train.env_steps is not None:
-        require(cfg.train.env_steps >= 1, "train.env_steps", cfg.train.env_steps, "must be at least 1")
-    for key in ("episodes", "chunk_episodes", "checkpoint_every_chunks"):
-        value = getattr(cfg.train, key)
-        require(value >= 1, f"train.{key}", value, "must be at least 1")
-    require(cfg.eval.every_episodes >= 1, "eval.every_episodes", cfg.eval.every_episodes, "must be at least 1")
-    if cfg.train.devices is not None:
-        require(cfg.train.devices >= 1, "train.devices", cfg.train.devices, "must be at least 1")
+    optional = [k for k in ("train.env_steps", "train.devices") if attrgetter(k)(cfg) is not None]
+    for key in ("train.slots", "train.chunk_slots", "train.checkpoint_every_chunks", "eval.every_slots", *optional):
+        require(attrgetter(key)(cfg) >= 1, key, attrgetter(key)(cfg), "must be at least 1")
     if cfg.ground_motion.scale_to_pga is not None:
         require(cfg.ground_motion.scale_to_pga > 0, "ground_motion.scale_to_pga",
                cfg.ground_motion.scale_to_pga, "must be positive (m/s^2)")
@@ -489,24 +551,23 @@ def _validate_target(t: TargetConf):
 
 def budget_slots(cfg: Config, slot_steps: int) -> int:
     """The budget in slots of ``slot_steps`` env steps: ``train.env_steps`` (a whole number of
-    slots) if set, else ``train.episodes``."""
+    slots) if set, else ``train.slots``."""
     steps = cfg.train.env_steps
     if steps is None:
-        return cfg.train.episodes
+        return cfg.train.slots
     require(steps % slot_steps == 0, "train.env_steps", steps,
            f"must be a whole number of slots of {slot_steps} env steps")
     return steps // slot_steps
 
 
-def agent_config(cfg: Config):
-    """The learner's config (:class:`DQNConfig`, :class:`TD3Config` or :class:`SACConfig`), as
-    ``agent.learner`` names it."""
-    return library_config(LEARNER_CONFIGS[str(cfg.agent.learner)], cfg.agent,
-                          hidden=tuple(int(h) for h in cfg.agent.hidden))
+def learner_config(cfg: Config):
+    """The config of the learner ``agent.learner`` names (its registered config type), from the agent node."""
+    config_type = learner_registry.entry(str(cfg.agent.learner)).config_type
+    return library_config(config_type, cfg.agent, keys=SLOT_KEYS)
 
 
 def is_continuous_learner(cfg: Config) -> bool:
-    return str(cfg.agent.learner) != "dqn"
+    return learner_registry.entry(str(cfg.agent.learner)).continuous
 
 
 def delay_line_steps(cfg: Config) -> int:
@@ -530,17 +591,17 @@ def _env_config(cfg: Config) -> EnvConfig:
     control_dt = cfg.env.control_dt
     require(control_dt > 0, "env.control_dt", control_dt, "must be positive")
     env_config = library_config(EnvConfig, cfg.env, d_max_steps=delay_line_steps(cfg),
-                                residual=cfg.agent.residual_on is not None, **OBSERVATIONS[cfg.agent.observe])
+                                residual=cfg.residual != Residual.none, **OBSERVATIONS[str(cfg.observe)])
     refuse_impossible_delays(env_config, cfg.grid.delays)
     return env_config
 
 
 def validate_common(cfg: Config):
     """The checks every env shares (the agent, the loop, the targets)."""
-    validate_agent(cfg.agent)
+    validate_agent(cfg)
     _validate_loop(cfg)
     _validate_target(cfg.target)
-    return agent_config(cfg), library_config(TrackingConfig, cfg.tracking)
+    return learner_config(cfg), library_config(TrackingConfig, cfg.tracking)
 
 
 def validate(cfg: Config):
@@ -557,7 +618,7 @@ def validate(cfg: Config):
         raise ConfigError(
             f"agent.train_every: must divide env.episode_steps ({env_config.episode_steps}), got {agent.train_every}"
         )
-    require(cfg.agent.residual_on in (None, "lqr_tuned"), "agent.residual_on", cfg.agent.residual_on,
+    require(cfg.residual != Residual.lqg, "residual", str(cfg.residual),
             "env=structural corrects lqr_tuned (lqg is env=building's)")
     budget_slots(cfg, env_config.episode_steps)
     return env_config, agent, tracking

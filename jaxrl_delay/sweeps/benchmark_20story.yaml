@@ -5,7 +5,8 @@
 # when the multirun ends, the callback renders building_study.md from every finished job
 # (python -m jaxrl_delay.analysis.building_study multirun/benchmark_20story does the same).
 # The abstaining SAC correcting the LQG is a fourth job in the same folder (docs/findings.md):
-#   ... --config-name benchmark_20story agent=sac_lqg_residual_safe train.episodes=300 \
+#   ... --config-name benchmark_20story +learner_part=td3_abstaining agent=sac residual=lqg \
+#       agent.name=sac_lqg_residual_safe 'abstain.validation_intensities=[0.5,1.0,1.5]' train.slots=300 \
 #       env.correction_scale=0.1 'env.reward_weights=[1.0,0.0]'
 defaults:
   - config
@@ -18,7 +19,7 @@ hydra:
     subdir: ${agent.name}
   sweeper:
     params:
-      agent: td3,td3_lqg_residual,td3_abstaining
+      +learner_part: td3,td3_lqg_residual,td3_abstaining  # conf/learner_part/
   callbacks:
     report:
       _target_: jaxrl_delay.analysis.building_study.Report

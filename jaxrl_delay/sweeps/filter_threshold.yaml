@@ -2,8 +2,9 @@
 defaults:
   - config
   - _self_
+  - override /methods: filtered
 name: sweep_filter_threshold
-agent: {methods: [filtered]}
+agent: {name: paper}  # the results' agent label: the paper's DQN
 hydra:
   # One table for the whole sweep (sweep.md), each job paired by seed against the reference job.
   callbacks:

@@ -7,7 +7,7 @@ hydra:
   callbacks:
     sweep_table:
       _target_: jaxrl_delay.analysis.sweep_table.SweepTable
-      reference: "agent.target_period_episodes=1"
+      reference: "agent.target_period_slots=1"
   sweeper:
     params:
-      agent.target_period_episodes: 1,50
+      agent.target_period_slots: 1,50

@@ -14,8 +14,8 @@ name: classic_control
 grid:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   delays: [0, 5, 10, 20]
-train: {env_steps: 500000, chunk_episodes: 100}
-eval: {every_episodes: 100}
+train: {env_steps: 500000, chunk_slots: 100}
+eval: {every_slots: 100}
 target: {n_step: 3}
 agent:
   learning_rate: 0.00025
@@ -23,8 +23,8 @@ agent:
   buffer_transitions: 10000
   gamma: 0.99
   train_every: 5
-  target_period_episodes: 1
-  learning_starts_episodes: 20
+  target_period_slots: 1
+  learning_starts_slots: 20
   epsilon_end: 0.05
   epsilon_decay_fraction: 0.4
   loss: squared

@@ -14,4 +14,4 @@ hydra:
     subdir: ${agent.name}
   sweeper:
     params:
-      agent: shifted,delay_aware,delay_aware_wide
+      +learner_part: shifted,delay_aware,delay_aware_wide  # conf/learner_part/

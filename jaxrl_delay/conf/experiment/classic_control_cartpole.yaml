@@ -13,4 +13,4 @@ hydra:
     subdir: ${agent.name}
   sweeper:
     params:
-      agent: paper,delay_shifted,delay_aware,delay_aware_wide
+      +learner_part: paper,delay_shifted,delay_aware,delay_aware_wide  # conf/learner_part/

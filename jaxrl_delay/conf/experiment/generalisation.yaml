@@ -4,7 +4,6 @@ defaults:
   - /held_out: trained_on_synthetic  # eval.records: conf/held_out/trained_on_synthetic.yaml
   - override /ground_motion: synthetic
 name: generalisation
-protocol: held_out
 # A fresh synthetic motion every episode, drawn inside the training program from the run's key.
 eval:
-  every_episodes: 10
+  every_slots: 10

@@ -6,6 +6,7 @@
 defaults:
   - override /env: gymnax
   - override /agent: sac
+  - override /methods: one_step
 name: pendulum_delay
 env:
   id: Pendulum-v1
@@ -15,16 +16,16 @@ env:
 grid:
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   delays: [0, 1, 2, 4, 8]
-train: {env_steps: 20000, chunk_episodes: 10}
-eval: {every_episodes: 10}
+train: {env_steps: 20000, chunk_slots: 10}
+eval: {every_slots: 10}
 target: {n_step: 1}  # BPQL's one-step target after the delay
 agent:
   hidden: [64, 64]  # 256-256 (rl-zoo's) takes 16x the arithmetic per update on a 2-core CPU
-  learning_starts_episodes: 5  # 1000 random steps
+  learning_starts_slots: 5  # 1000 random steps
 hydra:
   sweep:
     dir: multirun/${name}
     subdir: ${agent.name}
   sweeper:
     params:
-      agent: sac,sac_augmented,bpql
+      +learner_part: sac,sac_augmented,bpql  # conf/learner_part/

@@ -3,6 +3,6 @@
 name: smoke
 env: {episode_steps: 400}
 grid: {seeds: [0, 1], delays: [0.0, 0.5, 1.0]}
-train: {episodes: 6, chunk_episodes: 2}
-eval: {every_episodes: 2}
+train: {slots: 6, chunk_slots: 2}
+eval: {every_slots: 2}
 agent: {buffer_transitions: 2000}

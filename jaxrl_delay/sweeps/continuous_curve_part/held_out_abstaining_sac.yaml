@@ -4,7 +4,8 @@
 defaults:
   - _self_
   - override /experiment: continuous_curve_held_out
-  - override /agent: sac_safe
+  - override /abstain: validated
 name: held_out_abstaining_sac  # the job's folder (hydra.sweep.subdir) and its results' name
 eval:
   bounds: false  # the tuned LQR and clairvoyant rows are the plain SAC job's (the same structure, records and delays)
+observe: predicted

@@ -3,7 +3,6 @@
 defaults:
   - _self_
   - override /experiment: continuous_curve_held_out
-  - override /agent: sac
 name: held_out_sac  # the job's folder (hydra.sweep.subdir) and its results' name
 eval:
   bounds: true  # the tuned LQR (levels and continuous) and the clairvoyant bound, written once per protocol, here

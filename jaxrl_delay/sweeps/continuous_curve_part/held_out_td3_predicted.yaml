@@ -3,7 +3,8 @@
 defaults:
   - _self_
   - override /experiment: continuous_curve_held_out
-  - override /agent: td3_predicted
+  - override /agent: td3
 name: held_out_td3_predicted  # the job's folder (hydra.sweep.subdir) and its results' name
 eval:
   bounds: false  # the tuned LQR and clairvoyant rows are the plain SAC job's (the same structure, records and delays)
+observe: predicted

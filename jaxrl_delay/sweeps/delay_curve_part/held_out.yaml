@@ -5,7 +5,3 @@ defaults:
   - _self_
   - override /experiment: delay_curve_held_out
 name: held_out  # the job's folder (hydra.sweep.subdir) and its results' name
-grid:
-  seeds: [0, 1, 2, 3, 4]
-train:
-  episodes: 400

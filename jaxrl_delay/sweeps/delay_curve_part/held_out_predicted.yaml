@@ -3,9 +3,6 @@
 defaults:
   - _self_
   - override /experiment: delay_curve_held_out
-  - override /agent: delay_predicted
+  - override /methods: one_step
 name: held_out_predicted  # the job's folder (hydra.sweep.subdir) and its results' name
-grid:
-  seeds: [0, 1, 2, 3, 4]
-train:
-  episodes: 400
+observe: predicted

@@ -5,7 +5,3 @@ defaults:
   - _self_
   - override /experiment: delay_curve
 name: in_sample  # the job's folder (hydra.sweep.subdir) and its results' name
-grid:
-  seeds: [0, 1, 2, 3, 4]
-train:
-  episodes: 400

@@ -2,13 +2,11 @@
 # Safe-learner job `held_out`: agent=safe held out at the delay curve's 11 delays, with the delay-
 # shifted target beside the one-step one (a lever).
 defaults:
+  - /study_setup: job  # 10 seeds, 400 episodes
   - _self_
   - override /experiment: delay_curve_held_out
-  - override /agent: safe
+  - override /methods: shifted
+  - override /abstain: validated
 name: held_out  # the job's folder (hydra.sweep.subdir) and its results' name
-agent:
-  methods: [one_step, delay_shifted]
-grid:
-  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-train:
-  episodes: 400
+agent: {name: safe}  # the results' agent label, as in the archived runs (docs/results/)
+observe: predicted

@@ -1,17 +1,9 @@
 # @package _global_
 # Study part `ablation_no_penalty`: ablation: no force penalty, against the `methods` part.
 defaults:
+  - /study_setup: ablation  # 10 seeds, 400 episodes, delays 0 and 5 s, no LQR rows
   - _self_
   - override /experiment: paper_matched
 name: ablation_no_penalty  # the job's folder (hydra.sweep.subdir) and its results' name
-grid:
-  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-  delays: [0.0, 5.0]
-train:
-  episodes: 400
-agent:
-  methods: [one_step, filtered]
-eval:
-  lqr: false
 env:
   force_penalty: 0.0

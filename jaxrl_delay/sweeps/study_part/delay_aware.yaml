@@ -2,15 +2,13 @@
 # Study part `delay_aware`: one-step DQN that observes the forces in flight (500 more inputs at 5
 # s), against the `methods` part's one-step runs.
 defaults:
+  - /study_setup: job  # 10 seeds, 400 episodes
   - /held_out: trained_on_lucerne260  # eval.records: conf/held_out/trained_on_lucerne260.yaml
   - _self_
   - override /experiment: paper_matched
-  - override /agent: delay_aware
+  - override /methods: one_step
 name: delay_aware  # the job's folder (hydra.sweep.subdir) and its results' name
-grid:
-  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-  delays: [5.0]
-train:
-  episodes: 400
+grid: {delays: [5.0]}
 eval:
   lqr: false
+observe: pending

@@ -3,13 +3,10 @@
 # filtered DQN) on paper_matched, trained and scored on Lucerne 260, and scored on the held-out
 # records of conf/held_out/trained_on_lucerne260.yaml.
 defaults:
+  - /study_setup: job  # 10 seeds, 400 episodes
   - /held_out: trained_on_lucerne260  # eval.records: conf/held_out/trained_on_lucerne260.yaml
   - _self_
   - override /experiment: paper_matched
 name: methods  # the job's folder (hydra.sweep.subdir) and its results' name
-grid:
-  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-train:
-  episodes: 400
-agent:
-  methods: [one_step, n_step, delay_shifted, filtered]
+agent: {name: paper}  # the results' agent label, as in the archived runs (docs/results/)
+methods: {names: [one_step, n_step, delay_shifted, filtered]}

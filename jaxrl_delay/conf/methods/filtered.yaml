@@ -1,3 +1,2 @@
 # The paper's enhanced method: targets weighted by the reward response filter.
-name: filtered
-methods: [filtered]
+names: [filtered]

@@ -1,0 +1,2 @@
+# No abstention: the final greedy policy acts everywhere.
+margins: []

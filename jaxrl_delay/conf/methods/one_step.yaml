@@ -1,0 +1,2 @@
+# One-step targets (the paper's baseline).
+names: [one_step]
