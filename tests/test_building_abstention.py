@@ -13,40 +13,40 @@ import pytest
 
 from conftest import require_records, run_and_restore
 from jaxrl_delay.physics.ground_motion import GroundMotion, scale
-from jaxrl_delay.run import building_experiment, config, runner
-from jaxrl_delay.run.experiment import validation_windows
+from jaxrl_delay.run import building_experiment, config, contract, runner
+from jaxrl_delay.run.episodes import validation_windows
 
 MARGINS = [0.0, 0.001, 0.01, 0.1]
 # The 3-story smoke shrunk to seconds: 100-step episodes, two seeds at one delay, one short record at
 # two intensities (one rollout program), two validation draws.
 TINY = ["experiment=benchmark_3story", "env.episode_steps=100", "grid.seeds=[0,1]", "grid.delays=[0.02]",
-        "train.episodes=2", "train.chunk_episodes=1", "eval.every_episodes=1", "eval.chance_level=false",
+        "train.slots=2", "train.chunk_slots=1", "eval.every_slots=1", "eval.chance_level=false",
         "env.records=[Kobe]", "env.intensities=[[0.5,1.0]]", "figures=false",
-        f"agent.abstain_margins=[{','.join(map(str, MARGINS))}]", "agent.validation_motions=2"]
+        f"abstain.margins=[{','.join(map(str, MARGINS))}]", "abstain.validation_motions=2"]
 STRUCTURAL = ("J1", "J2", "J3", "J4", "J5", "J6")
 NAMES = STRUCTURAL + ("J11", "J12", "J13", "J14", "J15", "J16")
 
 
 def test_margins_validate_for_a_continuous_learner_on_a_building(hydra_compose):
-    cfg = hydra_compose(["experiment=benchmark_3story", "agent.abstain_margins=[0.0,0.001,0.01,0.1]"])
+    cfg = hydra_compose(["experiment=benchmark_3story", "abstain.margins=[0.0,0.001,0.01,0.1]"])
     building, env_config, *_ = building_experiment.validate(cfg)
-    assert building.name == "ohtori_3story" and list(cfg.agent.abstain_margins) == MARGINS
+    assert building.name == "ohtori_3story" and list(cfg.abstain.margins) == MARGINS
     windows = validation_windows(cfg.ground_motion, env_config, 2)
     assert windows.shape == (2, env_config.episode_steps, 3)  # 0.01 s steps of the draws' 0.005 s samples
 
 
 @pytest.mark.parametrize("overrides, key", [
-    (["agent.abstain_margins=[-0.1]"], "agent.abstain_margins"),
-    (["agent.abstain_margins=[inf]"], "agent.abstain_margins"),  # never acting is always a candidate
-    (["agent.abstain_margins=[0.1]", "agent.validation_motions=0"], "agent.validation_motions"),
-    (["agent.abstain_margins=[0.1]", "agent.validation_intensities=[]"], "agent.validation_intensities"),
-    (["agent.abstain_margins=[0.1]", "agent.validation_intensities=[1.0,0.0]"], "agent.validation_intensities"),
-    (["agent.abstain_margins=[0.1]", "agent.validation_intensities=[0.5,0.5]"], "agent.validation_intensities"),
+    (["abstain.margins=[-0.1]"], "abstain.margins"),
+    (["abstain.margins=[inf]"], "abstain.margins"),  # never acting is always a candidate
+    (["abstain.margins=[0.1]", "abstain.validation_motions=0"], "abstain.validation_motions"),
+    (["abstain.margins=[0.1]", "abstain.validation_intensities=[]"], "abstain.validation_intensities"),
+    (["abstain.margins=[0.1]", "abstain.validation_intensities=[1.0,0.0]"], "abstain.validation_intensities"),
+    (["abstain.margins=[0.1]", "abstain.validation_intensities=[0.5,0.5]"], "abstain.validation_intensities"),
     # The validation draws are sampled every 0.005 s, which no 0.007 s control step holds whole.
-    (["agent.abstain_margins=[0.1]", "env.control_dt=0.007", "grid.delays=[0.0]"], "agent.abstain_margins"),
-    (["agent.abstain_margins=[0.1]", "agent=dqn"], "agent.learner"),
-    (["agent.abstain_margins=[0.1]", "agent.residual_on=lqr_tuned"], "agent.(residual_on|abstain_margins)"),
-    (["agent.abstain_margins=[0.1]", "agent.methods=[filtered]"], "agent.methods"),
+    (["abstain.margins=[0.1]", "env.control_dt=0.007", "grid.delays=[0.0]"], "abstain.margins"),
+    (["abstain.margins=[0.1]", "agent=dqn", "methods=one_step"], "agent.learner"),
+    (["abstain.margins=[0.1]", "residual=lqr_tuned"], "(residual|abstain.margins)"),
+    (["abstain.margins=[0.1]", "methods.names=[filtered]"], "methods.names"),
 ])
 def test_abstention_configs_that_cannot_run_are_refused_naming_the_key(hydra_compose, overrides, key):
     cfg = hydra_compose(["experiment=benchmark_3story", *overrides])
@@ -63,14 +63,14 @@ def test_the_sampling_refusal_is_abstentions_own(hydra_compose):
 def test_validation_draws_must_match_the_envs_ground_windows(hydra_compose):
     """The build's check: params built on a record sampled at the control step (one sample per step)
     cannot take the validation draws (two per step)."""
-    from jaxrl_delay.run.experiment import _check_validation_sampling
+    from jaxrl_delay.run.episodes import check_validation_sampling as _check_validation_sampling
 
     cfg = hydra_compose(["experiment=benchmark_3story"])
     building, env_config, *_ = building_experiment.validate(cfg)
     t = np.arange(400) * env_config.control_dt
     coarse = GroundMotion(dt=env_config.control_dt, acceleration=np.sin(2 * np.pi * t), name="coarse")
-    params = building_experiment.make_building_params(building, coarse, env_config)
-    with pytest.raises(config.ConfigError, match=r"agent\.abstain_margins"):
+    params = building_experiment.make_params(building, coarse, env_config)
+    with pytest.raises(config.ConfigError, match=r"abstain\.margins"):
         _check_validation_sampling(env_config, params)
 
 
@@ -115,7 +115,7 @@ def test_the_run_writes_calibrated_criteria_beside_the_final_ones(finished):
     assert len(held) == n_runs * len(labels) * (len(NAMES) + 1)  # the J rows and the acting fraction
     assert set(held["record"]) == set(labels) and np.all(np.isfinite(held["value"]))
     margins = abstaining[abstaining["metric"] == "margin"]
-    assert sorted(margins["value"]) == sorted(runner.chosen_margins(cal).tolist())
+    assert sorted(margins["value"]) == sorted(contract.chosen_margins(cal).tolist())
     md = (out / "results.md").read_text()
     assert "abstaining with its validated margin" in md and "| acting_fraction |" in md
     assert md.count("max over records") >= 2
@@ -156,7 +156,7 @@ def test_never_acting_is_exactly_the_uncontrolled_building(finished):
                                                   prep.run_params.env, n)
     assert np.all(found["validation_score"] == 0.0)
     assert np.all(found["validation_j1"] == 1.0) and np.all(found["validation_j2"] == 1.0)
-    never = building_experiment.calibrated_policy(exp.train_spec.learner.abstaining, params, np.full(n, np.inf))
+    never = building_experiment.calibrated_policy(exp.train_spec.learner.abstain, params, np.full(n, np.inf))
     crit = building_experiment.learner_criteria(exp, {"calibrated": never}, n)
     for row in crit["calibrated"]:
         assert all(j[k] == 1.0 for j in row for k in STRUCTURAL)
@@ -236,7 +236,7 @@ def test_the_score_is_the_worse_of_j1_and_j2_and_ties_go_to_the_more_cautious(fi
     expected = [[0.0] + [100 * (1 - max(STAND_IN[m][i])) for m in candidates[1:]] for i in range(2)]
     np.testing.assert_array_equal(cal["validation_score"], expected)
     assert cal["chosen"].tolist() == [1, 0]
-    assert runner.chosen_margins(cal).tolist() == [0.1, np.inf]
+    assert contract.chosen_margins(cal).tolist() == [0.1, np.inf]
 
 
 @pytest.mark.slow
@@ -245,7 +245,7 @@ def test_an_abstaining_policy_that_always_acts_scores_as_the_final_one(finished)
     its J rows on the held-out records are the final greedy policy's."""
     _, results, prep, training = finished
     exp, n = prep.exp, prep.n_runs
-    always = building_experiment.calibrated_policy(exp.train_spec.learner.abstaining, training.state.learner.params,
+    always = building_experiment.calibrated_policy(exp.train_spec.learner.abstain, training.state.learner.params,
                                                    np.full(n, -np.inf))
     crit = building_experiment.learner_criteria(exp, {"calibrated": always}, n)
     assert crit["acting_fraction"]["calibrated"] == [[1.0] * len(exp.columns)] * n

@@ -1,6 +1,6 @@
 """The building env's residual base law: with a zero action the env is the LQG sample controller,
 step for step, checked against the host float64 closed loop of
-:func:`jaxrl_delay.physics.building_response.run_closed_loop` (an independent loop over the same
+:func:`jaxrl_delay.physics.response.run_closed_loop` (an independent loop over the same
 controller object); a correction adds to it within the caps; bad base laws are refused."""
 
 from __future__ import annotations
@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from jaxrl_delay.baselines.lqg import LQGDesign, choose_r_weight, make_lqg
-from jaxrl_delay.envs.building import (BuildingEnvConfig, base_law_from_lqg, make_building_env,
-                                       make_building_params, without_base_law)
-from jaxrl_delay.physics.building_response import Sensors, run_closed_loop
-from jaxrl_delay.physics.buildings import benchmark_building
+from jaxrl_delay.envs.structural import (BuildingEnvConfig, base_law_from_lqg, make_env,
+                                         make_params, without_base_law)
+from jaxrl_delay.physics.response import run_closed_loop
+from jaxrl_delay.physics.sensors import Sensors
+from jaxrl_delay.physics.presets import benchmark_building
 from jaxrl_delay.physics.ground_motion import GroundMotion
 
 DT = 0.01  # s
@@ -51,9 +52,9 @@ def rollout(env, params, actions):
 @pytest.mark.parametrize("delay_steps", [0, 3])
 def test_a_zero_action_is_the_lqg_controller_step_for_step(delay_steps):
     controller = lqg(delay_steps, r_scale=0.2)  # a strong law, so the caps clip
-    env = make_building_env(BUILDING, CONFIG)
-    params = make_building_params(BUILDING, motion(), CONFIG, delay_steps * DT,
-                                  base_law=base_law_from_lqg(controller, CONFIG.d_max_steps))
+    env = make_env(BUILDING, CONFIG)
+    params = make_params(BUILDING, motion(), CONFIG, delay_steps * DT,
+                         base_law=base_law_from_lqg(controller, CONFIG.d_max_steps))
     commanded, _ = rollout(env, params, jnp.zeros((STEPS, BUILDING.n_devices)))
     host = run_closed_loop(BUILDING, motion(), controller, DT, delay_steps, None, SENSORS)
     scale = np.abs(host.command[:STEPS]).max()
@@ -63,8 +64,8 @@ def test_a_zero_action_is_the_lqg_controller_step_for_step(delay_steps):
 
 def test_a_correction_adds_to_the_base_law_within_the_caps():
     controller = lqg(0)
-    env = make_building_env(BUILDING, CONFIG)
-    params = make_building_params(BUILDING, motion(), CONFIG, 0.0, base_law=base_law_from_lqg(controller, 4))
+    env = make_env(BUILDING, CONFIG)
+    params = make_params(BUILDING, motion(), CONFIG, 0.0, base_law=base_law_from_lqg(controller, 4))
     base, _ = rollout(env, params, jnp.zeros((1, BUILDING.n_devices)))
     push = np.full((1, BUILDING.n_devices), 0.25, np.float32)
     corrected, _ = rollout(env, params, jnp.asarray(push))
@@ -73,9 +74,9 @@ def test_a_correction_adds_to_the_base_law_within_the_caps():
     full, _ = rollout(env, params, jnp.asarray(np.full((1, BUILDING.n_devices), 5.0, np.float32)))
     np.testing.assert_allclose(full[0], caps, rtol=1e-6)  # the action is clipped, then the sum
     near = dataclasses.replace(CONFIG, correction_scale=0.1)  # a correction's reach of 10 % of each cap
-    params = make_building_params(BUILDING, motion(), near, 0.0, base_law=base_law_from_lqg(controller, 4))
+    params = make_params(BUILDING, motion(), near, 0.0, base_law=base_law_from_lqg(controller, 4))
     for action, want in ((push, base[0] + 0.025 * caps), (-5 * push, base[0] - 0.1 * caps)):
-        corrected, _ = rollout(make_building_env(BUILDING, near), params, jnp.asarray(action))
+        corrected, _ = rollout(make_env(BUILDING, near), params, jnp.asarray(action))
         np.testing.assert_allclose(corrected[0], np.clip(want, -caps, caps), rtol=1e-6)
 
 
@@ -93,25 +94,25 @@ def test_a_plain_env_is_unchanged_and_base_laws_are_checked():
     plain = dataclasses.replace(CONFIG, residual=False)
     law = base_law_from_lqg(lqg(0), 4)
     with pytest.raises(ValueError, match="only a residual env"):
-        make_building_params(BUILDING, motion(), plain, 0.0, base_law=law)
+        make_params(BUILDING, motion(), plain, 0.0, base_law=law)
     with pytest.raises(ValueError, match="needs its base law"):
-        make_building_params(BUILDING, motion(), CONFIG, 0.0)
+        make_params(BUILDING, motion(), CONFIG, 0.0)
     with pytest.raises(ValueError, match=r"base_law\['feedback'\]: needs a finite array of shape"):
-        make_building_params(BUILDING, motion(), CONFIG, 0.0, base_law={**law, "feedback": law["feedback"][:, :-1]})
+        make_params(BUILDING, motion(), CONFIG, 0.0, base_law={**law, "feedback": law["feedback"][:, :-1]})
     with pytest.raises(ValueError, match="designed for 3 steps of delay, more than d_max_steps = 2"):
         base_law_from_lqg(lqg(3), 2)
     actions = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, (50, BUILDING.n_devices)), jnp.float32)
-    env = make_building_env(BUILDING, plain)
-    zero_law = make_building_params(BUILDING, motion(), CONFIG, 0.0, base_law={k: np.zeros_like(v) for k, v in law.items()})
-    residual_env = make_building_env(BUILDING, CONFIG)
-    np.testing.assert_array_equal(rollout(env, make_building_params(BUILDING, motion(), plain), actions)[0],
+    env = make_env(BUILDING, plain)
+    zero_law = make_params(BUILDING, motion(), CONFIG, 0.0, base_law={k: np.zeros_like(v) for k, v in law.items()})
+    residual_env = make_env(BUILDING, CONFIG)
+    np.testing.assert_array_equal(rollout(env, make_params(BUILDING, motion(), plain), actions)[0],
                                   rollout(residual_env, zero_law, actions)[0])
 
 
 def test_without_its_base_law_a_residual_env_with_zero_action_is_the_uncontrolled_building():
     """without_base_law zeroes the feedback: a zero action then commands no force, and the states
     are the plain env's under zero action (a program without the base law in it)."""
-    params = make_building_params(BUILDING, motion(), CONFIG, 0.0, base_law=base_law_from_lqg(lqg(0, r_scale=0.2), 4))
+    params = make_params(BUILDING, motion(), CONFIG, 0.0, base_law=base_law_from_lqg(lqg(0, r_scale=0.2), 4))
     zeros = jnp.zeros((STEPS, BUILDING.n_devices))
 
     def states(env, p):
@@ -119,14 +120,14 @@ def test_without_its_base_law_a_residual_env_with_zero_action_is_the_uncontrolle
         return np.asarray(jax.lax.scan(lambda s, a: (env.step(jax.random.PRNGKey(1), s, a, p)[1],) * 2,
                                        state, zeros)[1].x)
 
-    residual_env = make_building_env(BUILDING, CONFIG)
+    residual_env = make_env(BUILDING, CONFIG)
     off = without_base_law(params)
     commanded, applied = rollout(residual_env, off, zeros)
     assert np.all(commanded == 0.0) and np.all(applied == 0.0)
     assert np.any(rollout(residual_env, params, zeros)[0] != 0.0)  # the law itself acts
     plain = dataclasses.replace(CONFIG, residual=False)
     np.testing.assert_array_equal(states(residual_env, off),
-                                  states(make_building_env(BUILDING, plain), make_building_params(BUILDING, motion(), plain)))
+                                  states(make_env(BUILDING, plain), make_params(BUILDING, motion(), plain)))
 
 
 def test_the_experiment_residual_on_lqg_with_no_correction_is_the_lqg_row(hydra_compose):
@@ -138,7 +139,7 @@ def test_the_experiment_residual_on_lqg_with_no_correction_is_the_lqg_row(hydra_
     from jaxrl_delay.run import building_experiment as be
 
     require_records()
-    cfg = hydra_compose(["experiment=benchmark_3story", "agent.residual_on=lqg", "grid.seeds=[0]",
+    cfg = hydra_compose(["experiment=benchmark_3story", "residual=lqg", "grid.seeds=[0]",
                          "grid.delays=[0.0,0.02]", "env.records=[El Centro]", "env.intensities=[[1.0]]"])
     exp = be.build(cfg)
     assert exp.env.residual and set(exp.base_laws) == {0.0, 0.02}
@@ -167,13 +168,13 @@ def test_residual_bases_belong_to_their_env(hydra_compose):
     from jaxrl_delay.run import config
     from jaxrl_delay.run.config import ConfigError
 
-    with pytest.raises(ConfigError, match="agent.residual_on.*lqg"):
-        be.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=lqr_tuned"]))
-    with pytest.raises(ConfigError, match="agent.residual_on.*lqr_tuned"):
-        config.validate(hydra_compose(["agent=sac", "env.action=continuous", "agent.residual_on=lqg"]))
-    be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_lqg_residual_safe"]))
+    with pytest.raises(ConfigError, match="residual: .*lqg"):
+        be.validate(hydra_compose(["experiment=benchmark_3story", "residual=lqr_tuned"]))
+    with pytest.raises(ConfigError, match="residual: .*lqr_tuned"):
+        config.validate(hydra_compose(["agent=sac", "methods=one_step", "env.action=continuous", "residual=lqg"]))
+    be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "residual=lqg", "abstain=validated", "abstain.margins=[0.0,0.0001,0.001,0.01,0.1]", "abstain.validation_intensities=[0.5,1.0,1.5]"]))
     with pytest.raises(ConfigError, match=r"env\.correction_scale: scales a residual's correction.*got 0\.5"):
         be.validate(hydra_compose(["experiment=benchmark_3story", "env.correction_scale=0.5"]))
-    near = be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_lqg_residual",
+    near = be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "residual=lqg",
                                       "env.correction_scale=0.1"]))[1]
     assert near.residual and near.correction_scale == 0.1

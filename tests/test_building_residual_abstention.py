@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from conftest import require_records, run_and_restore, run_in_folder
-from jaxrl_delay.envs.building import make_building_env
+from jaxrl_delay.envs.structural import make_env
 from jaxrl_delay.run import building_experiment as be
 from jaxrl_delay.run import runner
-from jaxrl_delay.run.experiment import validation_windows
+from jaxrl_delay.run.episodes import validation_windows
 
 pytestmark = pytest.mark.slow  # every test reads the module's end-to-end run
 
@@ -24,11 +24,11 @@ MARGINS = [0.0, 0.001, 0.01, 0.1]
 # The 3-story shrunk to seconds, as in test_building_abstention: 100-step episodes, two seeds at one
 # delay, one short record at two intensities, two validation draws each at full and half intensity;
 # TD3 correcting the LQG.
-TINY = ["experiment=benchmark_3story", "agent.residual_on=lqg", "env.episode_steps=100", "grid.seeds=[0,1]",
-        "grid.delays=[0.02]", "train.episodes=2", "train.chunk_episodes=1", "eval.every_episodes=1",
+TINY = ["experiment=benchmark_3story", "residual=lqg", "env.episode_steps=100", "grid.seeds=[0,1]",
+        "grid.delays=[0.02]", "train.slots=2", "train.chunk_slots=1", "eval.every_slots=1",
         "eval.chance_level=false", "env.records=[Kobe]", "env.intensities=[[0.5,1.0]]", "figures=false",
-        f"agent.abstain_margins=[{','.join(map(str, MARGINS))}]", "agent.validation_motions=2",
-        "agent.validation_intensities=[1.0,0.5]"]
+        f"abstain.margins=[{','.join(map(str, MARGINS))}]", "abstain.validation_motions=2",
+        "abstain.validation_intensities=[1.0,0.5]"]
 NAMES = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14", "J15", "J16")
 
 
@@ -55,7 +55,7 @@ def test_never_correcting_is_scored_as_the_lqg_on_the_validation_draws(finished)
     exp, n = prep.exp, prep.n_runs
     cal = results["evaluations"][next(iter(results["evaluations"]))]["calibration"]
     j1, j2 = np.asarray(cal["validation_j1"]), np.asarray(cal["validation_j2"])
-    plain = make_building_env(exp.building, dataclasses.replace(exp.env_config, residual=False))
+    plain = make_env(exp.building, dataclasses.replace(exp.env_config, residual=False))
     padded = prep.run_params.seed.shape[0]
     params = training.state.learner.params
     windows = validation_windows(prep.cfg.ground_motion, exp.env_config, 2, (1.0, 0.5))
@@ -82,7 +82,7 @@ def test_a_run_that_never_corrects_is_the_lqg_row_on_every_record(finished):
     exp, n = prep.exp, prep.n_runs
     responses = be.baseline_responses(exp)
     lqg = be.baseline_criteria(exp, responses)
-    never = be.calibrated_policy(exp.train_spec.learner.abstaining, training.state.learner.params, np.full(n, np.inf))
+    never = be.calibrated_policy(exp.train_spec.learner.abstain, training.state.learner.params, np.full(n, np.inf))
     crit = be.learner_criteria(exp, {"calibrated": never}, n, base=responses[be.LQG])
     for run, row, profile in zip(exp.runs, crit["calibrated"], crit["drift_profile"]["calibrated"]):
         assert row == lqg[be.LQG][str(run.delay)] and all(set(j) == set(NAMES) for j in row)
@@ -100,7 +100,7 @@ def test_an_abstaining_residual_that_always_corrects_scores_as_the_final_one(fin
     """Margin -inf corrects at every step: its held-out J rows are the greedy residual policy's."""
     results, prep, training, _ = finished
     exp, n = prep.exp, prep.n_runs
-    always = be.calibrated_policy(exp.train_spec.learner.abstaining, training.state.learner.params,
+    always = be.calibrated_policy(exp.train_spec.learner.abstain, training.state.learner.params,
                                   np.full(n, -np.inf))
     crit = be.learner_criteria(exp, {"calibrated": always}, n, base=be.baseline_responses(exp)[be.LQG])
     assert crit["acting_fraction"]["calibrated"] == [[1.0] * len(exp.columns)] * n
@@ -123,11 +123,11 @@ def test_a_finished_run_chooses_its_margins_again_from_its_checkpoint(finished, 
     results, prep, _, out = finished
     (tmp_path / "run").mkdir()
     shutil.copy(out / runner.CHECKPOINT, tmp_path / "run")  # a new folder: finished results are never recomputed
-    cfg = hydra_compose([o for o in TINY if not o.startswith("agent.validation_intensities")])  # [1.0]
+    cfg = hydra_compose([o for o in TINY if not o.startswith("abstain.validation_intensities")])  # [1.0]
     again = runner.prepare(cfg, tmp_path / "run")
     assert again.fingerprint == prep.fingerprint
     assert runner.start_training(again, log=lambda *_: None).episodes_done == prep.exp.n_slots
-    assert list(cfg.agent.validation_intensities) == [1.0]
+    assert list(cfg.abstain.validation_intensities) == [1.0]
     rerun = run_in_folder(cfg, tmp_path)
     assert rerun["criteria"]["final"] == results["criteria"]["final"]
     first, second = (r["evaluations"][next(iter(r["evaluations"]))]["calibration"] for r in (results, rerun))

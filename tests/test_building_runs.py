@@ -109,7 +109,7 @@ class _Replay:
 def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
     """J1 of a delayed run on El Centro x1, as results.json has it, against criteria on the host
     simulation (float64, building_response) of the force history its JAX rollout applied."""
-    from jaxrl_delay.physics.building_response import simulate_building
+    from jaxrl_delay.physics.response import simulate_building
     from jaxrl_delay.physics.criteria import criteria
     from jaxrl_delay.run import runner
 
@@ -124,12 +124,11 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
     dt = exp.env_config.control_dt
     steps = building_experiment.record_steps(column.motion, dt)
     record_config = building_experiment.dataclasses.replace(exp.env_config, episode_steps=steps)
-    env = building_experiment.make_building_env(exp.building, record_config)
+    env = building_experiment.make_env(exp.building, record_config)
     reference = exp.env_params[exp.runs[index].delay]
-    params = building_experiment.make_building_params(exp.building, column.motion, record_config,
+    params = building_experiment.make_params(exp.building, column.motion, record_config,
                                                       exp.runs[index].delay).replace(
-        sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
-        peak_acceleration=reference.peak_acceleration)
+        sensor_scale=reference.sensor_scale, reward_scale=reference.reward_scale)
     learner = jax.tree.map(lambda x: np.asarray(x)[index:index + 1], jax.device_get(training.state.learner.params))
     batch = jax.tree.map(lambda x: np.asarray(x)[None], params)
     _, forces, _ = building_experiment.make_history_rollout(env, exp.train_spec.learner.greedy)(learner, batch)
@@ -146,12 +145,12 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
 
 
 @pytest.mark.parametrize("overrides, key", [
-    (["agent=dqn"], "agent.learner"),
+    (["agent=dqn", "methods=one_step"], "agent.learner"),
     (["env.accelerometer_floors=[1,4]"], "env.accelerometer_floors"),
     (["env.accelerometer_floors=[0]"], "env.accelerometer_floors"),
     (["env.drift_stories=[5]"], "env.drift_stories"),
-    (["agent.abstain_margins=[-0.1]"], "agent.abstain_margins"),  # allowed on a building, but not negative
-    (["agent.methods=[filtered]"], "agent.methods"),
+    (["abstain.margins=[-0.1]"], "abstain.margins"),  # allowed on a building, but not negative
+    (["methods.names=[filtered]"], "methods.names"),
     (["grid.delays=[0.0,0.015]"], "grid.delays"),
     (["env.building=ohtori_4story"], "env.building"),
     (["env.records=[Hachinohe]"], "env.records"),
@@ -166,22 +165,22 @@ def test_bad_building_configs_are_refused_naming_the_key(hydra_compose, override
 
 
 def test_pending_observation_appends_the_commands_in_flight(hydra_compose):
-    cfg = hydra_compose(["experiment=benchmark_3story", "agent.observe=pending"])
+    cfg = hydra_compose(["experiment=benchmark_3story", "observe=pending"])
     building, env_config, *_ = building_experiment.validate(cfg)
-    env = building_experiment.make_building_env(building, env_config)
+    env = building_experiment.make_env(building, env_config)
     assert env_config.observe_pending and env_config.d_max_steps == 2
     assert env.observation_size == env.n_sensors + 2 * building.n_devices
 
 
 def test_predicted_observation_appends_the_predicted_state(hydra_compose):
-    cfg = hydra_compose(["experiment=benchmark_3story", "agent=sac_predicted"])
+    cfg = hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "observe=predicted"])
     building, env_config, *_ = building_experiment.validate(cfg)
-    env = building_experiment.make_building_env(building, env_config)
+    env = building_experiment.make_env(building, env_config)
     assert env_config.observe_predicted and not env_config.observe_pending and not env_config.residual
     assert env.observation_size == env.n_sensors + 2 * building.n_floors
     # The abstaining learner may observe it too (its zero-force rollout keeps the estimator running).
-    building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac_predicted",
-                                                "agent.abstain_margins=[0.0,0.1]"]))
+    building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "observe=predicted",
+                                                "abstain.margins=[0.0,0.1]"]))
 
 
 @pytest.mark.parametrize("experiment, building, devices, floors", [
@@ -197,4 +196,4 @@ def test_the_study_experiments_compose_and_validate(hydra_compose, experiment, b
     assert str(cfg.agent.learner) == "td3" and type(learner).__name__ == "TD3Config"
     assert env_config.d_max_steps == 5 and [env_config.delay_steps(d) for d in cfg.grid.delays] == [0, 1, 2, 5]
     assert [spec.label for spec, _ in columns] == ["El Centro", "Kobe", "Northridge"]
-    assert n_slots == cfg.train.episodes
+    assert n_slots == cfg.train.slots

@@ -15,7 +15,7 @@ from jaxrl_delay.run.results_table import read
 SMALL = ["agent.hidden=[16,16]", "agent.batch_size=32", "agent.buffer_transitions=1000", "figures=false"]
 # The structural env in a few seconds: 100-step episodes, one seed, one delay.
 STRUCTURAL = ["experiment=smoke", "env.action=continuous", "env.episode_steps=100", "grid.seeds=[0]",
-              "grid.delays=[0.1]", "train.episodes=2", "train.chunk_episodes=1", "eval.every_episodes=1", *SMALL]
+              "grid.delays=[0.1]", "train.slots=2", "train.chunk_slots=1", "eval.every_slots=1", *SMALL]
 
 
 def run(overrides, out_dir):
@@ -41,9 +41,9 @@ def test_the_structural_env_trains_with_continuous_force(agent, tmp_path):
 
 @pytest.mark.slow
 def test_an_abstaining_td3_is_calibrated_on_validation_motions(tmp_path):
-    """With agent.abstain_margins, a continuous learner's final policy acts only where its critic
+    """With abstain.margins, a continuous learner's final policy acts only where its critic
     prefers the actor's force to zero by the validated margin; the table's abstaining rows say so."""
-    results = run([*STRUCTURAL, "agent=td3", "agent.abstain_margins=[0.0,0.5]", "agent.validation_motions=1",
+    results = run([*STRUCTURAL, "agent=td3", "methods=one_step", "abstain.margins=[0.0,0.5]", "abstain.validation_motions=1",
                    "eval.bounds=false"], tmp_path)
     table = read(tmp_path / "results.csv")
     abstaining = table[table.policy == "abstaining"]
@@ -59,7 +59,7 @@ def test_an_abstaining_td3_is_calibrated_on_validation_motions(tmp_path):
 @pytest.mark.parametrize("agent", ["sac", "bpql"])
 def test_pendulum_trains_under_delay(agent, tmp_path):
     overrides = ["env=gymnax", "env.id=Pendulum-v1", f"agent={agent}", "grid.delays=[0,2]", "grid.seeds=[0]",
-                 "train.env_steps=400", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",
+                 "train.env_steps=400", "env.segment_steps=200", "eval.every_slots=1", "train.chunk_slots=1",
                  "env.eval_episodes=2", "env.final_eval_episodes=2", *SMALL]
     results = run(overrides, tmp_path)
     table = read(tmp_path / "results.csv")
@@ -71,22 +71,22 @@ def test_pendulum_trains_under_delay(agent, tmp_path):
 
 
 def test_the_augmented_state_of_a_box_env_holds_the_actions_in_flight():
-    exp = runner.build_experiment(make_cfg(["env=gymnax", "env.id=MountainCarContinuous-v0", "agent=td3",
-                                            "agent.observe=pending", "grid.delays=[0,4]", "train.env_steps=1000",
+    exp = runner.build_experiment(make_cfg(["env=gymnax", "env.id=MountainCarContinuous-v0", "agent=td3", "methods=one_step",
+                                            "observe=pending", "grid.delays=[0,4]", "train.env_steps=1000",
                                             *SMALL]))
     assert exp.task.action_dim == 1 and exp.task.observation_size == 2 + 4
 
 
 @pytest.mark.parametrize("change, key", [
-    (["experiment=smoke", "agent=td3"], "env.action"),  # the structural env is discrete unless told
-    (["experiment=smoke", "agent=dqn", "env.action=continuous"], "env.action"),
-    (["env=gymnax", "env.id=Pendulum-v1", "agent=dqn"], "agent.learner"),
-    (["env=gymnax", "env.id=CartPole-v1", "agent=sac"], "agent.learner"),
-    (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "agent.methods=[filtered]"], "agent.methods"),
-    (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "env.noop_action=[5.0]"], "env.noop_action"),
-    (["experiment=smoke", "agent=td3", "env.action=continuous", "agent.tau=0"], "agent.tau"),
-    (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "agent.observe=paper"], "agent.observe"),
-    (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "agent.methods=[one_step]"], "agent.methods"),
+    (["experiment=smoke", "agent=td3", "methods=one_step"], "env.action"),  # the structural env is discrete unless told
+    (["experiment=smoke", "agent=dqn", "methods=one_step", "env.action=continuous"], "env.action"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=dqn", "methods=one_step"], "agent.learner"),
+    (["env=gymnax", "env.id=CartPole-v1", "agent=sac", "methods=one_step"], "agent.learner"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "methods=one_step", "methods.names=[filtered]"], "methods.names"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "methods=one_step", "env.noop_action=[5.0]"], "env.noop_action"),
+    (["experiment=smoke", "agent=td3", "methods=one_step", "env.action=continuous", "agent.tau=0"], "agent.tau"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "methods=delay_shifted", "observe=pending", "observe=paper"], "observe"),
+    (["env=gymnax", "env.id=Pendulum-v1", "agent=bpql", "methods=delay_shifted", "observe=pending", "methods.names=[one_step]"], "methods.names"),
 ])
 def test_impossible_continuous_configs_are_refused_naming_the_key(change, key):
     with pytest.raises((ConfigError, ValueError), match=key.replace(".", r"\.")):
@@ -102,8 +102,8 @@ def test_an_interrupted_sac_run_resumes_to_identical_numbers(tmp_path):
     """A continuous learner's state (actor, twin critics, targets, temperature, their optimisers)
     goes through the checkpoint: stopped after the first chunk and rerun, it ends with the numbers
     of an uninterrupted run."""
-    base = ["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "grid.delays=[2]", "grid.seeds=[0]",
-            "train.env_steps=600", "env.segment_steps=200", "eval.every_episodes=1", "train.chunk_episodes=1",
+    base = ["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "methods=one_step", "grid.delays=[2]", "grid.seeds=[0]",
+            "train.env_steps=600", "env.segment_steps=200", "eval.every_slots=1", "train.chunk_slots=1",
             "env.eval_episodes=2", "env.final_eval_episodes=2", *SMALL]
     reference = run(base, tmp_path / "reference")
 

@@ -20,8 +20,8 @@ from jaxrl_delay.run.results_table import COLUMNS, read  # noqa: E402
 
 # A tiny classic-control grid: 4 segments of 100 steps, an evaluation every 2, learning from the second.
 TINY = ["experiment=classic_control", "grid.seeds=[0]", "grid.delays=[0,3]", "train.env_steps=400",
-        "env.segment_steps=100", "eval.every_episodes=2", "train.chunk_episodes=2", "env.eval_episodes=2",
-        "env.final_eval_episodes=3", "agent.learning_starts_episodes=1", "agent.batch_size=16", "agent.hidden=[16,16]",
+        "env.segment_steps=100", "eval.every_slots=2", "train.chunk_slots=2", "env.eval_episodes=2",
+        "env.final_eval_episodes=3", "agent.learning_starts_slots=1", "agent.batch_size=16", "agent.hidden=[16,16]",
         "env.filter.n_states=64", "env.filter.horizon=100", "figures=false"]
 
 
@@ -36,7 +36,7 @@ def finals(results):
 @pytest.fixture(scope="module")
 def cartpole(tmp_path_factory):
     out = tmp_path_factory.mktemp("cartpole")
-    return out, run([*TINY, "agent.methods=[one_step,n_step,delay_shifted,filtered]"], out)
+    return out, run([*TINY, "methods.names=[one_step,n_step,delay_shifted,filtered]"], out)
 
 
 @pytest.mark.slow
@@ -69,7 +69,7 @@ def test_chance_level_scores_different_untrained_networks(cartpole):
     """Each run's chance level is the best of as many *different* untrained networks as there were
     evaluations, each scored on its evaluation's keys; it is not the initial network's best."""
     out, results = cartpole
-    prep = runner.prepare(make_cfg([*TINY, "agent.methods=[one_step,n_step,delay_shifted,filtered]"]),
+    prep = runner.prepare(make_cfg([*TINY, "methods.names=[one_step,n_step,delay_shifted,filtered]"]),
                           out.parent / "again")
     k = len(results["eval_slots"])
     untrained = runner._untrained_params(prep.exp, prep.run_params.seed, k)
@@ -84,9 +84,9 @@ def test_chance_level_scores_different_untrained_networks(cartpole):
 
 @pytest.mark.slow
 def test_a_progress_setting_changes_no_number_and_a_finished_folder_is_kept(tmp_path):
-    base = [*TINY, "agent.methods=[one_step]"]
+    base = [*TINY, "methods.names=[one_step]"]
     a = run(base, tmp_path / "a")
-    b = run([*base, "train.chunk_episodes=1", "train.checkpoint_every_chunks=3"], tmp_path / "b")
+    b = run([*base, "train.chunk_slots=1", "train.checkpoint_every_chunks=3"], tmp_path / "b")
     assert finals(a) == finals(b)
     again = run(base, tmp_path / "c")
     assert again["evaluations"] == a["evaluations"]  # same config and seed: the same numbers
@@ -103,7 +103,7 @@ class Interrupted(Exception):
 def test_an_interrupted_gymnax_run_resumes_to_identical_numbers(tmp_path):
     """Stop after the second chunk's checkpoint (in process: no race with a kill), rerun: it resumes
     from the checkpoint and ends with the numbers of an uninterrupted run."""
-    base = [*TINY, "agent.methods=[one_step,filtered]", "train.chunk_episodes=1"]
+    base = [*TINY, "methods.names=[one_step,filtered]", "train.chunk_slots=1"]
     reference = run(base, tmp_path / "reference")
 
     def stop_after_two(prep, training, chunk):
@@ -123,7 +123,7 @@ def test_an_interrupted_gymnax_run_resumes_to_identical_numbers(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id, noop", [("Acrobot-v1", 1), ("MountainCar-v0", 1)])
 def test_other_classic_control_envs_train(tmp_path, env_id, noop):
-    results = run([*TINY, f"env.id={env_id}", f"env.noop_action={noop}", "agent=delay_aware"], tmp_path)
+    results = run([*TINY, f"env.id={env_id}", f"env.noop_action={noop}", "agent=dqn", "methods=one_step", "observe=pending"], tmp_path)
     final = np.array(results["evaluations"]["eval_episodes"]["final"]["return"])
     assert final.shape == (2,) and np.all(np.isfinite(final))
     assert np.all(final < 0) and np.all(final >= -500)  # -1 per step, at most the 200/500-step limit
@@ -135,11 +135,10 @@ def test_other_classic_control_envs_train(tmp_path, env_id, noop):
     (["grid.delays=[0,500]"], "grid.delays"),
     (["grid.delays=[-1]"], "grid.delays"),
     (["grid.delays=[1.5]"], "grid.delays"),
-    (["agent.methods=[one_step,magic]"], "agent.methods"),
     (["train.env_steps=450"], "train.env_steps"),
     (["agent.train_every=7"], "agent.train_every"),
     (["env.noop_action=2"], "env.noop_action"),
-    (["agent.observe=predicted"], "agent.observe"),
+    (["observe=predicted"], "observe"),
     (["env.filter.perturbed_action=5"], "env.filter.perturbed_action"),
     (["eval.records=[x.AT2]"], "eval.records"),
 ])
@@ -151,13 +150,15 @@ def test_impossible_gymnax_configs_are_refused_naming_the_key(change, key):
 def test_hydra_refuses_a_bad_choice_naming_the_key():
     with pytest.raises(Exception, match="filter.source"):
         make_cfg([*TINY, "env.filter.source=guess"])
+    with pytest.raises(Exception, match="magic"):
+        make_cfg([*TINY, "methods.names=[one_step,magic]"])
 
 
 def test_an_env_without_a_filter_is_refused_before_training():
     """Acrobot's sparse reward has no finite response filter under random play (measured with the
     default probe): a clear error. (With a few dozen states, noise can make one.)"""
     with pytest.raises(ConfigError, match=r"env\.filter\.horizon=200.*does not fall below"):
-        runner.build_experiment(make_cfg([*TINY, "env.id=Acrobot-v1", "env.noop_action=1", "agent=filtered",
+        runner.build_experiment(make_cfg([*TINY, "env.id=Acrobot-v1", "env.noop_action=1", "agent=dqn", "methods=filtered",
                                           "env.filter.n_states=1024", "env.filter.horizon=200"]))
 
 
@@ -166,8 +167,8 @@ def test_the_issue_command_writes_the_results_table(tmp_path):
     """The command line from a folder outside the clone: runs, and writes results.csv and results.md."""
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "jaxrl_delay", "env=gymnax", "env.id=CartPole-v1", "grid.delays=[0,5]",
-           "grid.seeds=[0,1]", "train.env_steps=2000", "env.segment_steps=100", "agent.learning_starts_episodes=2",
-           "eval.every_episodes=10", "env.final_eval_episodes=5", f"hydra.run.dir={out}"]
+           "grid.seeds=[0,1]", "train.env_steps=2000", "env.segment_steps=100", "agent.learning_starts_slots=2",
+           "eval.every_slots=10", "env.final_eval_episodes=5", f"hydra.run.dir={out}"]
     proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     table = read(out / "results.csv")
@@ -197,7 +198,7 @@ def test_the_classic_control_report_reads_finished_runs(cartpole, tmp_path):
                      & (table.metric == "return")].value
     assert one["final"].mean == pytest.approx(expected.mean())
     md = (tmp_path / "study" / "classic_control.md").read_text()
-    assert "## CartPole-v1" in md and "| 3 | filtered |" in md and "filtered − one-step" in md
+    assert "## CartPole-v1" in md and "| 3 | filtered DQN |" in md and "filtered DQN − one-step DQN" in md
     assert (tmp_path / "study" / "learning_curves.png").stat().st_size > 0
     # The same runs twice are refused.
     (study / "copy").mkdir()
@@ -214,7 +215,7 @@ def test_a_gymnax_run_is_tracked_like_a_structural_one(tmp_path):
     pytest.importorskip("tensorboard", reason="tensorboard reads the event files back (the test extra)")
     from test_tracking import read_scalars
 
-    results = run([*TINY, "agent=dqn", "tracking.tensorboard=true"], tmp_path)
+    results = run([*TINY, "agent=dqn", "methods=one_step", "tracking.tensorboard=true"], tmp_path)
     curves = read(tmp_path / "results.csv")  # the run finished and wrote its table
     assert set(curves.env) == {"CartPole-v1"}
     runs = sorted(p.name for p in (tmp_path / "tensorboard").iterdir())

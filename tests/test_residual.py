@@ -1,7 +1,7 @@
-"""Residual policy learning on the structural env (``agent.residual_on``): the env commands the
+"""Residual policy learning on the structural env (``residual=lqr_tuned``): the env commands the
 learner's correction plus a base LQR on the exact predictor's state, clipped to the cap.
 
-The base law is checked against the host-side predictor and gain of :mod:`jaxrl_delay.baselines.lqr`
+The base law is checked against the host-side predictor and gain of :mod:`jaxrl_delay.baselines.lqg`
 in float64 (not the env's own JAX predictor), the plant against scipy.signal, and the config's
 refusals name their keys."""
 
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from jaxrl_delay.baselines import lqr
+from jaxrl_delay.baselines import lqg as lqr
 from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params
 from jaxrl_delay.physics.ground_motion import GroundMotion
-from jaxrl_delay.physics.structure import preset
+from jaxrl_delay.physics.presets import preset
 from jaxrl_delay.run import config as run_config
 from jaxrl_delay.run.config import ConfigError
 
@@ -124,48 +124,45 @@ def test_base_gains_are_checked():
 
 
 def test_sac_residual_composes_to_the_predicted_sac_on_the_tuned_lqr(hydra_compose):
-    cfg = hydra_compose(["agent=sac_residual", "env.action=continuous", "grid.delays=[0.0,0.1]"])
-    assert cfg.agent.residual_on == "lqr_tuned" and cfg.agent.observe == "predicted"
+    cfg = hydra_compose(["agent=sac", "methods=one_step", "observe=predicted", "residual=lqr_tuned", "env.action=continuous", "grid.delays=[0.0,0.1]"])
+    assert run_config.residual_base(cfg) == "lqr_tuned" and cfg.observe == "predicted"
     env_config, *_ = run_config.validate(cfg)
     assert env_config.residual and env_config.observe_predicted
-    plain, *_ = run_config.validate(hydra_compose(["agent=sac_predicted", "env.action=continuous"]))
+    plain, *_ = run_config.validate(hydra_compose(["agent=sac", "methods=one_step", "observe=predicted", "env.action=continuous"]))
     assert not plain.residual
 
 
 @pytest.mark.parametrize("overrides, key, why", [
-    (["agent=sac_residual", "env.action=continuous", "agent.residual_on=pid"], "agent.residual_on", "one of"),
-    (["agent=dqn", "agent.residual_on=lqr_tuned"], "agent.residual_on", "continuous learner"),
+    (["agent=dqn", "methods=one_step", "residual=lqr_tuned"], "residual", "continuous learner"),
 ])
 def test_impossible_residual_configs_are_refused_naming_the_key(hydra_compose, overrides, key, why):
     with pytest.raises(ConfigError, match=rf"{key}.*{why}"):
         run_config.validate(hydra_compose(overrides))
 
 
+def test_hydra_refuses_an_unknown_residual_base(hydra_compose):
+    with pytest.raises(Exception, match="pid"):
+        hydra_compose(["agent=sac", "env.action=continuous", "residual=pid"])
+
+
 def test_the_gymnax_and_building_envs_refuse_a_residual(hydra_compose):
     from jaxrl_delay.run import building_experiment, gymnax_experiment
 
-    with pytest.raises(ConfigError, match="agent.residual_on"):
-        gymnax_experiment.validate(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", "agent=sac",
-                                                  "agent.residual_on=lqr_tuned", "grid.delays=[0]"]))
-    with pytest.raises(ConfigError, match="agent.residual_on"):
-        building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent.residual_on=lqr_tuned"]))
-
-
-def test_the_old_residual_base_still_works_and_warns_with_the_new_name(hydra_compose):
-    cfg = hydra_compose(["agent=sac_residual", "env.action=continuous", "agent.residual_on=causal_lqr"])
-    with pytest.warns(FutureWarning, match="agent.residual_on=lqr_tuned"):
-        env_config, *_ = run_config.validate(cfg)
-    assert env_config.residual and cfg.agent.residual_on == "lqr_tuned"
+    with pytest.raises(ConfigError, match="residual"):
+        gymnax_experiment.validate(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "methods=one_step",
+                                                  "residual=lqr_tuned", "grid.delays=[0]"]))
+    with pytest.raises(ConfigError, match="residual"):
+        building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "residual=lqr_tuned"]))
 
 
 @pytest.mark.slow
 def test_the_experiment_gives_each_delay_the_tuned_lqrs_gain(hydra_compose):
     """The base law of each delay is the tuned LQR's (continuous force), tuned on the training record."""
     from jaxrl_delay.baselines.bounds import tuned_lqr
-    from jaxrl_delay.run import experiment
+    from jaxrl_delay.run import structural_experiment as experiment
 
-    cfg = hydra_compose(["agent=sac_residual", "env.action=continuous", "grid.delays=[0.0,0.05]",
-                         "grid.seeds=[0]", "env.episode_steps=1500", "train.episodes=1"])
+    cfg = hydra_compose(["agent=sac", "methods=one_step", "observe=predicted", "residual=lqr_tuned", "env.action=continuous", "grid.delays=[0.0,0.05]",
+                         "grid.seeds=[0]", "env.episode_steps=1500", "train.slots=1"])
     exp = experiment.build(cfg)
     for d, params in exp.env_params.items():
         tuned = tuned_lqr(exp.structure, exp.motion, delay_s=d, force="continuous",
@@ -175,11 +172,11 @@ def test_the_experiment_gives_each_delay_the_tuned_lqrs_gain(hydra_compose):
     assert exp.env.residual and np.any(np.asarray(exp.run_params.env.base_gain) != 0)
 
 
-RESIDUAL_SAFE = ["experiment=generalisation", "eval.records=[]", "agent=sac_residual_safe", "env.action=continuous",
-                 "env.episode_steps=120", "grid.seeds=[0]", "grid.delays=[0.0,0.05]", "train.episodes=3",
+RESIDUAL_SAFE = ["experiment=generalisation", "eval.records=[]", "agent=sac", "methods=one_step", "observe=predicted", "residual=lqr_tuned", "abstain=validated", "env.action=continuous",
+                 "env.episode_steps=120", "grid.seeds=[0]", "grid.delays=[0.0,0.05]", "train.slots=3",
                  "agent.hidden=[16,16]", "agent.batch_size=16", "agent.buffer_transitions=360",
-                 "eval.every_episodes=3", "eval.chance_level=false", "eval.lqr=false", "eval.bounds=false",
-                 "figures=false", "agent.validation_motions=2"]
+                 "eval.every_slots=3", "eval.chance_level=false", "eval.lqr=false", "eval.bounds=false",
+                 "figures=false", "abstain.validation_motions=2"]
 
 
 @pytest.mark.slow
@@ -189,7 +186,7 @@ def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting
     from test_runner_stages import train_config_in_process
 
     from jaxrl_delay.run import evaluate, runner
-    from jaxrl_delay.run.experiment import validation_windows
+    from jaxrl_delay.run.episodes import validation_windows
 
     prep, training = train_config_in_process(hydra_compose(RESIDUAL_SAFE), tmp_path)
     records = runner.record_params(prep)
@@ -199,7 +196,7 @@ def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting
     scores = np.asarray(cal["validation_improvement"])
     exp = prep.exp
     plain_env = make_env(exp.structure, dataclasses.replace(exp.env_config, residual=False))
-    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, prep.cfg.agent.validation_motions)
+    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, prep.cfg.abstain.validation_motions)
     for i, run in enumerate(exp.runs):
         params = exp.env_params[run.delay_s]
         controller = lqr.make_lqr(exp.structure, exp.env_config, force="continuous", r_weight=1.0)

@@ -6,12 +6,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from jaxrl_delay.run.config import ConfigError, check_known_keys, register
-from jaxrl_delay.run.experiment import build
+from jaxrl_delay.run.structural_experiment import build
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
@@ -19,8 +20,8 @@ TINY = [
     "env.episode_steps=200",
     "grid.seeds=[0]",
     "grid.delays=[0.0,0.5]",
-    "train.episodes=4",
-    "train.chunk_episodes=1",
+    "train.slots=4",
+    "train.chunk_slots=1",
     "figures=false",
 ]
 
@@ -40,12 +41,12 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     out = tmp_path / "smoke"
     proc = run_main(["experiment=smoke"], out)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "episodes]" in proc.stdout and "env-steps/s" in proc.stdout  # progress is shown
+    assert "episodes of 400 steps]" in proc.stdout and "env-steps/s" in proc.stdout  # progress is shown
     for name in ("config_resolved.yaml", "versions.json", "learning_curves.csv", "results.md", "results.csv",
                  "results.json", "fig_responses.png", "fig_training_reward.png", "fig_filters.png"):
         assert (out / name).stat().st_size > 0, name
     resolved = OmegaConf.load(out / "config_resolved.yaml")
-    assert resolved.name == "smoke" and list(resolved.agent.methods) == ["one_step", "filtered"]
+    assert resolved.name == "smoke" and list(resolved.methods.names) == ["one_step", "filtered"]
     from jaxrl_delay.run.results_table import COLUMNS, read
 
     table = read(out / "results.csv")
@@ -58,18 +59,13 @@ def test_smoke_experiment_writes_every_output(tmp_path):
     reference = set(peaks[peaks.learner != "dqn"].method)
     assert reference == {"uncontrolled", "lqr", "lqr_no_predictor", "clairvoyant", "lqr_tuned", "lqr_tuned_continuous"}
     assert peaks[peaks.method == "uncontrolled"].shape[0] == 3  # one per delay (the same structure)
-    # The reports read the table: pivoted back, it holds every number of results.json, exactly.
-    from jaxrl_delay.analysis.report import load_run
+    # The reports read the table: it holds every number of results.json, exactly.
+    from jaxrl_delay.run.results_table import rows
 
-    from_table = load_run(out)["evaluations"]
-    for record, block in json.loads((out / "results.json").read_text())["evaluations"].items():
-        for key in ("final", "best", "chance", "uncontrolled", "lqr", "lqr_no_predictor", "best_episode"):
-            assert from_table[record][key] == block[key], (record, key)
-        for delay, bound in block["bounds"].items():
-            assert from_table[record]["bounds"][delay]["clairvoyant"] == bound["clairvoyant"]
-            for name in ("lqr_tuned", "lqr_tuned_continuous"):  # force levels; a clipped continuous force
-                tuned = {k: v for k, v in bound[name].items() if k != "tuned_on"}  # a name, not a number
-                assert from_table[record]["bounds"][delay][name] == tuned
+    expected = rows(json.loads((out / "results.json").read_text()))
+    assert len(table) == len(expected)
+    np.testing.assert_array_equal(table["value"].to_numpy(float), [r["value"] for r in expected])
+    assert list(table["method"]) == [r["method"] for r in expected]
     results = json.loads((out / "results.json").read_text())
     for delay, b in next(iter(results["evaluations"].values()))["bounds"].items():
         # No causal controller beats the record known in advance; the tuned LQR never does harm on it.
@@ -77,7 +73,7 @@ def test_smoke_experiment_writes_every_output(tmp_path):
             assert b["clairvoyant"]["peak_displacement"] <= b[name]["peak_displacement"] + 1e-12, delay
             assert b[name]["peak_displacement"] <= b["uncontrolled_peak_displacement"] * (1 + 1e-9), delay
     md = (out / "results.md").read_text()
-    for needle in ("Peak Dis.", "Peak Vel.", "Peak Acc.", "one-step DQN", "filtered DQN", "lqr", "chance level",
+    for needle in ("Peak Dis.", "Peak Vel.", "Peak Acc.", "one-step DQN", "filtered DQN", "LQR without predictor", "chance level",
                    "best of training", "4.39 / 2.36 / 46.1", "Paired comparisons", "clairvoyant bound",
                    "tuned LQR", "tuned LQR (0) to clairvoyant (1)", "above the tuned LQR"):
         assert needle in md, needle
@@ -146,6 +142,7 @@ def to_object(cfg):
         (["env.episode_steps=many"], "env.episode_steps"),
         (["env.no_such_key=1"], "no_such_key"),
         (["+agent.dropout=0.5"], "dropout"),
+        (["methods.names=[sarsa]"], "sarsa"),  # not a method
     ],
 )
 def test_hydra_refuses_wrong_types_and_unknown_keys(hydra_compose, overrides, key):
@@ -159,7 +156,6 @@ def test_hydra_refuses_wrong_types_and_unknown_keys(hydra_compose, overrides, ke
         (["grid.delays=[0.0,100.0]"], "grid.delays"),
         (["grid.delays=[0.005]"], "whole number"),
         (["grid.seeds=[]"], "grid.seeds"),
-        (["agent.methods=[sarsa]"], "agent.methods"),
         (["agent.train_every=7"], "agent.train_every"),
         (["agent.batch_size=0"], "agent.batch_size"),
         (["env.force_penalty=-1"], "env.force_penalty"),
@@ -169,7 +165,7 @@ def test_hydra_refuses_wrong_types_and_unknown_keys(hydra_compose, overrides, ke
         (["structure.preset=null", "structure.mass=2000", "structure.stiffness=1e6", "structure.damping=-3"],
          "structure.damping"),
         (["env.n_actions=0"], "env.n_actions"),
-        (["train.episodes=0"], "train.episodes"),
+        (["train.slots=0"], "train.slots"),
     ],
 )
 def test_impossible_values_are_refused_by_key(hydra_compose, overrides, key):
@@ -198,7 +194,7 @@ def test_submitit_local_runs_a_ready_sweep_and_writes_its_table(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     sweep_dir = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "jaxrl_delay", "-m", "--config-dir", "sweeps", "--config-name", "target_scaling",
-           *TINY, "train.episodes=2", "grid.delays=[0.0]", "agent.methods=[filtered]", "eval.chance_level=false",
+           *TINY, "train.slots=2", "grid.delays=[0.0]", "methods.names=[filtered]", "eval.chance_level=false",
            "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10", f"hydra.sweep.dir={sweep_dir}"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -219,9 +215,9 @@ def test_generalisation_protocol_trains_on_fresh_draws_and_scores_held_out(tmp_p
     require_records()
     out = tmp_path / "gen"
     args = ["experiment=generalisation", "env.episode_steps=200", "grid.seeds=[0]", "grid.delays=[0.0]",
-            "agent.methods=[one_step]", "train.episodes=3", "agent.buffer_transitions=400", "figures=false",
+            "methods.names=[one_step]", "train.slots=3", "agent.buffer_transitions=400", "figures=false",
             "eval.chance_level=false", "eval.lqr=false", "agent.epsilon_start=0.0", "agent.epsilon_end=0.0",
-            "agent.learning_starts_episodes=5"]
+            "agent.learning_starts_slots=5"]
     proc = run_main(args, out, env={**os.environ, "JAXRL_DELAY_RECORDS": str(ROOT.parent / "shared" / "data" / "records")})
     assert proc.returncode == 0, proc.stderr[-3000:]
     results = json.loads((out / "results.json").read_text())

@@ -16,8 +16,8 @@ from jaxrl_delay.run.config import check_known_keys, register
 
 ROOT = Path(__file__).resolve().parents[1]
 SYNTHETIC = ["experiment=generalisation", "eval.records=[]", "env.episode_steps=120", "grid.seeds=[0,1]",
-             "grid.delays=[0.0,0.3]", "agent=dqn", "train.episodes=10", "agent.buffer_transitions=480",
-             "eval.every_episodes=5", "eval.chance_level=false", "eval.lqr=false", "figures=false"]
+             "grid.delays=[0.0,0.3]", "agent=dqn", "methods=one_step", "train.slots=10", "agent.buffer_transitions=480",
+             "eval.every_slots=5", "eval.chance_level=false", "eval.lqr=false", "figures=false"]
 
 
 def make_cfg(overrides):
@@ -47,7 +47,7 @@ def leaves(tree):
 
 @pytest.fixture(scope="module")
 def synthetic_chunked(tmp_path_factory):
-    return {n: train_in_process([*SYNTHETIC, f"train.chunk_episodes={n}"], tmp_path_factory.mktemp(f"c{n}"))
+    return {n: train_in_process([*SYNTHETIC, f"train.chunk_slots={n}"], tmp_path_factory.mktemp(f"c{n}"))
             for n in (1, 10)}
 
 
@@ -85,7 +85,7 @@ def test_synthetic_draws_are_scaled_to_the_configured_pga():
 @pytest.mark.slow
 def test_callbacks_see_every_chunk_in_order(tmp_path):
     seen = []
-    base = [*SYNTHETIC, "experiment=smoke", "ground_motion=default", "train.chunk_episodes=3"]
+    base = [*SYNTHETIC, "experiment=smoke", "ground_motion=default", "train.chunk_slots=3"]
     train_in_process(base, tmp_path, callbacks=[lambda prep, tr, chunk: seen.append(
         (chunk.first_episode, chunk.n_episodes, tr.episodes_done, chunk.metrics["mean_reward"].shape))])
     assert seen == [(0, 3, 3, (4, 3)), (3, 2, 5, (4, 2)), (5, 3, 8, (4, 3)), (8, 2, 10, (4, 2))]

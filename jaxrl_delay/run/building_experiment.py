@@ -1,71 +1,73 @@
 """``env=building``: continuous learners on a benchmark building, scored on held-out records.
 
-The building is :func:`jaxrl_delay.physics.buildings.benchmark_building` (``env.building``,
-``env.devices_per_story``, ``env.force_cap`` [N]) and the env is :mod:`jaxrl_delay.envs.building`:
+The building is :func:`jaxrl_delay.physics.presets.benchmark_building` (``env.building``,
+``env.devices_per_story``, ``env.force_cap`` [N]) and the env is :mod:`jaxrl_delay.envs.structural`:
 one action in [-1, 1] per device, the sensors' readings, the commands delayed by ``grid.delays``
-[s] (whole control steps), optionally a first-order actuator lag. ``agent.observe=pending``
-appends the commands in flight, ``agent.observe=predicted`` the state predicted through them from
-the LQG's Kalman estimate on the env's sensors (:mod:`jaxrl_delay.envs.building`). Only continuous
+[s] (whole control steps), optionally a first-order actuator lag. ``observe=pending``
+appends the commands in flight, ``observe=predicted`` the state predicted through them from
+the LQG's Kalman estimate on the env's sensors (:mod:`jaxrl_delay.envs.structural`). Only continuous
 learners (TD3, SAC, BPQL) act on it.
 
 Protocol (held out). Every training episode is a fresh synthetic Clough-Penzien draw
-(:func:`experiment.synthetic_episode_params`, ``ground_motion=synthetic``); the draw of
+(:func:`jaxrl_delay.run.episodes.synthetic_episode_params`, ``ground_motion=synthetic``); the draw of
 ``ground_motion.seed`` is the reference motion that fixes the sensors' scales and the reward's
 normalisers and on which the greedy policies are evaluated during training (their peak story
 drift ratio [-] selects the best of training, lower is better). The benchmark records
-(``env.records`` at ``env.intensities``, read as :mod:`jaxrl_delay.run.benchmark_lqg` reads
+(``env.records`` at ``env.intensities``, read as :mod:`jaxrl_delay.run.lqg_reference` reads
 them) are never trained on: at the end every final greedy policy is rolled out in JAX over each
 whole record x intensity, keeping the reference's scales (the policy must not see the test
 record's peaks), and scored with :func:`jaxrl_delay.physics.criteria.criteria` against the
 uncontrolled building under the same record. Beside them, the LQG controller on the env's
 sensors and the full-state LQR (:mod:`jaxrl_delay.baselines.lqg`), each designed for the run's
 delay (the commands in flight in its model), are simulated on the host
-(:func:`jaxrl_delay.physics.building_response.simulate_building`) and scored the same way. Beside
+(:func:`jaxrl_delay.physics.response.simulate_building`) and scored the same way. Beside
 each row of criteria, the criteria block keeps its drift profile (``drift_profile``: the peak drift
 ratio [-] of each story, :func:`~jaxrl_delay.physics.criteria.story_drift_ratio_peaks`), which
 :func:`jaxrl_delay.analysis.report.figure_drift_profile` draws.
 
-Abstention (``agent.abstain_margins``). Each run's final greedy policy may also abstain (command
+Abstention (``abstain=validated``). Each run's final greedy policy may also abstain (command
 zero force wherever its critic's advantage over zero force is at most margin x |Q(zero)|), with
-the margin, or "never act", chosen per run on ``agent.validation_motions`` synthetic draws from
-the training distribution (:func:`experiment.validation_windows`), never on a benchmark record:
+the margin, or "never act", chosen per run on ``abstain.validation_motions`` synthetic draws from
+the training distribution (:func:`jaxrl_delay.run.episodes.validation_windows`), never on a benchmark record:
 the score of a candidate is the mean over the draws of 100 (1 - max(J1, J2)), J1 and J2 its peak
 drift ratio and peak absolute acceleration over the zero-force building's on that draw
 (:func:`validation_scores`), so never acting scores 0. The abstaining policies are then scored on
 every record x intensity as the final ones (``criteria["calibrated"]``, :func:`learner_criteria`).
-With a residual (``agent.residual_on=lqg``) abstaining means a zero correction, so the LQG acts
+With a residual (``residual=lqg``) abstaining means a zero correction, so the LQG acts
 alone: never correcting is then scored as the LQG, on the draws by rollout and on a record as the
 ``lqg`` row's own response.
 
 Samples. The criteria use the control samples t_k = k control_dt, k = 0 .. T-1, of the record's
 T control steps: the state at t_k and the force acting over step k (right after t_k), the
-convention of :func:`~jaxrl_delay.physics.building_response.run_closed_loop`, whose last sample
+convention of :func:`~jaxrl_delay.physics.response.run_closed_loop`, whose last sample
 (t_T, after the last step) is left out for every row alike.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..baselines.building_bounds import hindsight_lqr
-from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg, make_lqr
-from ..envs.building import (BuildingEnvConfig, base_law_from_lqg, make_building_env, make_building_params,
-                             without_base_law)
-from ..learn.trainer import RunParams
-from ..physics import building_response
-from ..physics.building_response import Sensors, n_sensors, simulate_building, substeps_for
-from ..physics.buildings import BENCHMARK_BUILDINGS, Building, benchmark_building
+from ..baselines.bounds import hindsight_lqr
+from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg
+from ..baselines.lqg import make_full_state_lqr as make_lqr
+from ..envs.structural import BuildingEnvConfig, base_law_from_lqg, make_env, make_params, without_base_law
+from ..learn.trainer import RunParams, TrainSpec
+from ..physics import response as building_response
+from ..physics.response import simulate_building, substeps_for
+from ..physics.sensors import Sensors, n_sensors
+from ..physics.plant import Plant as Building
+from ..physics.presets import BENCHMARK_BUILDINGS, benchmark_building
 from ..physics.criteria import BuildingResponse, criteria, story_drift_ratio_peaks
-from ..physics.ground_motion import GroundMotion, SyntheticMotionSpec, scale
-from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, delay_line_steps,
+from ..physics.ground_motion import GroundMotion, scale
+from .config import (BUILDING_ENV_ID, Config, ConfigError, budget_slots, delay_line_steps, residual_base,
                      refuse_impossible_delays, require, validate_common, validate_seeds)
-from .experiment import (EpisodeExperiment, Run, _check_validation_sampling, build_motion, method_length, method_spec,
-                         synthetic_episode_params, window_sampler)
+from .contract import EvalSet, Run, build_grid, chosen_margins
+from .episodes import (EpisodeExperiment, build_motion, check_validation_sampling, episode_train_spec,
+                       synthetic_episode_params, validation_sampler)
 from .tracking import TrackingConfig
 
 EVAL_SEED = 2024  # the evaluation's noise keys (shared by every run): only a noisy env draws from them
@@ -74,7 +76,7 @@ DRIFT_PROFILE = "drift_profile"  # the criteria block's per-story peak drift rat
 ACTING_FRACTION = "acting_fraction"  # an abstaining block's fraction of steps that command a force, per column
 LQG = "lqg"
 LQR_FULL_STATE = "lqr_full_state"
-LQR_HINDSIGHT = "lqr_hindsight"  # eval.bounds: the full-state LQR chosen per record in hindsight (baselines.building_bounds)
+LQR_HINDSIGHT = "lqr_hindsight"  # eval.bounds: the full-state LQR chosen per record in hindsight (baselines.bounds)
 UNCONTROLLED = "uncontrolled"
 
 
@@ -109,8 +111,10 @@ class BuildingExperiment(EpisodeExperiment):
     n_slots: int
     columns: list[Column]
     sensors: Sensors  # the env's sensors, as the LQG measures them
+    train_spec: TrainSpec
+    residual_base: str | None
 
-    kind = "building"
+    family = "building"
     eval_keys = EVAL_KEYS
     selection = ("peak_drift_ratio", False)  # best of training: the lowest peak drift ratio on the reference
     filters: dict = dataclasses.field(default_factory=dict)  # no filtered method on a building
@@ -130,6 +134,38 @@ class BuildingExperiment(EpisodeExperiment):
         fn = make_peak_evaluator(self.env, greedy)
         evaluate = lambda params, env, index=None: fn(params, env)  # noqa: E731
         return evaluate, evaluate
+
+    def make_abstaining_evaluator(self):
+        return make_abstaining_evaluator(self.env, self.train_spec.learner.abstain)
+
+    def eval_sets(self, run_params) -> dict:
+        """The synthetic reference draw only: the held-out records are scored by :meth:`extra_results`."""
+        return {self.motion.name or "synthetic reference": EvalSet("training_reference", run_params.env, None)}
+
+    def reference_rows(self, eval_sets) -> dict:
+        return {}  # the model-based rows are criteria on the held-out records (extra_results)
+
+    def validation_scores(self, abstaining, params, candidates, run_params) -> dict:
+        return validation_scores(abstaining, params, candidates, self.validation_windows(), run_params.env,
+                                 len(self.runs), residual=self.env.residual)
+
+    def extra_results(self, params, calibration) -> dict:
+        """The building's summary and its ``criteria``: the J criteria of every final greedy policy on
+        every held-out record x intensity (with a ``calibration`` block, also of each abstaining with its
+        chosen margin: ``calibrated``), the uncontrolled building's, and the LQG and full-state LQR rows
+        per delay."""
+        learner = self.train_spec.learner
+        policies = {"final": (learner.greedy, params)}
+        if calibration is not None:
+            policies["calibrated"] = calibrated_policy(learner.abstain, params, chosen_margins(calibration))
+        baselines = baseline_responses(self)  # a residual's switched-off correction is the lqg row
+        criteria = learner_criteria(self, policies, len(self.runs), base=baselines[LQG])
+        criteria["baselines"] = baseline_criteria(self, baselines)
+        return dict(building=self.summary(), criteria=criteria, motion=self.motion.name,
+                    control_dt=self.env_config.control_dt)
+
+    def figure_data(self, params, run_params, history) -> None:
+        return None  # the peak drift profile is drawn from results.json alone
 
     def summary(self) -> dict:
         """What results.json keeps of the building and its sensors (floors numbered from 1)."""
@@ -268,10 +304,9 @@ def _column_batch(exp: BuildingExperiment, column: Column):
     record_config = dataclasses.replace(exp.env_config, episode_steps=steps)
     per_delay = {}
     for d, reference in exp.env_params.items():
-        per_delay[d] = make_building_params(exp.building, column.motion, record_config, d,
-                                            base_law=exp.base_laws.get(d)).replace(
-            sensor_scale=reference.sensor_scale, peak_drift_ratio=reference.peak_drift_ratio,
-            peak_acceleration=reference.peak_acceleration)
+        per_delay[d] = make_params(exp.building, column.motion, record_config, d,
+                                   base_law=exp.base_laws.get(d)).replace(
+            sensor_scale=reference.sensor_scale, reward_scale=reference.reward_scale)
     return steps, record_config, jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay] for r in exp.runs])
 
 
@@ -294,7 +329,7 @@ def policy_criteria(exp: BuildingExperiment, policy, policy_params, n_runs: int,
     for c, (column, unc) in enumerate(zip(exp.columns, uncontrolled)):
         steps, record_config, batch = _column_batch(exp, column)
         if steps not in rollouts:
-            rollouts[steps] = make_history_rollout(make_building_env(exp.building, record_config), policy)
+            rollouts[steps] = make_history_rollout(make_env(exp.building, record_config), policy)
         states, forces, fractions = jax.device_get(rollouts[steps](params, batch))
         for i in range(n_runs):
             if not np.any(forces[i]):
@@ -353,7 +388,7 @@ def validation_scores(abstaining_fn, learner_params, candidates, windows, env_ba
     must be inf (never act). In a plain env its rollout is the zero-force reference itself, so its
     J1 = J2 = 1 and its score 0, exactly. In a ``residual`` env never correcting leaves the base law
     (the LQG) acting, so the zero-force reference is a rollout of its own with the base law switched
-    off (:func:`~jaxrl_delay.envs.building.without_base_law`) and never correcting scores what the LQG
+    off (:func:`~jaxrl_delay.envs.structural.without_base_law`) and never correcting scores what the LQG
     scores on the draw. Returns ``{"validation_score": (runs, candidates), "validation_j1" and
     "validation_j2": (runs, candidates, draws)}``.
     """
@@ -400,7 +435,7 @@ def _baseline_sensors(exp: BuildingExperiment) -> dict:
 def baseline_responses(exp: BuildingExperiment) -> dict:
     """``{"lqg": {delay [s]: [BuildingResponse per column]}, "lqr_full_state": ...}``: the LQG on the
     env's sensors and the full-state LQR, each designed for the delay, simulated on the host in
-    float64 under the env's actuator lag, noise-free (see :mod:`jaxrl_delay.run.benchmark_lqg`), on
+    float64 under the env's actuator lag, noise-free (see :mod:`jaxrl_delay.run.lqg_reference`), on
     the criteria's samples."""
     config, b = exp.env_config, exp.building
     dt = config.control_dt
@@ -443,7 +478,7 @@ def hindsight_lqr_criteria(exp: BuildingExperiment, rule: LQGDesign, uncontrolle
     """``{"lqr_hindsight": {delay: [J per column]}, "lqr_hindsight_design": {delay: [label per
     column]}}`` (and its drift profiles added to ``profiles``): per record x intensity and delay,
     the full-state LQR with the exact predictor whose weights are chosen on that very column for the
-    smallest J1, doing nothing included (:func:`jaxrl_delay.baselines.building_bounds.hindsight_lqr`:
+    smallest J1, doing nothing included (:func:`jaxrl_delay.baselines.bounds.hindsight_lqr`:
     an optimistic per-record selection in hindsight, not a controller). ``rule``: the LQG rows' design."""
     b, config = exp.building, exp.env_config
     dt = config.control_dt
@@ -498,8 +533,8 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
             actuator_lag_s=e.actuator_lag_s, accelerometer_floors=floors, drift_stories=stories,
             observe_ground=e.observe_ground, full_state=e.full_state, noise_rms=e.noise_rms,
             reward_weights=tuple(e.reward_weights), force_penalty=e.force_penalty, correction_scale=e.correction_scale,
-            observe_pending=cfg.agent.observe == "pending", observe_predicted=cfg.agent.observe == "predicted",
-            residual=cfg.agent.residual_on is not None)
+            observe_pending=cfg.observe == "pending", observe_predicted=cfg.observe == "predicted",
+            residual=cfg.residual != "none")
     except ValueError as err:
         raise ConfigError(str(err)) from None
     refuse_impossible_delays(config, cfg.grid.delays)
@@ -508,7 +543,7 @@ def _env_config(cfg: Config, building: Building) -> BuildingEnvConfig:
 
 def _columns_spec(e) -> list[tuple]:
     """``[(RecordSpec, intensities)]`` of ``env.records`` / ``env.intensities`` (nothing read)."""
-    from .benchmark_lqg import OTHER_RECORDS, RECORDS
+    from .lqg_reference import OTHER_RECORDS, RECORDS
 
     specs = {spec.label: spec for spec in RECORDS + OTHER_RECORDS}
     records = list(e.records)
@@ -542,9 +577,9 @@ def validate(cfg: Config):
     require(e.id == BUILDING_ENV_ID, "env.id", e.id, f"env=building runs {BUILDING_ENV_ID}")
     require(str(agent.learner) != "dqn", "agent.learner", str(agent.learner),
             "a building takes one continuous force per device: use a continuous learner (agent=td3, sac, ...)")
-    require(agent.residual_on in (None, "lqg"), "agent.residual_on", agent.residual_on,
+    require(cfg.residual in ("none", "lqg"), "residual", str(cfg.residual),
             "a building's residual corrects the LQG sample controller: lqg (lqr_tuned is env=structural's)")
-    require("filtered" not in agent.methods, "agent.methods", list(agent.methods),
+    require("filtered" not in cfg.methods.names, "methods.names", [str(m) for m in cfg.methods.names],
             "the filtered method's response filter is probed on env=structural only")
     require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
             "env=building trains on fresh synthetic motions (ground_motion=synthetic); "
@@ -560,28 +595,12 @@ def validate(cfg: Config):
     require(env_config.episode_steps % learner.train_every == 0, "agent.train_every", learner.train_every,
             f"must divide env.episode_steps ({env_config.episode_steps})")
     try:
-        make_building_env(building, env_config)
+        make_env(building, env_config)
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    if agent.abstain_margins:
-        _check_validation_draws(env_config)
+    if cfg.abstain.margins:
+        validation_sampler(env_config)
     return building, env_config, learner, tracking, budget_slots(cfg, env_config.episode_steps), _columns_spec(e)
-
-
-def _check_validation_draws(env_config: BuildingEnvConfig) -> None:
-    """The abstention's validation draws (:func:`experiment.validation_windows`) must have as many
-    samples per control step as the reference motion, a synthetic draw at the same interval, for
-    which the env's ground-motion operator is built (:func:`build` checks the built params too)."""
-    try:
-        sampler = window_sampler(env_config)
-    except ValueError as err:
-        raise ConfigError(f"agent.abstain_margins: no synthetic validation motions for this building env: "
-                          f"{err}") from None
-    reference = substeps_for(SyntheticMotionSpec().dt, env_config.control_dt)
-    if sampler.substeps != reference:
-        raise ConfigError(f"agent.abstain_margins: the validation motions have {sampler.substeps} samples per "
-                          f"control step of {env_config.control_dt} s, the reference motion {reference}; "
-                          "set agent.abstain_margins=[]")
 
 
 def load_columns(folder, specs) -> list[Column]:
@@ -614,28 +633,18 @@ def build(cfg: Config) -> BuildingExperiment:
     except ValueError as err:
         raise ConfigError(f"env.control_dt: {err}") from None
     motion = build_motion(cfg.ground_motion)
-    env = make_building_env(building, env_config)
+    env = make_env(building, env_config)
     delays = [float(d) for d in cfg.grid.delays]
     sensors = _sensors(env_config, building)
     base_laws = residual_base_laws(building, sensors, env_config, delays) \
         if env_config.residual or env_config.observe_predicted else {}
-    env_params = {d: make_building_params(building, motion, env_config, d, base_law=base_laws.get(d))
+    env_params = {d: make_params(building, motion, env_config, d, base_law=base_laws.get(d))
                   for d in delays}
-    if cfg.agent.abstain_margins:
-        _check_validation_sampling(env_config, env_params[delays[0]])
+    if cfg.abstain.margins:
+        check_validation_sampling(env_config, env_params[delays[0]])
     steps = {d: env_config.delay_steps(d) for d in delays}
-    methods = list(cfg.agent.methods)
-    l_max = max(method_length(m, steps[d], cfg.target, None) for m in methods for d in delays)
-    runs, params = [], []
-    for i, (method, d, seed) in enumerate(itertools.product(methods, delays, cfg.grid.seeds)):
-        runs.append(Run(i, method, d, int(seed), "s"))
-        spec = method_spec(method, steps[d], cfg.target, learner.gamma, None, l_max)
-        params.append(RunParams(env=env_params[d], target=spec, seed=jnp.asarray(int(seed), jnp.uint32)))
-    run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
-    exp = BuildingExperiment(cfg, building, env_config, env, motion, learner, tracking, runs, env_params, run_params,
-                             l_max, n_slots, columns, sensors, base_laws=base_laws)
-    try:
-        exp.train_spec  # its own checks before any compile
-    except ValueError as err:
-        raise ConfigError(str(err)) from None
-    return exp
+    grid = build_grid(cfg, delays, env_params, steps, learner.gamma, {}, "s")
+    return BuildingExperiment(cfg, building, env_config, env, motion, learner, tracking, grid.runs, env_params,
+                              grid.run_params, grid.l_max, n_slots, columns, sensors,
+                              episode_train_spec(cfg, env, learner, env_config, n_slots), residual_base(cfg),
+                              base_laws=base_laws)

@@ -3,14 +3,14 @@
 The env is ``jd.DelayedAction(gymnax.make(env.id), d_max=max(grid.delays), noop_action)``: the
 action chosen at t acts at t + delay; until then the noops act in turn (``env.noop_action``: one
 action or a list; the default, null, is the zero action of a Box env and ``[0, 1]`` for a discrete
-env, which alternates CartPole's pushes, since CartPole has no noop). ``agent.observe=pending``
+env, which alternates CartPole's pushes, since CartPole has no noop). ``observe=pending``
 appends the actions in flight (the augmented state, the standard delay-aware baseline): one-hot for
 a discrete env, scaled by the box's bound for a Box env. A Box env's learner acts in [-1, 1] and the
 env's :class:`GymnaxTask` maps that onto the box. Training plays segments of ``env.segment_steps`` env steps with episodes
 restarting inside them (:class:`jaxrl_delay.learn.trainer.TrainSpec`), so the budget is exact in
 env steps whatever the episodes' lengths.
 
-The methods are the same data as the structural env's (:func:`experiment.method_spec`). The
+The methods are the same data as the structural env's (:func:`jaxrl_delay.run.contract.method_spec`). The
 filtered method uses the reward response filter measured from the env
 (:func:`jaxrl_delay.envs.measured_filter.measured_filter`): ``env.filter.source=shifted`` (the
 default) measures it once without delay and shifts it by each delay (the delay line is a pure
@@ -26,23 +26,22 @@ comparisons see the same start states): evaluation ``c`` during training uses th
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..envs.response_filter import FilterWeights
 from ..envs.contract import action_dim_of
+from ..envs.response_filter import FilterWeights
 from ..learn.trainer import RunParams, TrainSpec
-from ..envs.gymnax_envs import GymnaxTask
 from .config import (Config, ConfigError, FilterSource, budget_slots, require, validate_common,
                      validate_gymnax_grid)
-from .experiment import Run, method_length, method_spec
+from .contract import EvalSet, Run, build_grid
 from .tracking import TrackingConfig
 
 EVAL_SEED = 2023  # the evaluation keys' root (shared by every run and method)
 EVAL_KEYS = ("return",)
+EVAL_SET = "eval_episodes"  # the evaluation set: greedy episodes on keys every run shares
 
 
 DISCRETE_NOOPS = [0, 1]  # env.noop_action=null on a discrete env: alternate actions 0 and 1 (CartPole's pushes)
@@ -79,18 +78,20 @@ class GymnaxExperiment:
     inner: object  # the gymnax env
     inner_params: object
     wrapped: object  # DelayedAction of it
-    task: GymnaxTask
+    task: object  # the GymnaxTask the learner trains in
     runs: list[Run]
     run_params: RunParams
     filters: dict[int, FilterWeights]
     l_max: int
     n_slots: int
+    train_spec: TrainSpec
 
-    kind = "gymnax"
+    family = "gymnax"
     delay_unit = "steps"
     slot_name = "segment"  # what one slot of the schedules is (env.segment_steps env steps)
     eval_keys = EVAL_KEYS
     selection = ("return", True)  # best of training: the highest greedy return
+    residual_base = None  # a residual corrects a structural base controller
 
     @property
     def env(self):
@@ -103,10 +104,6 @@ class GymnaxExperiment:
     @property
     def slot_steps(self) -> int:
         return int(self.cfg.env.segment_steps)
-
-    @property
-    def train_spec(self) -> TrainSpec:
-        return TrainSpec(env=self.task, agent=self.agent, n_episodes=self.n_slots, segment_steps=self.slot_steps)
 
     def describe(self) -> str:
         dim = action_dim_of(self.task)
@@ -124,6 +121,26 @@ class GymnaxExperiment:
         # The mean over episodes on the host, in NumPy: one summation order whatever XLA fuses.
         return (lambda params, env, index: {"return": np.asarray(during(params, env, eval_key(index))).mean(axis=1)},
                 lambda params, env, index=None: {"return": np.asarray(final(params, env, eval_key(None))).mean(axis=1)})
+
+    def make_abstaining_evaluator(self):
+        raise ConfigError("abstain.margins: abstention is validated on synthetic motions: env=structural only")
+
+    def eval_sets(self, run_params) -> dict:
+        return {EVAL_SET: EvalSet("in_distribution", run_params.env, None)}
+
+    def reference_rows(self, eval_sets) -> dict:
+        return {}  # no model-based reference for a gymnax env
+
+    def validation_scores(self, abstaining, params, candidates, run_params) -> dict:
+        raise ConfigError("abstain.margins: abstention is validated on synthetic motions: env=structural only")
+
+    def extra_results(self, params, calibration) -> dict:
+        return {}
+
+    def figure_data(self, params, run_params, history) -> dict:
+        """Every run's per-segment training reward and its greedy return at each evaluation point."""
+        return dict(mean_reward=np.asarray(history["mean_reward"]), eval_return=np.asarray(history["eval_return"]),
+                    eval_env_steps=np.asarray(history["eval_episode"]) * self.slot_steps)
 
 
 def make_return_evaluator(task, greedy, episodes: int):
@@ -189,7 +206,7 @@ def validate_env(cfg: Config):
     else:
         _validate_discrete(cfg, int(space.n))
     validate_gymnax_grid(cfg.grid, limit)
-    require(cfg.agent.observe in ("paper", "pending"), "agent.observe", str(cfg.agent.observe),
+    require(cfg.observe in ("paper", "pending"), "observe", str(cfg.observe),
           "a gymnax env observes paper (the delayed observation) or pending (plus the actions in flight)")
     seg = e.segment_steps
     require(seg >= 1, "env.segment_steps", seg, "must be at least 1")
@@ -198,9 +215,9 @@ def validate_env(cfg: Config):
     require(e.eval_episodes >= 1, "env.eval_episodes", e.eval_episodes, "must be at least 1")
     require(e.final_eval_episodes >= 1, "env.final_eval_episodes", e.final_eval_episodes, "must be at least 1")
     require(not cfg.eval.records, "eval.records", list(cfg.eval.records), "held-out records are for env=structural")
-    require(cfg.agent.residual_on is None, "agent.residual_on", cfg.agent.residual_on,
+    require(cfg.residual == "none", "residual", str(cfg.residual),
             "a residual's base controller is the structural env's LQR (env=structural)")
-    require(not cfg.agent.abstain_margins, "agent.abstain_margins", list(cfg.agent.abstain_margins),
+    require(not cfg.abstain.margins, "abstain.margins", list(cfg.abstain.margins),
           "abstention is validated on synthetic motions: env=structural only")
     return inner, params
 
@@ -227,13 +244,14 @@ def _validate_box(cfg: Config, space):
     low, high = np.broadcast_to(space.low, space.shape), np.broadcast_to(space.high, space.shape)
     require(bool(np.all((noop >= low) & (noop <= high))), "env.noop_action", e.noop_action,
             f"must lie in the action box [{low.tolist()}, {high.tolist()}]")
-    require("filtered" not in cfg.agent.methods, "agent.methods", list(cfg.agent.methods),
+    require("filtered" not in cfg.methods.names, "methods.names", [str(m) for m in cfg.methods.names],
             "the measured reward response filter perturbs a discrete action; a Box env trains "
             "one_step, n_step or delay_shifted")
 
 
 def measure_filters(cfg: Config, wrapped, inner_params) -> dict:
     """The filtered method's filter per delay (see ``env.filter.source``)."""
+    from ..envs.gymnax_envs import GymnaxTask
     from ..envs.measured_filter import measured_filter
 
     f, threshold = cfg.env.filter, cfg.target.filter_threshold
@@ -268,25 +286,19 @@ def validate(cfg: Config):
 
 def build(cfg: Config) -> GymnaxExperiment:
     """Validate ``cfg`` (env=gymnax) and build every run; raises ConfigError naming the key."""
+    from ..envs.gymnax_envs import GymnaxTask
+
     inner, inner_params, agent, tracking, n_slots = validate(cfg)
     delays = [int(d) for d in cfg.grid.delays]
-    methods = list(cfg.agent.methods)
-    wrapped = delayed(cfg.env, inner, max(delays), augment=cfg.agent.observe == "pending")
+    wrapped = delayed(cfg.env, inner, max(delays), augment=cfg.observe == "pending")
     filters = measure_filters(cfg, delayed(cfg.env, inner, max(delays), augment=False), inner_params) \
-        if "filtered" in methods else {}
-    l_max = max(method_length(m, d, cfg.target, filters.get(d)) for m in methods for d in delays)
-    runs, params = [], []
-    for i, (method, d, seed) in enumerate(itertools.product(methods, delays, cfg.grid.seeds)):
-        runs.append(Run(i, method, d, int(seed), "steps"))
-        spec = method_spec(method, d, cfg.target, agent.gamma, filters.get(d), l_max)
-        params.append(RunParams(env=wrapped.params(d, inner_params), target=spec,
-                                seed=jnp.asarray(int(seed), jnp.uint32)))
+        if "filtered" in cfg.methods.names else {}
+    env_params = {d: wrapped.params(d, inner_params) for d in delays}
+    grid = build_grid(cfg, delays, env_params, {d: d for d in delays}, agent.gamma, filters, "steps")
     task = GymnaxTask(wrapped, wrapped.params(0, inner_params))
-    run_params = jax.tree.map(lambda *xs: jnp.stack(xs), *params)
-    exp = GymnaxExperiment(cfg, agent, tracking, inner, inner_params, wrapped, task, runs, run_params, filters,
-                           l_max, n_slots)
     try:
-        exp.train_spec  # its own checks (segment length, train_every) before any compile
-    except ValueError as err:
+        spec = TrainSpec(env=task, agent=agent, n_episodes=n_slots, segment_steps=int(cfg.env.segment_steps))
+    except ValueError as err:  # its own checks (segment length, train_every) before any compile
         raise ConfigError(str(err)) from None
-    return exp
+    return GymnaxExperiment(cfg, agent, tracking, inner, inner_params, wrapped, task, grid.runs, grid.run_params,
+                            filters, grid.l_max, n_slots, spec)

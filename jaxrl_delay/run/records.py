@@ -42,7 +42,7 @@ def check_records(cfg) -> None:
         for i, source in enumerate(cfg.eval.records or ()):
             check_file(f"eval.records[{i}]", source)
         return
-    from .benchmark_lqg import OTHER_RECORDS, RECORDS
+    from .lqg_reference import OTHER_RECORDS, RECORDS
 
     specs = {spec.label: spec for spec in RECORDS + OTHER_RECORDS}
     for label in cfg.env.records:

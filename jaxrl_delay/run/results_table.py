@@ -63,10 +63,9 @@ REFERENCE_METHODS = ("lqr", "lqr_no_predictor")
 BOUND_BLOCK_METHODS = ("clairvoyant", "lqr_tuned", "lqr_tuned_continuous")
 # Old row and key names -> the current ones (results.csv's method column, results.json's keys).
 LEGACY_NAMES = {"causal": "lqr_tuned", "causal_continuous": "lqr_tuned_continuous",
-                "causal_bound": "lqr_hindsight", "causal_bound_design": "lqr_hindsight_design"}
-
-
-# Old values of results.json's config summary -> the current ones (agent.residual_on's base law).
+                "causal_bound": "lqr_hindsight", "causal_bound_design": "lqr_hindsight_design",
+                "residual_on": "residual_base"}
+# Old values of results.json's config summary (by their old key) -> the current ones.
 LEGACY_VALUES = {"residual_on": {"causal_lqr": "lqr_tuned"}}
 
 
@@ -83,11 +82,21 @@ def upgrade(results):
 
 
 def load_results(path) -> dict:
-    """A run folder's ``results.json`` (``path``: the file or its folder), read under the current names."""
+    """A run folder's ``results.json`` (``path``: the file or its folder), read under the current names.
+    A folder whose results.json predates its ``residual_base`` key takes it from the folder's
+    ``config_resolved.yaml`` (``residual``, or the older ``agent.residual_on``)."""
     path = Path(path)
     if path.is_dir():
         path = path / "results.json"
-    return upgrade(json.loads(path.read_text()))
+    results = upgrade(json.loads(path.read_text()))
+    resolved = path.parent / "config_resolved.yaml"
+    if "residual_base" not in results and resolved.exists():
+        import yaml
+
+        cfg = yaml.safe_load(resolved.read_text()) or {}
+        base = cfg.get("residual", (cfg.get("agent") or {}).get("residual_on"))
+        results["residual_base"] = upgrade({"residual_on": None if base == "none" else base})["residual_base"]
+    return results
 
 
 def rows(results: dict) -> list[dict]:
@@ -106,25 +115,22 @@ def rows(results: dict) -> list[dict]:
         out.append(dict(common, learner="", method=method, delay=delay, delay_unit=unit, seed="", record=record,
                         protocol=protocol, policy="final", metric=metric, value=float(value)))
 
+    def learned(values, record, protocol, policy, metric):
+        for run, value in zip(runs, values):
+            out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
+                            seed=run["seed"], record=record, protocol=protocol, policy=policy, metric=metric,
+                            value=float(value)))
+
     for record, block in results["evaluations"].items():
         protocol = block["protocol"]
         for key, policy in POLICIES.items():
             for metric, values in block.get(key, {}).items():
-                for run, value in zip(runs, values):
-                    out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
-                                    seed=run["seed"], record=record, protocol=protocol, policy=policy, metric=metric,
-                                    value=float(value)))
+                learned(values, record, protocol, policy, metric)
         if "best_episode" in block:
-            for run, slot in zip(runs, block["best_episode"]):
-                out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
-                                seed=run["seed"], record=record, protocol=protocol, policy="best",
-                                metric="selected_at_slot", value=float(slot)))
+            learned(block["best_episode"], record, protocol, "best", "selected_at_slot")
         if "calibration" in block:
             candidates = [math.inf if c is None else c for c in block["calibration"]["candidates"]]
-            for run, chosen in zip(runs, block["calibration"]["chosen"]):
-                out.append(dict(common, learner=learner, method=run["method"], delay=run["delay"], delay_unit=unit,
-                                seed=run["seed"], record=record, protocol=protocol, policy="abstaining",
-                                metric="margin", value=float(candidates[chosen])))
+            learned([candidates[c] for c in block["calibration"]["chosen"]], record, protocol, "abstaining", "margin")
         for delay in delays:
             for metric, value in block.get("uncontrolled", {}).items():
                 reference("uncontrolled", delay, record, protocol, metric, value)

@@ -1,31 +1,27 @@
-"""The main job in named stages: prepare, train, evaluate, baselines, assemble, write.
+"""The main job in named stages: prepare, train, evaluate, reference rows, assemble, write.
 
-Every env runs through these stages: the structural env (``env=structural``), any gymnax env
-(``env=gymnax``) and a benchmark building (``env=building``). What only the structural env offers
-(the uncontrolled structure, the LQR rows, the tuned LQR and the clairvoyant bound) runs where the
-experiment is structural; what only a building offers (the benchmark's J criteria on held-out
-records, beside LQG and full-state LQR) runs where it is a building (:func:`benchmark_criteria`).
-The validated abstention runs on both.
+Every env family runs through these stages; the runner knows an experiment only through its
+protocol (:class:`jaxrl_delay.run.contract.Experiment`), built by the family registered for the
+env config's type (:func:`jaxrl_delay.run.families.build_experiment`). :func:`run_experiment`
+runs them in order; each stage is a function that a test can call in process:
 
-:func:`run_experiment` runs them in order; each stage is a function that a test can call in
-process:
-
-1. :func:`prepare`: validate and build everything (no compile yet), write the resolved config.
+1. :func:`prepare`: validate and build everything (no compile yet), write the resolved config and
+   the provenance (``versions.json``).
 2. :func:`train`: the chunked training loop; after every chunk, the callbacks (NaN check,
    evaluation for best-of, experiment tracking, checkpoint, progress) see a :class:`Chunk`.
-3. :func:`final_evaluation`: the final greedy policies on every record, the uncontrolled
-   structure, best of training and its chance level; :func:`calibrate_abstention`: with
-   ``agent.abstain_margins``, the final policies with a validated abstention margin.
-4. :func:`baselines`: LQR with and without its delay predictor.
+3. :func:`final_evaluation`: the final greedy policies on every evaluation set, best of training
+   and its chance level; :func:`calibrate_abstention`: with ``abstain.margins``, the final
+   policies with a validated abstention margin.
+4. the experiment's reference rows (uncontrolled, LQR, bounds) and its own extra results.
 5. :func:`assemble_results`: one JSON-able dict.
-6. :func:`write_outputs`: learning curves, figure data and, last, ``results.json``.
+6. :func:`write_outputs`: learning curves, figure data, ``results.csv`` and, last, ``results.json``.
 
 Tables and figures are drawn from those files by :mod:`jaxrl_delay.analysis.report` (the command
 line does both). A folder that already holds ``results.json`` is finished: it is never recomputed
 or overwritten. A folder with a checkpoint resumes from it, and because every chunk is a pure
 function of its inputs, ends with the same numbers as an uninterrupted run. Chunk sizes and the
 checkpoint period are progress settings: evaluation points are fixed in slots
-(``eval.every_episodes``), so neither changes a number.
+(``eval.every_slots``), so neither changes a number.
 """
 
 from __future__ import annotations
@@ -33,8 +29,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import platform
-import sys
 import time
 from pathlib import Path
 from typing import Callable
@@ -45,14 +39,11 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from .. import stats
-from ..baselines import lqr
-from ..baselines.bounds import clairvoyant_bound, score_lqr, tuned_lqr
-from ..envs.structural import make_params
 from ..files import write_text_atomic
 from ..learn.trainer import make_batched, pad_runs, padded_run_count, run_key
-from . import checkpoint, evaluate, outputs, results_table
-from .config import is_building, is_structural
-from .experiment import Experiment, build, validation_windows
+from . import checkpoint, config, outputs, provenance, results_table
+from .contract import Experiment
+from .families import build_experiment
 from .tracking import open_tracker
 
 CHECKPOINT = "checkpoint.ckpt"
@@ -77,7 +68,6 @@ class Prepared:
     chunk: Callable
     metrics_fn: Callable  # metrics(q_params, env_params, index) of the greedy policies at evaluation ``index``
     final_metrics_fn: Callable  # the same, for the final evaluation
-    histories_fn: Callable | None  # structural: the greedy policies' response histories
     abstaining_fn: Callable | None  # metrics(q_params, margin, env_params) of the abstaining policy (with margins)
 
     @property
@@ -111,7 +101,7 @@ class Chunk:
 # Keys that act only after training, so a finished run's checkpoint resumes under new ones: the
 # abstention's (calibrate_abstention chooses the margins again) and a building's held-out records
 # (scored again; a building trains on synthetic motions only).
-AFTER_TRAINING_KEYS = {"agent": ("abstain_margins", "validation_motions", "validation_intensities"),
+AFTER_TRAINING_KEYS = {"abstain": ("margins", "validation_motions", "validation_intensities"),
                        "env": ("records", "intensities", "records_folder")}
 
 
@@ -128,42 +118,6 @@ def _fingerprint(cfg: dict) -> str:
 def _fmt_time(s: float) -> str:
     s = int(round(s))
     return f"{s // 3600}h{(s % 3600) // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def _git_commit() -> str | None:
-    import subprocess
-
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
-                             text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:  # not a git checkout (an installed copy)
-        return None
-    return out.stdout.strip() or None
-
-
-def _versions(devices) -> dict:
-    """The run's provenance: versions, devices, CPU, git commit and date (written to versions.json)."""
-    import datetime
-
-    import flax
-    import optax
-
-    return {"python": sys.version.split()[0], "platform": platform.platform(), "jax": jax.__version__,
-            "flax": flax.__version__, "optax": optax.__version__, "numpy": np.__version__,
-            "backend": jax.default_backend(), "devices": [str(d) for d in devices], "cpu": _cpu_model(),
-            "git_commit": _git_commit(), "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat()}
 
 
 def _append(history: dict, key: str, values) -> None:
@@ -183,44 +137,13 @@ def prepare(cfg, out_dir) -> Prepared:
     devices = jax.local_devices()
     if cfg.train.devices is not None:
         devices = devices[: cfg.train.devices]
-    write_text_atomic(out_dir / "versions.json", json.dumps(_versions(devices), indent=2))
+    write_text_atomic(out_dir / "versions.json", json.dumps(provenance.versions(devices), indent=2))
     run_params, _ = pad_runs(exp.run_params, padded_run_count(len(exp.runs), len(devices)))
     init, chunk = make_batched(exp.train_spec, devices)
-    greedy = exp.train_spec.learner.greedy
-    metrics_fn, final_metrics_fn = exp.make_evaluators(greedy)
-    histories_fn = abstaining_fn = None
-    if exp.kind == "structural":
-        histories_fn = evaluate.make_evaluator(exp.env, greedy)[1]
-        if cfg.agent.abstain_margins:
-            learner = exp.train_spec.learner
-            abstaining = getattr(learner, "abstaining", None) or evaluate.dqn_abstaining(
-                exp.train_spec.network, zero_force_action(exp))
-            abstaining_fn = evaluate.make_abstaining_evaluator(exp.env, abstaining)
-    elif exp.kind == "building" and cfg.agent.abstain_margins:
-        from .building_experiment import make_abstaining_evaluator
-
-        abstaining_fn = make_abstaining_evaluator(exp.env, exp.train_spec.learner.abstaining)
+    metrics_fn, final_metrics_fn = exp.make_evaluators(exp.train_spec.learner.greedy)
+    abstaining_fn = exp.make_abstaining_evaluator() if cfg.abstain.margins else None
     return Prepared(cfg, exp, out_dir, _fingerprint(cfg_dict), devices, run_params, init, chunk, metrics_fn,
-                    final_metrics_fn, histories_fn, abstaining_fn)
-
-
-def build_experiment(cfg):
-    """The experiment of ``cfg``'s env: :func:`experiment.build` (structural) or
-    :func:`gymnax_experiment.build`; every check happens here, before any compile."""
-    if is_structural(cfg):
-        return build(cfg)
-    if is_building(cfg):
-        from .building_experiment import build as build_building
-
-        return build_building(cfg)
-    from .gymnax_experiment import build as build_gymnax
-
-    return build_gymnax(cfg)
-
-
-def zero_force_action(exp: Experiment) -> int:
-    """The action whose force level is closest to zero: what an abstaining policy does instead."""
-    return int(np.argmin(np.abs(exp.env_config.levels)))
+                    final_metrics_fn, abstaining_fn)
 
 
 def start_training(prep: Prepared, log=print) -> Training:
@@ -244,10 +167,10 @@ def start_training(prep: Prepared, log=print) -> Training:
 
 
 def next_chunk_length(cfg, episodes_done: int, n_slots: int) -> int:
-    """Slots in the next chunk: at most ``train.chunk_episodes``, never past the next
-    evaluation point (``eval.every_episodes``) or the end (``n_slots``)."""
-    every = cfg.eval.every_episodes
-    return min(cfg.train.chunk_episodes, n_slots - episodes_done, every - episodes_done % every)
+    """Slots in the next chunk: at most ``train.chunk_slots``, never past the next
+    evaluation point (``eval.every_slots``) or the end (``n_slots``)."""
+    every = cfg.eval.every_slots
+    return min(cfg.train.chunk_slots, n_slots - episodes_done, every - episodes_done % every)
 
 
 def train(prep: Prepared, training: Training, callbacks=(), log=print) -> Training:
@@ -284,7 +207,7 @@ def check_finite(prep: Prepared, training: Training, chunk: Chunk) -> None:
     """Stop on a non-finite reward, loss or Q, before anything of the chunk is kept."""
     cfg = prep.cfg
     episodes = np.arange(chunk.first_episode, chunk.first_episode + chunk.n_episodes)
-    learning = episodes >= cfg.agent.learning_starts_episodes
+    learning = episodes >= cfg.agent.learning_starts_slots
     watched = ("mean_reward", "loss", "q_mean") if cfg.agent.updates_per_step > 0 else ("mean_reward",)
     for key in watched:
         mask = np.ones_like(learning) if key == "mean_reward" else learning
@@ -303,7 +226,7 @@ def evaluate_greedy(prep: Prepared, training: Training, chunk: Chunk) -> None:
     """At every evaluation point: the greedy policies on the training record, or on the evaluation
     episodes of evaluation ``index`` (for best-of)."""
     done = training.episodes_done
-    if done % prep.cfg.eval.every_episodes and done != prep.exp.n_slots:
+    if done % prep.cfg.eval.every_slots and done != prep.exp.n_slots:
         return
     index = len(training.history.get("eval_episode", ()))
     ev = prep.metrics_fn(training.state.learner.params, prep.run_params.env, index)
@@ -331,8 +254,7 @@ def progress(log):
             speed = f"{rate:,.0f} env-steps/s | ETA {_fmt_time(eta)}"
         else:
             speed = f"first chunk incl. compilation {chunk.seconds:.1f} s"
-        slots = "episodes" if prep.exp.kind == "structural" else f"{prep.exp.slot_name}s of {steps} steps"
-        log(f"[{training.episodes_done}/{total} {slots}] {speed} | mean reward "
+        log(f"[{training.episodes_done}/{total} {prep.exp.slot_name}s of {steps} steps] {speed} | mean reward "
             f"{chunk.metrics['mean_reward'][:, -1].mean():.3f} | checkpoint {training.checkpoint_bytes / 1e6:,.0f} MB "
             f"in {training.checkpoint_write_s:.1f} s")
 
@@ -361,47 +283,21 @@ def _untrained_params(exp: Experiment, seeds, k: int):
     return jax.jit(jax.vmap(jax.vmap(init, in_axes=(None, 0)), in_axes=(0, None)))(seeds, jnp.arange(k))
 
 
-def training_record_name(exp: Experiment) -> str:
-    """The training record's key in ``results["evaluations"]`` (always the first)."""
-    return exp.motion.name or "training motion"
-
-
-GYMNAX_RECORD = "eval_episodes"  # a gymnax env's evaluation set: greedy episodes on keys every run shares
-
-
 def record_params(prep: Prepared) -> dict:
-    """``{record: (protocol, batched env params, {delay: env params})}``, the training record first.
-    Held-out records keep the training normalisers: the policy must not see the test record's peaks.
-    A gymnax env has one evaluation set, its greedy episodes (no per-delay params: ``None``)."""
-    exp = prep.exp
-    if exp.kind == "building":  # its held-out records are scored by benchmark_criteria
-        return {exp.motion.name or "synthetic reference": ("training_reference", prep.run_params.env, None)}
-    if exp.kind != "structural":
-        return {GYMNAX_RECORD: ("in_distribution", prep.run_params.env, None)}
-    reference = training_record_name(exp)
-    protocol = "in_sample" if exp.train_spec.episode_params is None else "training_reference"
-    out = {reference: (protocol, prep.run_params.env, exp.env_params)}
-    for name, motion in exp.eval_motions.items():
-        per_delay = {d: make_params(exp.structure, motion, exp.env_config, d).replace(
-            obs_scale=p.obs_scale, response_max=p.response_max, base_gain=p.base_gain)
-            for d, p in exp.env_params.items()}
-        stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *[per_delay[r.delay_s] for r in exp.runs])
-        out[name] = ("held_out", pad_runs(stacked, prep.run_params.seed.shape[0])[0], per_delay)
-    return out
+    """``{name: EvalSet(protocol, batched env params, per-delay env params)}`` of the final
+    evaluation, the one best of training is selected on first (:meth:`Experiment.eval_sets`)."""
+    return prep.exp.eval_sets(prep.run_params)
 
 
 def final_evaluation(prep: Prepared, training: Training, records: dict) -> dict:
-    """Final greedy policies (and, for the structural env, the uncontrolled structure) on every
-    record; best of training (selected on the training record's ``exp.selection`` metric: the peak
-    displacement, or a gymnax env's return) and its chance level."""
+    """Final greedy policies on every evaluation set; best of training (selected on the first set's
+    ``exp.selection`` metric) and its chance level."""
     exp, n = prep.exp, prep.n_runs
     params = training.state.learner.params
     evaluations = {}
-    for record, (protocol, env_batch, per_delay) in records.items():
+    for record, (protocol, env_batch, _) in records.items():
         final = {k: np.asarray(v)[:n] for k, v in prep.final_metrics_fn(params, env_batch, None).items()}
         evaluations[record] = {"protocol": protocol, "final": final}
-        if exp.kind == "structural":
-            evaluations[record]["uncontrolled"] = evaluate.uncontrolled_metrics(exp.env, next(iter(per_delay.values())))
     reference = next(iter(records))
     history = training.history
     block = evaluations[reference]
@@ -436,188 +332,52 @@ def chance_level(prep: Prepared, k: int) -> dict:
 
 
 def calibrate_abstention(prep: Prepared, training: Training, records: dict, evaluations: dict) -> None:
-    """With ``agent.abstain_margins``: choose each run's margin on the validation motions, then score
+    """With ``abstain.margins``: choose each run's margin on the validation motions, then score
     the final policy with it on every record (the ``calibrated`` column beside ``final``).
 
     The candidates are "never act" first, then the margins from the largest down, so a tie goes to
-    the more cautious one; each is scored on ``agent.validation_motions`` synthetic draws, each
-    played at every one of ``agent.validation_intensities`` (:func:`experiment.validation_windows`),
-    which no record in ``records`` is: by the mean
-    peak-displacement improvement (structural env) or by the benchmark's mean 100 (1 - max(J1, J2))
-    (a building, :func:`building_experiment.validation_scores`; its records are scored in
-    :func:`benchmark_criteria`). Never acting scores exactly 0, so a run whose every margin does
-    harm on validation is switched off; in a residual env never correcting is scored as its base law
-    (by rollout), so a run whose every margin does worse than the base law leaves it acting alone.
+    the more cautious one; each is scored on ``abstain.validation_motions`` synthetic draws, each
+    played at every one of ``abstain.validation_intensities``
+    (:func:`jaxrl_delay.run.episodes.validation_windows`), which no record in ``records`` is, by the
+    experiment's own score (:meth:`Experiment.validation_scores`). Never acting scores exactly 0, so
+    a run whose every margin does harm on validation is switched off; in a residual env never
+    correcting is scored as its base law (by rollout), so a run whose every margin does worse than
+    the base law leaves it acting alone.
     """
-    agent, exp, n = prep.cfg.agent, prep.exp, prep.n_runs
-    if not agent.abstain_margins:
+    abstain, exp, n = prep.cfg.abstain, prep.exp, prep.n_runs
+    if not abstain.margins:
         return
-    candidates = np.array([np.inf, *sorted({float(m) for m in agent.abstain_margins}, reverse=True)])
+    candidates = np.array([np.inf, *sorted({float(m) for m in abstain.margins}, reverse=True)])
     params = training.state.learner.params
     padded = prep.run_params.seed.shape[0]
-    windows = validation_windows(prep.cfg.ground_motion, exp.env_config, agent.validation_motions,
-                                 tuple(agent.validation_intensities))
-    if exp.kind == "building":
-        from .building_experiment import validation_scores
-
-        found = validation_scores(prep.abstaining_fn, params, candidates, windows, prep.run_params.env, n,
-                                  residual=exp.env.residual)
-        scores = found["validation_score"]
-    else:
-        scores = _validation_improvement(prep, params, candidates, windows)
-        found = {"validation_improvement": scores}
-    chosen = np.argmax(scores, axis=1)  # the first maximum: the most cautious of equals
+    found = exp.validation_scores(prep.abstaining_fn, params, candidates, prep.run_params)
+    chosen = np.argmax(next(iter(found.values())), axis=1)  # the first maximum: the most cautious of equals
     margin = jnp.asarray(np.concatenate([candidates[chosen], np.full(padded - n, np.inf)]), jnp.float32)
     for record, (_, env_batch, _) in records.items():
         ev = prep.abstaining_fn(params, margin, env_batch)
         evaluations[record]["calibrated"] = {k: np.asarray(v)[:n] for k, v in ev.items()}
     evaluations[next(iter(records))]["calibration"] = {
         "candidates": [None if np.isinf(c) else float(c) for c in candidates],  # None: never act
-        "chosen": chosen, **found, "validation_motions": int(agent.validation_motions),
-        "validation_intensities": [float(i) for i in agent.validation_intensities]}
-
-
-def _validation_improvement(prep: Prepared, params, candidates, windows) -> np.ndarray:
-    """(runs, candidates): each candidate's mean peak-displacement improvement [%] over the
-    structure's uncontrolled peak on the validation windows. Never acting (the first) is 0, but in a
-    residual env, where it leaves the base law acting, it is scored as every margin is."""
-    exp, n = prep.exp, prep.n_runs
-    padded = prep.run_params.seed.shape[0]
-    reference = next(iter(exp.env_params.values()))
-    scores = np.zeros((n, len(candidates)))
-    first = 0 if exp.env_config.residual else 1
-    for w in windows:
-        unc = evaluate.uncontrolled_metrics(exp.env, reference.replace(ground_windows=w))["peak_displacement"]
-        env_batch = prep.run_params.env.replace(ground_windows=jnp.broadcast_to(
-            w, (padded,) + w.shape).astype(reference.ground_windows.dtype))
-        for c, margin in enumerate(candidates[first:], start=first):
-            peak = np.asarray(prep.abstaining_fn(params, jnp.full((padded,), margin, jnp.float32),
-                                                 env_batch)["peak_displacement"])[:n]
-            scores[:, c] += 100.0 * (1.0 - peak / unc) / len(windows)
-    return scores
-
-
-def chosen_margins(calibration: dict) -> np.ndarray:
-    """(runs,) each run's chosen margin from its ``calibration`` block (inf: never act)."""
-    candidates = np.array([np.inf if c is None else c for c in calibration["candidates"]], np.float64)
-    return candidates[np.asarray(calibration["chosen"], int)]
-
-
-# ----------------------------------------------------------------------------- 4. baselines
-
-
-def baselines(prep: Prepared, records: dict) -> dict:
-    """``{record: {"lqr": {delay: metrics}, "lqr_no_predictor": ..., "bounds": ...}}``: the LQR rows
-    (``eval.lqr``) and, with ``eval.bounds``, the clairvoyant bound and the tuned LQR (see :func:`bounds`);
-    the structural env's only."""
-    if prep.exp.kind != "structural":
-        return {}
-    out = lqr_rows(prep, records) if prep.cfg.eval.lqr else {}
-    if prep.cfg.eval.bounds:
-        for record, block in bounds(prep, records).items():
-            out.setdefault(record, {})["bounds"] = block
-    return out
-
-
-def bounds(prep: Prepared, records: dict) -> dict:
-    """:func:`experiment_bounds` for the records of :func:`record_params` (the training record first)."""
-    return experiment_bounds(prep.exp, list(records))
-
-
-def experiment_bounds(exp: Experiment, record_names: list[str]) -> dict:
-    """``{record: {delay: {"clairvoyant": ..., "lqr_tuned": ..., "lqr_tuned_continuous": ...}}}`` on the
-    peak displacement.
-
-    The clairvoyant bound knows the record in advance (the best force plan for it, zero before
-    the delay, within the cap): no causal controller can beat it. The tuned LQR is a strong causal
-    baseline, not a bound: the LQR with the exact predictor, its force price tuned per delay on the
-    training record (never below doing nothing there) and scored with that price on every record;
-    ``lqr_tuned`` commands the nearest force level, ``lqr_tuned_continuous`` the LQR force clipped to
-    the cap (:data:`TUNED_LQR_FORCES`).
-    """
-    cfg = exp.env_config
-    force_max = float(np.abs(cfg.levels).max())
-    kw = dict(control_dt=cfg.control_dt, episode_steps=cfg.episode_steps, interpolation=cfg.ground_interpolation)
-    motions = {record_names[0]: exp.motion, **exp.eval_motions}
-    out = {record: {} for record in record_names}
-    levels_cfg = dataclasses.replace(cfg, action="discrete", residual=False)  # the bounds' own rollouts index levels
-    for d in exp.env_params:
-        tuned = {name: tuned_lqr(exp.structure, exp.motion, delay_s=d, env_config=levels_cfg, force=force)
-                 for name, force in TUNED_LQR_FORCES.items()}
-        for record, motion in motions.items():
-            plan = clairvoyant_bound(exp.structure, motion, delay_s=d, force_max=force_max, **kw)
-            out[record][str(d)] = {
-                "uncontrolled_peak_displacement": plan.uncontrolled_peak,
-                "clairvoyant": {"peak_displacement": plan.peak_displacement, "gap": plan.gap,
-                                "pre_arrival_peak": plan.pre_arrival_peak},
-            }
-            for name, force in TUNED_LQR_FORCES.items():
-                chosen = tuned[name]
-                score = chosen if motion is exp.motion else score_lqr(
-                    exp.structure, motion, delay_s=d, r_weight=chosen.r_weight, env_config=levels_cfg, force=force)
-                out[record][str(d)][name] = {"peak_displacement": score.peak_displacement,
-                                             "peak_force": score.peak_force, "r_weight": chosen.r_weight,
-                                             "tuned_on": record_names[0]}
-    return out
-
-
-# The tuned LQR's two force models: the env's discrete levels (nearest level to the LQR force) and a
-# continuous force clipped to the cap (what a continuous learner commands).
-TUNED_LQR_FORCES = {"lqr_tuned": "levels", "lqr_tuned_continuous": "continuous"}
-
-
-def lqr_rows(prep: Prepared, records: dict) -> dict:
-    exp = prep.exp
-    # The LQR commands what the env's actions can: a force level (discrete) or a clipped force (continuous).
-    force = "continuous" if exp.env.action_dim else "levels"
-    controller = lqr.make_lqr(exp.structure, exp.env_config, r_weight=prep.cfg.eval.lqr_r_weight, force=force)
-    out = {}
-    for record, (_, _, per_delay) in records.items():
-        for key, predictor in (("lqr", True), ("lqr_no_predictor", False)):
-            rows = {}
-            for d, p in per_delay.items():
-                hist = lqr.lqr_policy_rollout(exp.env, p, controller, predictor=predictor)
-                m = evaluate.history_metrics({k: jnp.asarray(v) for k, v in hist.items()}, p.monitored)
-                rows[str(d)] = {k: float(v) for k, v in m.items()}
-            out.setdefault(record, {})[key] = rows
-    return out
-
-
-def benchmark_criteria(prep: Prepared, training: Training, calibration: dict | None = None) -> dict | None:
-    """env=building: the J criteria of every final greedy policy on every held-out record x
-    intensity (with a ``calibration`` block, :func:`calibrate_abstention`'s, also of each abstaining
-    with its chosen margin: ``calibrated``), the uncontrolled building's, and the LQG and full-state
-    LQR rows per delay (:mod:`jaxrl_delay.run.building_experiment`); None for any other env."""
-    exp = prep.exp
-    if exp.kind != "building":
-        return None
-    from . import building_experiment
-
-    learner, params = exp.train_spec.learner, training.state.learner.params
-    policies = {"final": (learner.greedy, params)}
-    if calibration is not None:
-        margins = chosen_margins(calibration)  # (runs,), unpadded: the criteria take the first n_runs
-        policies["calibrated"] = building_experiment.calibrated_policy(learner.abstaining, params, margins)
-    baselines = building_experiment.baseline_responses(exp)  # a residual's switched-off correction is the lqg row
-    out = building_experiment.learner_criteria(exp, policies, prep.n_runs, base=baselines[building_experiment.LQG])
-    out["baselines"] = building_experiment.baseline_criteria(exp, baselines)
-    return out
+        "chosen": chosen, **found, "validation_motions": int(abstain.validation_motions),
+        "validation_intensities": [float(i) for i in abstain.validation_intensities]}
 
 
 # ----------------------------------------------------------------------------- 5. assemble
 
 
-def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_rows: dict, timings: dict,
-                     criteria: dict | None = None) -> dict:
+def assemble_results(prep: Prepared, training: Training, evaluations: dict, reference_rows: dict, timings: dict,
+                     extra: dict) -> dict:
+    """One JSON-able dict: the config's summary, the runs, every evaluation set's blocks beside its
+    ``reference_rows``, the filters, the timings, then the experiment's ``extra`` results."""
     exp, cfg = prep.exp, prep.cfg
-    for record, rows in lqr_rows.items():
+    for record, rows in reference_rows.items():
         evaluations[record].update(rows)
     rate = training.steps_timed / training.time_timed if training.time_timed > 0 else float("nan")
     results = {
-        "name": cfg.name, "env": exp.env_id, "kind": exp.kind, "delay_unit": exp.delay_unit,
+        "name": cfg.name, "env": exp.env_id, "kind": exp.family, "delay_unit": exp.delay_unit,
         "episodes": exp.n_slots, "slot_steps": exp.slot_steps, "env_steps": exp.n_slots * exp.slot_steps,
-        "n_seeds": len(cfg.grid.seeds), "agent": cfg.agent.name, "learner": str(cfg.agent.learner),
-        "observe": str(cfg.agent.observe), "residual_on": cfg.agent.residual_on,
+        "n_seeds": len(cfg.grid.seeds), "agent": config.agent_label(cfg), "learner": str(cfg.agent.learner),
+        "observe": str(cfg.observe), "residual_base": exp.residual_base,
         "best_selected_on": next(iter(evaluations)),
         "eval_slots": np.asarray(training.history["eval_episode"]).astype(int).tolist(),
         "runs": [r.to_json() for r in exp.runs],
@@ -627,15 +387,8 @@ def assemble_results(prep: Prepared, training: Training, evaluations: dict, lqr_
                     for d, f in exp.filters.items()},
         "timings": {**timings, "compile_s": training.compile_s, "env_steps_per_s": rate,
                     "checkpoint_bytes": training.checkpoint_bytes, "checkpoint_write_s": training.checkpoint_write_s},
+        **extra,
     }
-    if exp.kind == "structural":
-        results.update(structure=exp.structure.name, motion=exp.motion.name, acceleration=cfg.env.acceleration,
-                       control_dt=exp.env_config.control_dt)
-        if exp.env_config.residual:  # the base law each delay's action corrects [N per m, N per m/s]
-            results["residual_base_gains"] = {str(d): np.asarray(p.base_gain).tolist() for d, p in exp.env_params.items()}
-    if exp.kind == "building":
-        results.update(building=exp.summary(), criteria=criteria, motion=exp.motion.name,
-                       control_dt=exp.env_config.control_dt)
     return json.loads(json.dumps(results, default=lambda o: np.asarray(o).tolist()))
 
 
@@ -647,9 +400,10 @@ def write_outputs(prep: Prepared, training: Training, results: dict) -> None:
     last: its presence marks the folder finished."""
     outputs.write_learning_curves(prep.out_dir / outputs.LEARNING_CURVES, results["runs"],
                                   {k: v for k, v in training.history.items() if not k.startswith("eval")})
-    # A building's figure (the peak drift profile) is drawn from results.json alone: no figure data.
-    if prep.cfg.figures and prep.exp.kind != "building":
-        outputs.write_figure_data(prep.out_dir / outputs.FIGURE_DATA, prep, training)
+    arrays = prep.exp.figure_data(training.state.learner.params, prep.run_params, training.history) \
+        if prep.cfg.figures else None
+    if arrays is not None:
+        outputs.write_figure_data(prep.out_dir / outputs.FIGURE_DATA, arrays)
     write_text_atomic(prep.out_dir / results_table.RESULTS_CSV, results_table.csv_text(results_table.rows(results)))
     write_text_atomic(prep.out_dir / RESULTS, json.dumps(results))
 
@@ -665,7 +419,7 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     t_start = time.time()
     prep = prepare(cfg, out_dir)
     exp = prep.exp
-    log(f"jaxrl_delay: {cfg.name}: {prep.n_runs} runs ({len(cfg.agent.methods)} methods x {len(cfg.grid.delays)} "
+    log(f"jaxrl_delay: {cfg.name}: {prep.n_runs} runs ({len(cfg.methods.names)} methods x {len(cfg.grid.delays)} "
         f"delays x {len(cfg.grid.seeds)} seeds) on {len(prep.devices)} {jax.default_backend()} device(s); "
         f"{exp.describe()}")
     training = start_training(prep, log)
@@ -677,10 +431,10 @@ def run_experiment(cfg, out_dir, log=print, callbacks=None) -> dict:
     records = record_params(prep)
     evaluations = final_evaluation(prep, training, records)
     calibrate_abstention(prep, training, records, evaluations)
-    lqr_rows = baselines(prep, records)
-    criteria = benchmark_criteria(prep, training, evaluations[next(iter(evaluations))].get("calibration"))
+    references = exp.reference_rows(records)
+    extra = exp.extra_results(training.state.learner.params, evaluations[next(iter(evaluations))].get("calibration"))
     timings = {"train_s": train_s, "eval_s": time.time() - t_eval, "total_s": time.time() - t_start}
-    results = assemble_results(prep, training, evaluations, lqr_rows, timings, criteria)
+    results = assemble_results(prep, training, evaluations, references, timings, extra)
     write_outputs(prep, training, results)
     log(f"results: {prep.out_dir / RESULTS} ({_fmt_time(timings['total_s'])} in all)")
     return results

@@ -36,15 +36,6 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = [
-    "TAG_PREFIX",
-    "Tracker",
-    "TrackingConfig",
-    "TrackingDependencyError",
-    "open_tracker",
-    "run_dir_name",
-]
-
 TAG_PREFIX = "train/"
 EXTRA = "pip install 'jaxrl_delay[tracking]'"
 
