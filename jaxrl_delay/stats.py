@@ -138,20 +138,23 @@ class Interval:
     n: int
     confidence: float
 
-    def format(self, digits: int = 1, scale: float = 1.0, unit: str = "") -> str:
-        """``"46.1 [40.2, 51.0]"``; values are multiplied by ``scale`` first.
+    def format(self, digits: int = 1, scale: float = 1.0, unit: str = "", signed: bool = False) -> str:
+        """``"46.1 [40.2, 51.0]"``; values are multiplied by ``scale`` first; ``signed``: the mean
+        with its sign (``"+12.3 [4.1, 20.0]"``, a difference).
 
-        A non-empty ``unit`` is appended after one space
-        (``"46.1 [40.2, 51.0] pp"``).  With ``n == 1`` there is no interval
-        and the result is ``"46.1 (n=1)"`` (``"46.1 pp (n=1)"`` with a unit).
+        A non-empty ``unit`` is appended after one space (``"46.1 [40.2, 51.0] pp"``).  A point
+        (``low == high``: one value, or all values equal) is its mean alone (``"46.1"``).
         """
         suffix = f" {unit}" if unit else ""
-        m = f"{self.mean * scale:.{digits}f}"
-        if self.n == 1:
-            return f"{m}{suffix} (n=1)"
-        lo = f"{self.low * scale:.{digits}f}"
-        hi = f"{self.high * scale:.{digits}f}"
-        return f"{m} [{lo}, {hi}]{suffix}"
+        m = f"{self.mean * scale:{'+' if signed else ''}.{digits}f}"
+        if self.low == self.high:
+            return f"{m}{suffix}"
+        return f"{m} [{self.low * scale:.{digits}f}, {self.high * scale:.{digits}f}]{suffix}"
+
+    @classmethod
+    def point(cls, value: float) -> "Interval":
+        """One number as an interval of itself (a model-based row: no seeds to resample)."""
+        return cls(mean=float(value), low=float(value), high=float(value), n=1, confidence=0.95)
 
     def __str__(self) -> str:  # pragma: no cover - convenience
         return self.format()

@@ -26,7 +26,7 @@ def job(agent, final, calibrated=None, delays=(0.0, 0.02)):
     if calibrated is not None:
         crit["calibrated"] = [[j(*c) for c in calibrated[r["delay_s"]][r["seed"]]] for r in runs]
         crit["acting_fraction"] = {"calibrated": [[0.25 * r["seed"], 0.25 * r["seed"]] for r in runs]}
-    return {"kind": "building", "agent": agent, "runs": runs, "criteria": crit, "n_seeds": 2, "episodes": 100,
+    return {"kind": "building", "agent": agent, "observe": "paper", "evaluations": {}, "runs": runs, "criteria": crit, "n_seeds": 2, "episodes": 100,
             "slot_steps": 2000, "building": {"name": "tiny", "n_floors": 2, "n_devices": 2, "n_sensors": 3,
                                               "accelerometer_floors": [2], "observe_ground": True}}
 
@@ -99,7 +99,7 @@ def test_an_abstaining_residual_that_never_corrects_meets_the_lqg_and_says_so(tm
     results = job("sac_lqg_residual_safe", {0.0: [[(1.1, 1.0)] * 2] * 2, 0.02: [[(1.2, 1.0)] * 2] * 2},
                   calibrated={d: [[(0.9, 0.95), (0.8, 1.0)]] * 2 for d in (0.0, 0.02)})
     results["criteria"]["acting_fraction"]["calibrated"] = [[0.0, 0.0]] * 4
-    write(tmp_path, {"sac_lqg_residual_safe": {**results, "residual_on": "lqg", "episodes": 300},
+    write(tmp_path, {"sac_lqg_residual_safe": {**results, "residual_base": "lqg", "episodes": 300},
                      "td3": job("td3", {0.0: [[(1.2, 1.0)] * 2] * 2, 0.02: [[(2, 2)] * 2] * 2})})
     md = building_study.write_report(tmp_path).read_text()
     goal = line_with(md, "J1 at or below LQG's")

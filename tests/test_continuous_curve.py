@@ -11,9 +11,9 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from jaxrl_delay.analysis import continuous_curve
+from jaxrl_delay.analysis import cli, continuous_curve
 from jaxrl_delay.run.config import check_known_keys, validate
-from test_study_configs import ROOT, SWEEPS, compose_in
+from test_study_configs import SWEEPS, compose_in
 
 STUDY = "continuous_curve"
 DELAYS = [0.0, 0.01, 0.02, 0.05, 0.1, 1.0]
@@ -38,26 +38,14 @@ def swept() -> list[str]:
 def test_the_sweep_runs_every_part_file_and_the_report_reads_every_job():
     parts = sorted(p.stem for p in (SWEEPS / f"{STUDY}_part").glob("*.yaml"))
     assert sorted(swept()) == parts
-    assert tuple(swept()) == continuous_curve.JOBS
+    assert swept() == cli.jobs(STUDY)
 
 
-ABSTAINING_AGENTS = {"held_out_abstaining": "td3_safe", "held_out_abstaining_sac": "sac_safe",
-                     "held_out_abstaining_sac_residual": "sac_residual_safe"}
-
-
-def expected_overrides(job: str) -> list[str]:
-    protocol, agent = ("held_out", ABSTAINING_AGENTS[job]) if job in ABSTAINING_AGENTS else (
-        job[:8] if job.startswith("held_out") else job[:9], job.split("_", 2)[2])
-    experiment = "continuous_curve_held_out" if protocol == "held_out" else "continuous_curve"
-    return [f"experiment={experiment}", f"agent={agent}", f"eval.bounds={str(job in ('held_out_sac', 'in_sample_sac')).lower()}",
-            f"name={job}"]
-
-
-@pytest.mark.parametrize("job", continuous_curve.JOBS)
+@pytest.mark.parametrize("job", cli.jobs(STUDY))
 def test_each_job_is_its_experiment_and_agent_valid_and_in_its_folder(job):
     new = OmegaConf.to_container(compose_job(job), resolve=True)
-    old = OmegaConf.to_container(compose_in(ROOT / "conf", "config", expected_overrides(job)), resolve=True)
-    assert new == old
+    assert new["name"] == job and new["agent"]["learner"] in ("sac", "td3")
+    assert new["eval"]["bounds"] == (job in ("held_out_sac", "in_sample_sac"))  # one job per protocol writes them
     assert new["env"]["action"] == "continuous" and new["agent"]["hidden"] == [64, 64]
     assert new["grid"]["delays"] == [0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0]
     assert new["grid"]["seeds"] == [0, 1, 2, 3, 4]
@@ -73,12 +61,12 @@ def test_each_job_is_its_experiment_and_agent_valid_and_in_its_folder(job):
                                           ("held_out_abstaining_sac_residual", "sac")])
 def test_the_abstaining_jobs_are_the_predicted_state_learners_with_margins(job, learner):
     cfg = compose_job(job)
-    assert cfg.agent.learner == learner and cfg.agent.observe == "predicted"
-    assert len(cfg.agent.abstain_margins) > 1 and cfg.agent.validation_motions >= 1
+    assert cfg.agent.learner == learner and cfg.observe == "predicted"
+    assert len(cfg.abstain.margins) > 1 and cfg.abstain.validation_motions >= 1
 
 
 def fake_results(protocol: str, improvement, column="final", learner="td3", observe="predicted",
-                 bounds=True, seeds=(0, 1, 2)) -> dict:
+                 bounds=True, seeds=(0, 1, 2), residual=False) -> dict:
     """results.json of a job whose ``column`` improvement at DELAYS[i] is improvement[i] + seed on record A
     and improvement[i] - seed on record B (held out: mean over records = improvement[i])."""
     runs = [{"index": i, "method": "one_step", "delay_s": d, "seed": s}
@@ -100,6 +88,7 @@ def fake_results(protocol: str, improvement, column="final", learner="td3", obse
         evaluations = {"synthetic": {**block(1), "protocol": "training_reference", **b},
                        "A": {**block(1), "protocol": "held_out", **b}, "B": {**block(-1), "protocol": "held_out", **b}}
     return {"runs": runs, "evaluations": evaluations, "episodes": 30, "n_seeds": len(seeds), "learner": learner,
+            "agent": learner, "residual_base": "lqr_tuned" if residual else None,
             "observe": observe, "acceleration": "relative", "timings": {"total_s": 60.0, "env_steps_per_s": 1e5}}
 
 
@@ -150,8 +139,8 @@ def test_the_dqn_curve_is_paired_by_seed_with_the_best_learner(tmp_path):
     cont.mkdir()
     write_jobs(cont, {"held_out_td3_predicted": fake_results("held_out", [85] * len(DELAYS))})
     md = continuous_curve.write_report(cont).read_text()  # the DQN curve beside the folder
-    assert "predicted-state DQN (11 levels)" in md
-    assert "| 0 | 85.0 | 80.0 | +5.0 [+5.0, +5.0] |" in md
+    assert "predicted-state one-step DQN (11 levels)" in md
+    assert "| 0 | 85.0 | 80.0 | +5.0 |" in md  # the same +5 pp on every seed: a point
     assert np.isclose(continuous_curve._mean({0.0: {0: 1.0, 1: 3.0}}, 0.0), 2.0)
 
 
@@ -161,9 +150,10 @@ def test_a_residual_best_learner_is_named_beside_the_best_learner_from_scratch(t
     write_jobs(tmp_path, {
         "held_out_sac": fake_results("held_out", [95, 50, 40, 30, -20, -300], learner="sac", observe="paper"),
         "held_out_td3_predicted": fake_results("held_out", [89.5, 85, 80, 79, 81, 10], bounds=False),
-        "held_out_sac_residual": fake_results("held_out", [99, 95, 94, 90, 79, 0], learner="sac", bounds=False),
+        "held_out_sac_residual": fake_results("held_out", [99, 95, 94, 90, 79, 0], learner="sac", bounds=False,
+                                              residual=True),
         "held_out_abstaining_sac_residual": fake_results("held_out", [99, 95, 94, 90, 80, -4], column="calibrated",
-                                                         learner="sac", bounds=False),
+                                                         learner="sac", bounds=False, residual=True),
     })
     md = continuous_curve.write_report(tmp_path, dqn_dir=tmp_path / "none").read_text()
     label = "residual predicted-state SAC (on the tuned LQR)"

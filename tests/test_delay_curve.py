@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from jaxrl_delay.analysis import delay_curve
+from jaxrl_delay.analysis import curves, delay_curve
 
 DELAYS = [0.0, 0.1, 1.0, 10.0]
 UNC = 0.04  # m
@@ -30,14 +30,14 @@ def fake_results(protocol: str, improvements: dict, seeds=(0, 1, 2), tuned_key: 
         held = {**block, "protocol": "held_out", "bounds": bounds}
         evaluations = {"synthetic": {**block, "protocol": "training_reference", "bounds": bounds},
                        "A": held, "B": {**held, "final": {"peak_displacement": [UNC * 2] * len(runs)}}}
-    return {"runs": runs, "evaluations": evaluations, "episodes": 5,
+    return {"runs": runs, "evaluations": evaluations, "episodes": 5, "agent": "paper", "observe": "paper",
             "timings": {"total_s": 60.0, "env_steps_per_s": 1e5}}
 
 
 def test_delay_marks():
-    assert delay_curve.delay_marks(DELAYS, [80, 50, 30, -5]) == (0.1, 10.0)
-    assert delay_curve.delay_marks(DELAYS, [80, 20, 60, 10]) == (0.0, None)  # the first drop ends the run
-    assert delay_curve.delay_marks(DELAYS, [-3, -5, -1, -2]) == (None, 0.0)
+    assert curves.delay_marks(DELAYS, [80, 50, 30, -5]) == (0.1, 10.0)
+    assert curves.delay_marks(DELAYS, [80, 20, 60, 10]) == (0.0, None)  # the first drop ends the run
+    assert curves.delay_marks(DELAYS, [-3, -5, -1, -2]) == (None, 0.0)
 
 
 def test_curve_report_reads_every_number_from_the_runs(tmp_path):
@@ -67,13 +67,13 @@ def test_curve_report_reads_every_number_from_the_runs(tmp_path):
 
 def test_a_run_folder_written_under_the_old_names_reads_under_the_new_ones(tmp_path):
     """results.json's old key ``causal`` and results.csv's old row ``causal`` read as ``lqr_tuned``."""
-    from jaxrl_delay.analysis import report
+    from jaxrl_delay.analysis import frame
     from jaxrl_delay.run import results_table
 
     results = fake_results("held_out", {"one_step": [70, 20, -10, -30]}, tuned_key="causal")
     (tmp_path / "held_out").mkdir()
     (tmp_path / "held_out" / "results.json").write_text(json.dumps(results))
-    loaded = report.load_run(tmp_path / "held_out")
+    loaded = results_table.load_results(tmp_path / "held_out")
     assert "lqr_tuned" in loaded["evaluations"]["A"]["bounds"]["0.0"] and "causal" not in json.dumps(loaded)
     assert loaded == results_table.upgrade(results) and results_table.upgrade(loaded) == loaded
     assert loaded["evaluations"]["A"]["bounds"]["0.0"]["lqr_tuned"] == results["evaluations"]["A"]["bounds"]["0.0"]["causal"]
@@ -81,6 +81,9 @@ def test_a_run_folder_written_under_the_old_names_reads_under_the_new_ones(tmp_p
     (tmp_path / "old.csv").write_text(table.replace(",lqr_tuned,", ",causal,"))
     methods = set(results_table.read(tmp_path / "old.csv")["method"])
     assert "lqr_tuned" in methods and "causal" not in methods
+    (tmp_path / "held_out" / "results.csv").write_text(table.replace(",lqr_tuned,", ",causal,"))
+    read = frame.load({"held_out": tmp_path / "held_out"})  # the one loader reads the old row under its new name
+    assert set(read[read.learner == ""].method) == {"uncontrolled", "lqr_tuned", "clairvoyant"}
 
 
 def test_the_report_is_rendered_from_run_folders_only(tmp_path):

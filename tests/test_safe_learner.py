@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from test_runner_stages import make_cfg, train_in_process
 
-from jaxrl_delay.analysis import safe_learner
+from jaxrl_delay.analysis import frame, safe_learner
 from jaxrl_delay.learn import dqn
 from jaxrl_delay.run import evaluate, runner
 from jaxrl_delay.run.config import ConfigError
-from jaxrl_delay.run.experiment import validation_windows
+from jaxrl_delay.run.episodes import validation_windows
+from jaxrl_delay.run.structural_experiment import zero_force_action
 
 SAFE = ["experiment=generalisation", "eval.records=[]", "agent=safe", "env.episode_steps=120", "grid.seeds=[0,1]",
         "grid.delays=[0.0,0.3]", "train.episodes=6", "agent.buffer_transitions=480", "eval.every_episodes=3",
@@ -48,7 +49,7 @@ def test_the_margin_is_the_best_on_validation_and_never_acting_scores_zero(calib
     block = next(iter(evaluations.values()))
     cal = block["calibration"]
     scores, chosen = np.asarray(cal["validation_improvement"]), np.asarray(cal["chosen"])
-    assert cal["candidates"][0] is None and cal["candidates"][1:] == sorted(prep.cfg.agent.abstain_margins, reverse=True)
+    assert cal["candidates"][0] is None and cal["candidates"][1:] == sorted(prep.cfg.abstain.margins, reverse=True)
     assert scores.shape == (prep.n_runs, len(cal["candidates"])) and np.all(scores[:, 0] == 0)
     assert np.array_equal(scores[np.arange(prep.n_runs), chosen], scores.max(axis=1))
     assert np.all(scores[np.arange(prep.n_runs), chosen] >= 0)  # never worse than doing nothing on validation
@@ -61,7 +62,7 @@ def test_never_acting_is_the_uncontrolled_structure(calibrated):
     protocol, env_batch, per_delay = next(iter(records.values()))
     padded = prep.run_params.seed.shape[0]
     ev = prep.abstaining_fn(training.state.learner.params, jnp.full((padded,), jnp.inf), env_batch)
-    unc = next(iter(evaluations.values()))["uncontrolled"]["peak_displacement"]
+    unc = next(iter(prep.exp.reference_rows(records).values()))["uncontrolled"]["peak_displacement"]
     np.testing.assert_allclose(np.asarray(ev["peak_displacement"])[: prep.n_runs], unc, rtol=1e-6)
     assert np.all(np.asarray(ev["acting_fraction"]) == 0)
 
@@ -75,7 +76,7 @@ def test_the_calibrated_score_is_what_a_plain_loop_with_the_chosen_margin_gives(
     margin = [np.inf, *block["calibration"]["candidates"][1:]][int(block["calibration"]["chosen"][i])]
     params_i = jax.tree.map(lambda x: x[i], training.state.learner.params)
     env_i = jax.tree.map(lambda x: x[i], next(iter(records.values()))[1])
-    env, network, zero = prep.exp.env, prep.exp.train_spec.network, runner.zero_force_action(prep.exp)
+    env, network, zero = prep.exp.env, prep.exp.train_spec.learner.network, zero_force_action(prep.exp)
     step, q_of = jax.jit(env.step), jax.jit(network.apply)
     obs, state = env.reset(None, env_i)
     peak = 0.0
@@ -101,7 +102,7 @@ def test_validation_motions_are_fixed_draws_and_not_the_training_reference(calib
 
 @pytest.mark.slow
 def test_abstention_off_leaves_results_without_the_column(tmp_path):
-    prep, training = train_in_process([*SAFE, "agent.abstain_margins=[]", "grid.delays=[0.0]", "train.episodes=3"],
+    prep, training = train_in_process([*SAFE, "abstain.margins=[]", "grid.delays=[0.0]", "train.episodes=3"],
                                       tmp_path)
     records = runner.record_params(prep)
     evaluations = runner.final_evaluation(prep, training, records)
@@ -109,9 +110,9 @@ def test_abstention_off_leaves_results_without_the_column(tmp_path):
     assert all("calibrated" not in b for b in evaluations.values())
 
 
-@pytest.mark.parametrize("override, key", [("agent.abstain_margins=[-0.1]", "agent.abstain_margins"),
-                                           ("agent.abstain_margins=[inf]", "agent.abstain_margins"),
-                                           ("agent.validation_motions=0", "agent.validation_motions")])
+@pytest.mark.parametrize("override, key", [("abstain.margins=[-0.1]", "abstain.margins"),
+                                           ("abstain.margins=[inf]", "abstain.margins"),
+                                           ("abstain.validation_motions=0", "abstain.validation_motions")])
 def test_impossible_abstention_settings_name_the_key(override, key, tmp_path):
     with pytest.raises(ConfigError, match=key):
         runner.prepare(make_cfg([*SAFE, override]), tmp_path)
@@ -149,9 +150,10 @@ def fake_results(calibrated: dict, final: dict, tuned: list, seeds=(0, 1, 2)) ->
                            "final": {"peak_displacement": peaks(final, sign)},
                            "calibrated": {"peak_displacement": peaks(calibrated, sign)}, "bounds": bounds}
     reference = {**record(1), "protocol": "training_reference",
-                 "calibration": {"chosen": [0 if r["delay_s"] == 1.0 else 3 for r in runs]}}
+                 "calibration": {"chosen": [0 if r["delay_s"] == 1.0 else 3 for r in runs],
+                                 "candidates": [None, 0.0, 0.1, 0.2]}}  # 0: never act
     return {"runs": runs, "evaluations": {"synthetic": reference, "A": record(1), "B": record(-1)}, "n_seeds": 3,
-            "episodes": 5, "acceleration": "absolute", "timings": {"total_s": 60.0, "env_steps_per_s": 1e5}}
+            "episodes": 5, "acceleration": "absolute", "agent": "safe", "observe": "paper", "timings": {"total_s": 60.0, "env_steps_per_s": 1e5}}
 
 
 def test_goal_verdicts_are_read_from_the_runs(tmp_path):
@@ -160,15 +162,16 @@ def test_goal_verdicts_are_read_from_the_runs(tmp_path):
     (tmp_path / "held_out").mkdir()
     (tmp_path / "held_out" / "results.json").write_text(json.dumps(res))
     md = safe_learner.write_report(tmp_path, None).read_text()
-    rows = {(r["method"], r["delay_s"]): r for r in safe_learner.goal_rows(res)}
+    table = frame.load({"held_out": tmp_path / "held_out"})  # the one loader's long table of the job
+    rows = {(r["method"], r["delay_s"]): r for r in safe_learner.goal_rows(table)}
     assert rows[("one_step", 0.0)]["calibrated"].mean == pytest.approx(95)  # +seed on A, -seed on B: mean 95
     assert rows[("one_step", 0.0)]["at_lqr"] and not rows[("delay_shifted", 0.0)]["at_lqr"]
     assert not rows[("one_step", 0.1)]["near_lqr"] and rows[("delay_shifted", 0.1)]["near_lqr"]
     assert rows[("one_step", 1.0)]["no_harm"] and not rows[("delay_shifted", 1.0)]["no_harm"]
     assert rows[("one_step", 1.0)]["at_lqr"] is None  # 1 s is past the short-delay goal
-    assert safe_learner.switched_off(res, "one_step", 1.0) == 1.0 and safe_learner.switched_off(res, "one_step", 0.0) == 0
-    assert "| safe, one-step target | 0.1 | 40.0 [40.0, 40.0] | 30.0 [30.0, 30.0] | 50.0 | -10.0 | 0 |" in md
+    assert rows[("one_step", 1.0)]["switched_off"] == 1.0 and rows[("one_step", 0.0)]["switched_off"] == 0
+    assert "| abstaining one-step DQN | 0.1 | 40.0 | 30.0 [30.0, 30.0] | 50.0 | -10.0 | 0 |" in md  # 40.0: a point
     assert (tmp_path / "safe_learner.png").stat().st_size > 0
-    levers = safe_learner.lever_rows(res, None)
+    levers = safe_learner.lever_rows(table, None)
     abstention = [r for r in levers if r["lever"].startswith("abstention") and r["delay_s"] == 1.0]
     assert [r["mean_difference"] for r in abstention] == pytest.approx([79, 57])

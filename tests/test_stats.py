@@ -127,7 +127,8 @@ def test_interval_format():
     frac = Interval(mean=0.4612, low=0.4021, high=0.5104, n=5, confidence=0.95)
     assert frac.format(scale=100, unit="%") == "46.1 [40.2, 51.0] %"
     single = Interval(mean=46.12, low=46.12, high=46.12, n=1, confidence=0.95)
-    assert single.format() == "46.1 (n=1)"
+    assert single.format() == "46.1"
+    assert Interval.point(46.12) == single
     assert "[" not in single.format(unit="pp")
 
 

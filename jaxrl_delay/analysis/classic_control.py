@@ -24,21 +24,18 @@ This module reads results files and writes text and a figure; it does not import
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 from pathlib import Path
 
 import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
-from ..run.results_table import RESULTS_CSV, load_results, read
-from .report import holm_by
+from ..run.results_table import RESULTS_CSV
+from . import frame as F
+from .labels import label
+from . import tables
+from .tables import holm_by, paired
 
-NAMES = {"one_step": "one-step", "n_step": "n-step", "delay_shifted": "delay-shifted", "filtered": "filtered",
-         "delay_aware": "augmented state (40-40)", "delay_aware_wide": "augmented state (120-84)",
-         "sac": "SAC", "sac_augmented": "SAC, augmented state", "bpql": "BPQL (SAC)", "td3": "TD3",
-         "td3_augmented": "TD3, augmented state"}
 COLORS = {"one_step": "tab:blue", "n_step": "tab:purple", "delay_shifted": "tab:red", "filtered": "tab:orange",
           "delay_aware": "tab:green", "delay_aware_wide": "tab:olive", "sac": "tab:blue", "sac_augmented": "tab:green",
           "bpql": "tab:red", "td3": "tab:purple", "td3_augmented": "tab:olive"}  # one colour per learner in every panel
@@ -51,7 +48,7 @@ PAIRS = [("filtered", "one_step"), ("filtered", "delay_shifted"), ("filtered", "
          ("bpql", "sac"), ("bpql", "sac_augmented"), ("sac_augmented", "sac"), ("td3_augmented", "td3")]
 
 
-PLAIN = ("one_step", "sac", "td3")  # the plain learners on the delayed observation, by env kind
+PLAIN = ("one_step", "sac", "td3")  # the plain learners on the delayed observation, per env
 
 
 def learner_of(agent: str, observe: str, method: str, learner: str = "dqn") -> str:
@@ -63,43 +60,40 @@ def learner_of(agent: str, observe: str, method: str, learner: str = "dqn") -> s
 def load(folder: Path) -> dict[str, dict]:
     """``{env: {"frame": the learned rows of every run, with a learner column, "curves": {(learner,
     delay, seed): (env_steps, greedy returns)}, "env_steps": budget, "speeds": [...]}}`` from every
-    finished run folder below ``folder``. Runs of one env must share the budget and the evaluation
-    points, and no (learner, delay, seed) may repeat."""
-    import pandas as pd
-
-    paths = sorted(Path(folder).rglob(RESULTS_CSV))
-    if not paths:
+    finished gymnax run folder below ``folder`` (delays in env steps). Runs of one env must share the
+    budget and the evaluation points, and no (learner, delay, seed) may repeat."""
+    folders = {p.parent.relative_to(folder).as_posix(): p.parent for p in sorted(Path(folder).rglob(RESULTS_CSV))}
+    if not folders:
         raise FileNotFoundError(f"{folder}: no finished run folder (results.csv) below it; run the study first "
                                 "(python -m jaxrl_delay -m experiment=classic_control_cartpole)")
+    runs = {job: r for job, r in F.summaries(folders).items() if r.get("delay_unit") == "steps"}
+    if not runs:
+        raise FileNotFoundError(f"{folder}: no finished gymnax run below it")
+    table = F.load({job: folders[job] for job in runs})
+    table = table[table.learner != ""].copy()
+    table["learner_label"] = [learner_of(a, o, m, n) for a, o, m, n in
+                              zip(table.agent, table.observe, table.method, table.learner)]
     found: dict[str, dict] = {}
-    for path in paths:
-        results = load_results(path.parent)
-        if results.get("kind") != "gymnax":
-            continue
-        frame = read(path)
-        frame = frame[frame.learner != ""].copy()
-        frame["learner_label"] = [learner_of(a, o, m, n) for a, o, m, n in
-                                  zip(frame.agent, frame.observe, frame.method, frame.learner)]
+    for job, results in runs.items():
         env = results["env"]
-        study = found.setdefault(env, {"frames": [], "curves": {}, "env_steps": results["env_steps"],
+        study = found.setdefault(env, {"jobs": [], "curves": {}, "env_steps": results["env_steps"],
                                        "eval_slots": results["eval_slots"], "speeds": []})
         for key in ("env_steps", "eval_slots"):
             if results[key] != study[key]:
-                raise ValueError(f"{path}: {key} {results[key]} differs from the other {env} runs' {study[key]}")
-        keys = set(zip(frame.learner_label, frame.delay, frame.seed))
-        again = sorted(keys & set(study["curves"]))
+                raise ValueError(f"{folders[job]}: {key} {results[key]} differs from the other {env} runs' "
+                                 f"{study[key]}")
+        rows = table[table.job == job]
+        again = sorted(set(zip(rows.learner_label, rows.delay, rows.seed)) & set(study["curves"]))
         if again:
-            raise ValueError(f"{path}: runs {again[:3]} are already in another {env} run folder")
-        with np.load(path.parent / "figure_data.npz") as data:
+            raise ValueError(f"{folders[job]}: runs {again[:3]} are already in another {env} run folder")
+        with np.load(folders[job] / "figure_data.npz") as data:
             steps, returns = data["eval_env_steps"], data["eval_return"]
         for i, run in enumerate(results["runs"]):
-            label = learner_of(results["agent"], results["observe"], run["method"], results.get("learner", "dqn"))
-            study["curves"][(label, run["delay"], run["seed"])] = (steps, returns[i])
-        study["frames"].append(frame)
+            key = learner_of(results["agent"], results["observe"], run["method"], results.get("learner", "dqn"))
+            study["curves"][(key, run["delay"], run["seed"])] = (steps, returns[i])
+        study["jobs"].append(job)
         study["speeds"].append((results["agent"], len(results["runs"]), results["timings"]["env_steps_per_s"]))
-    if not found:
-        raise FileNotFoundError(f"{folder}: no finished gymnax run below it")
-    return {env: {**s, "frame": pd.concat(s.pop("frames"), ignore_index=True)} for env, s in found.items()}
+    return {env: {**s, "frame": table[table.job.isin(s.pop("jobs"))]} for env, s in found.items()}
 
 
 def _values(frame, learner: str, delay, policy: str) -> dict[int, float]:
@@ -141,11 +135,10 @@ def paired_rows(env: str, study: dict) -> list[dict]:
         if a not in learners or b not in learners:
             continue
         for delay in delays:
-            fa, fb = _values(frame, a, delay, "final"), _values(frame, b, delay, "final")
-            seeds = sorted(set(fa) & set(fb))
-            if not seeds:
+            found = paired(_values(frame, a, delay, "final"), _values(frame, b, delay, "final"))
+            if not found:
                 continue
-            comp = stats.paired_comparison([fa[s] for s in seeds], [fb[s] for s in seeds])
+            comp = found[1]
             out.append({"env": env, "delay": delay, "a": a, "b": b, "n": comp.n,
                         "difference": comp.mean_difference, "low": comp.interval.low, "high": comp.interval.high,
                         "p_sign_flip": comp.p_value, "direction": comp.direction})
@@ -157,7 +150,8 @@ def paired_rows(env: str, study: dict) -> list[dict]:
 
 
 def name(learner: str) -> str:
-    return NAMES.get(learner, learner)
+    """A learner's name: a DQN target's (``one-step DQN``) or an agent's."""
+    return label(learner, agent=learner)
 
 
 def verdict(pairs: list[dict], a: str, b: str) -> str:
@@ -165,9 +159,9 @@ def verdict(pairs: list[dict], a: str, b: str) -> str:
     rows = [p for p in pairs if p["a"] == a and p["b"] == b]
     groups = {"better": [], "worse": [], "not different": []}
     for p in rows:
-        kind = ("better" if p["difference"] > 0 else "worse") if p["significant_holm"] else "not different"
-        groups[kind].append(f"{p['delay']:g} ({p['difference']:+.1f})")
-    parts = [f"{kind} at delays {', '.join(v)}" for kind, v in groups.items() if v]
+        found = ("better" if p["difference"] > 0 else "worse") if p["significant_holm"] else "not different"
+        groups[found].append(f"{p['delay']:g} ({p['difference']:+.1f})")
+    parts = [f"{found} at delays {', '.join(v)}" for found, v in groups.items() if v]
     return f"{name(a)} against {name(b)} (final return, difference in brackets): " + "; ".join(parts) + "."
 
 
@@ -205,8 +199,9 @@ def markdown(studies: dict[str, dict]) -> str:
                          f"| {r['chance'].format(1)} |")
         lines += ["", "| delay | comparison | difference | p (sign-flip) | Holm |", "|---|---|---|---|---|"]
         for p in pairs:
-            lines.append(f"| {p['delay']:g} | {name(p['a'])} − {name(p['b'])} | {p['difference']:+.1f} "
-                         f"[{p['low']:.1f}, {p['high']:.1f}] | {p['p_sign_flip']:.3f} "
+            lines.append(f"| {p['delay']:g} | {name(p['a'])} − {name(p['b'])} | "
+                         f"{tables.interval(p['difference'], p['low'], p['high']).format(signed=True)} | "
+                         f"{p['p_sign_flip']:.3f} "
                          f"| {'significant' if p['significant_holm'] else 'not significant'} |")
         present = [(a, b) for a, b in PAIRS if any(p["a"] == a and p["b"] == b for p in pairs)]
         lines += ["", *[f"- {verdict(pairs, a, b)}" for a, b in present], "", *delay_free_lines(rows)]
@@ -214,25 +209,18 @@ def markdown(studies: dict[str, dict]) -> str:
 
 
 def csv_text(studies: dict[str, dict]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["env", "delay", "learner", "n", "final", "final_low", "final_high", "best", "best_low", "best_high",
-                "chance", "chance_low", "chance_high"])
-    for env, study in studies.items():
-        for r in summary_rows(env, study):
-            w.writerow([env, f"{r['delay']:g}", r["learner"], r["n"]]
-                       + [f"{getattr(r[c], k):.3f}" for c in ("final", "best", "chance") for k in ("mean", "low", "high")])
-    return buf.getvalue()
+    return tables.csv_text(["env", "delay", "learner", "n", "final", "final_low", "final_high", "best", "best_low",
+                            "best_high", "chance", "chance_low", "chance_high"],
+                           [[env, f"{r['delay']:g}", r["learner"], r["n"],
+                             *(f"{getattr(r[c], k):.3f}" for c in ("final", "best", "chance")
+                               for k in ("mean", "low", "high"))]
+                            for env, study in studies.items() for r in summary_rows(env, study)], lineterminator="\n")
 
 
 def figure(studies: dict[str, dict], path: Path) -> None:
     """Greedy return against env steps, mean over seeds (band: one standard error), one panel per
     (env, delay)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = tables.plt()
     envs = list(studies)
     delays = sorted({d for s in studies.values() for _, d, _ in s["curves"]})
     fig, axes = plt.subplots(len(envs), len(delays), figsize=(3.2 * len(delays), 2.6 * len(envs)), squeeze=False,

@@ -13,8 +13,6 @@ It writes ``sweep.md`` and ``sweep.csv`` into the sweep folder. Jobs are the sub
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
@@ -22,7 +20,9 @@ from omegaconf import OmegaConf
 
 from .. import stats
 from ..files import write_text_atomic
+from . import frame as F
 from . import report
+from .tables import interval, table_lines, write_csv
 
 
 def _job_overrides(job_dir: Path) -> dict[str, str]:
@@ -53,9 +53,11 @@ def collect(sweep_dir: Path, reference: str | None = None, metric_key: str = "di
     sweep_dir = Path(sweep_dir)
     job_dirs = sorted(p for p in sweep_dir.iterdir() if p.is_dir() and not p.name.startswith("."))
     overrides = {p.name: _job_overrides(p) for p in job_dirs}
-    finished = {p.name: report.load_run(p) for p in job_dirs if (p / "results.json").exists()}
-    if not finished:
+    runs = F.summaries({p.name: p for p in job_dirs})
+    if not runs:
         raise FileNotFoundError(f"{sweep_dir}: no job folder holds results.json yet")
+    table = F.load({p.name: p for p in job_dirs})
+    finished = {name: F.select(table, job=name) for name in runs}
     # Label each job by what the sweep varies (the overrides that differ between jobs).
     keys = sorted({k for o in overrides.values() for k in o})
     varying = [k for k in keys if len({o.get(k) for o in overrides.values()}) > 1] or keys
@@ -63,53 +65,50 @@ def collect(sweep_dir: Path, reference: str | None = None, metric_key: str = "di
     ref_name = next((n for n in finished if _matches(overrides[n], reference)), next(iter(finished)))
 
     rows = []
+    metric = F.PEAKS[metric_key]
     for name, results in finished.items():
         paired = {}
         if name != ref_name:
-            for p in report.paired_across(results, finished[ref_name], "job", "reference", metric_key=metric_key):
+            for p in report.paired_across(results, finished[ref_name], "job", "reference", metric=metric):
                 paired[(p["record"], p["delay_s"], p["method"].split(" (")[0])] = p
-        for r in report.results_rows(results):
-            if r["quantity"] != "Peak Dis." or report.is_model_based(r["method"]):
+        learner = results.learner[results.learner != ""].iloc[0]
+        for r in report.results_rows(results, runs[name].get("acceleration", ""), learner, (metric_key,)):
+            if report.is_model_based(r["method"]):
                 continue
-            p = paired.get((r["record"], r["delay_s"], r["method"]))
+            p = paired.get((r["record"], r["delay_s"], r["method"]), {})
+            final = r["improvement"]
             rows.append(dict(job=label[name], folder=name, record=r["record"], protocol=r["protocol"],
-                             delay_s=r["delay_s"], method=r["method"], n=r["n"],
-                             final=r["improvement"], final_low=r["improvement_low"], final_high=r["improvement_high"],
-                             best=r.get("best"), chance=r.get("chance"),
-                             vs_reference=p["mean_difference"] if p else None,
-                             vs_reference_low=p["low"] if p else None, vs_reference_high=p["high"] if p else None,
-                             p_sign_flip=p["p_sign_flip"] if p else None))
+                             delay_s=r["delay_s"], method=r["method"], n=r["n"], final=final.mean,
+                             final_low=final.low, final_high=final.high,
+                             best=r["best"].mean if "best" in r else None,
+                             chance=r["chance"].mean if "chance" in r else None,
+                             vs_reference=p.get("mean_difference"), vs_reference_low=p.get("low"),
+                             vs_reference_high=p.get("high"), p_sign_flip=p.get("p_sign_flip")))
     tested = [r for r in rows if r["p_sign_flip"] is not None]
     for r, rej in zip(tested, stats.holm_bonferroni([r["p_sign_flip"] for r in tested])):
         r["significant_holm"] = bool(rej)
 
-    def num(v, digits=1):
-        return "" if v is None else f"{v:.{digits}f}"
+    def diff(r):
+        if r["vs_reference"] is None:
+            return "reference" if r["folder"] == ref_name else ""
+        return interval(r["vs_reference"], r["vs_reference_low"], r["vs_reference_high"]).format(signed=True)
 
     md = [f"# Sweep: {sweep_dir.name}", "",
           f"{len(finished)} of {len(job_dirs)} jobs finished. Peak-displacement improvement, % (mean and 95 % "
           f"bootstrap interval over seeds). Each job is paired by seed against the reference job "
           f"`{label[ref_name]}`; 'significant' is the sign-flip test after Holm's correction over every row.", "",
-          "| job | record | delay [s] | method | final % | best of training % | chance level % | "
-          "job − reference, pp | p | significant |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        diff = (f"{r['vs_reference']:+.1f} [{r['vs_reference_low']:.1f}, {r['vs_reference_high']:.1f}]"
-                if r["vs_reference"] is not None else "reference" if r["folder"] == ref_name else "")
-        sig = "" if "significant_holm" not in r else "yes" if r["significant_holm"] else "no"
-        md.append(f"| {r['job']} | {r['record']} ({r['protocol']}) | {r['delay_s']:g} | {r['method']} | "
-                  f"{num(r['final'])} [{num(r['final_low'])}, {num(r['final_high'])}] | {num(r['best'])} | "
-                  f"{num(r['chance'])} | {diff} | {num(r['p_sign_flip'], 3)} | {sig} |")
+          *table_lines(["job", "record", "delay [s]", "method", "final %", "best of training %", "chance level %",
+                        "job − reference, pp", "p", "significant"],
+                       [[r["job"], f"{r['record']} ({r['protocol']})", f"{r['delay_s']:g}", r["method"],
+                         interval(r["final"], r["final_low"], r["final_high"]).format(),
+                         *("" if r[k] is None else f"{r[k]:.1f}" for k in ("best", "chance")), diff(r),
+                         "" if r["p_sign_flip"] is None else f"{r['p_sign_flip']:.3f}",
+                         {True: "yes", False: "no"}.get(r.get("significant_holm"), "")] for r in rows])]
     missing = [label[n] for n in overrides if n not in finished]
     if missing:
-        md += ["", "Not finished (no results.json): " + "; ".join(f"`{m}`" for m in missing)]
+        md += ["Not finished (no results.json): " + "; ".join(f"`{m}`" for m in missing)]
     write_text_atomic(sweep_dir / "sweep.md", "\n".join(md) + "\n")
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) + (["significant_holm"] if tested else []),
-                            extrasaction="ignore")
-    writer.writeheader()
-    writer.writerows(rows)
-    write_text_atomic(sweep_dir / "sweep.csv", buf.getvalue())
+    write_csv(sweep_dir / "sweep.csv", rows)
     return sweep_dir / "sweep.md"
 
 
