@@ -1,15 +1,15 @@
 """Provenance for the benchmarks' result files: which code, machine, packages and time wrote them.
 
-Every benchmark script puts ``provenance()`` into the JSON it writes, under the key
-``"provenance"``. It imports nothing heavy (package versions come from the installed
-distributions' metadata), so a script can call it before it sets XLA flags and imports jax.
+Every benchmark script writes ``provenance()`` under ``"provenance"`` and ``machine()`` under
+``"machine"`` (adding ``loadavg_end`` when it finishes). The record the runner writes into every run
+folder (:func:`jaxrl_delay.run.provenance.versions`: versions, devices, CPU, git commit, date) is its
+core; a timing adds the peers' versions, whether the tree had changes and the command line. Both
+functions import jax: call them after the script has set its XLA flags.
 """
 
 from __future__ import annotations
 
-import datetime
 import os
-import platform
 import subprocess
 import sys
 from importlib import metadata
@@ -17,9 +17,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-# Recorded when installed, null otherwise. Distribution names, as pip spells them.
-PACKAGES = ("jaxrl_delay", "jax", "jaxlib", "numpy", "optax", "flax", "gymnax", "gymnasium",
-            "stable-baselines3", "torch")
+# Besides the runner's record: the peers' packages, as pip spells them (null where not installed).
+PEER_PACKAGES = ("jaxlib", "gymnax", "gymnasium", "stable-baselines3", "torch", "rejax")
 
 
 def _git(repo: Path, *args: str) -> str | None:
@@ -33,7 +32,7 @@ def _git(repo: Path, *args: str) -> str | None:
 
 
 def git_commit(repo: Path | str = REPO) -> str | None:
-    """``git rev-parse HEAD`` of ``repo``, or None."""
+    """``git rev-parse HEAD`` of ``repo`` (any checkout, e.g. a baseline's), or None."""
     return _git(Path(repo), "rev-parse", "HEAD") or None
 
 
@@ -43,19 +42,7 @@ def git_dirty(repo: Path | str = REPO) -> bool | None:
     return None if status is None else bool(status)
 
 
-def cpu_model() -> str:
-    """The first ``model name`` in /proc/cpuinfo, else ``platform.processor()``."""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
-def package_versions(packages=PACKAGES) -> dict:
+def package_versions(packages=PEER_PACKAGES) -> dict:
     out = {}
     for name in packages:
         try:
@@ -65,17 +52,27 @@ def package_versions(packages=PACKAGES) -> dict:
     return out
 
 
-def provenance(packages=PACKAGES, repo: Path | str = REPO) -> dict:
-    """Git commit (and whether the tree is modified), CPU, platform, package versions, UTC date."""
+def provenance() -> dict:
+    """The runner's versions record plus the peers' versions, the tree's state and the command."""
+    from jaxrl_delay.run.provenance import versions
+
     return {
-        "git_commit": git_commit(repo),
-        "git_dirty": git_dirty(repo),
-        "repository": str(Path(repo).resolve()),
-        "cpu_model": cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "packages": package_versions(packages),
-        "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        **versions(),
+        "git_dirty": git_dirty(),
+        "repository": str(REPO),
+        "packages": package_versions(),
         "command": [Path(sys.argv[0]).name, *sys.argv[1:]] if sys.argv and sys.argv[0] else None,
+    }
+
+
+def machine() -> dict:
+    """What a timing saw of the machine: cores, XLA flags, the load at the start, the package it timed."""
+    import jaxrl_delay
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "package": str(Path(jaxrl_delay.__file__).resolve().parent),
+        "loadavg_start": list(os.getloadavg()),
     }

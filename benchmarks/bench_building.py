@@ -3,15 +3,19 @@
     python benchmarks/bench_building.py            # full (a few minutes)
     python benchmarks/bench_building.py --quick    # CI smoke (under 2 minutes on 2 cores)
 
-Envs, all under ``default_motion()`` (synthetic, 0.005 s samples: two per 0.01 s control step),
-a delay of ``--delay`` control steps (5) in a line of ``d_max_steps = 20``, float32:
+Envs, each from the experiment the runner builds for its overrides (with ``agent=td3``), a delay of
+``--delay`` control steps (5) in a line of ``d_max_steps = 20``, float32:
 
-* ``sdof``: the structural env on ``paper_matched`` (``EnvConfig(action="continuous")``: one
-  actuator, 6 observations);
-* ``building_3``: :mod:`jaxrl_delay.envs.building` on ``ohtori_3story`` (3 devices; an
-  accelerometer at every floor and the ground: 4 observations);
-* ``building_20``: the same on ``ohtori_20story`` (its 25 devices; accelerometers at floors 4, 8,
-  12, 16 and 20 and the ground: 6 observations).
+* ``sdof``: ``env=structural structure=paper_matched env.action=continuous`` (one actuator, 6
+  observations) on ``ground_motion=default`` (``default_motion()``);
+* ``building_3``: ``env=building env.building=ohtori_3story`` (3 devices; an accelerometer at every
+  floor and the ground: 4 observations);
+* ``building_20``: ``env=building env.building=ohtori_20story env.accelerometer_floors=[4,8,12,16,20]``
+  (its 25 devices; accelerometers at floors 4, 8, 12, 16 and 20 and the ground: 6 observations).
+
+A building trains on ``ground_motion=synthetic``; its params hold the config's first synthetic draw.
+Every case here steps the motion its params hold (the training cases draw no fresh motion per
+episode), so the cases differ only in the plant.
 
 **Env alone** (as ``bench_env.py``): one AOT-compiled ``jit`` call resets N envs (each with its
 own copy of the params) and runs a ``lax.scan`` of K steps of ``vmap(env.step)``, summing every
@@ -38,20 +42,20 @@ rounds), since a shared machine's speed drifts: compare ratios from one run only
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
-import re
 import statistics
 import sys
 import time
 from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
-for path in (_HERE, _HERE.parent):
-    if str(path) not in sys.path:
-        sys.path.insert(0, str(path))
+if str(_HERE) not in sys.path:
+    sys.path.insert(0, str(_HERE))
 
-from _provenance import provenance  # noqa: E402  (imports nothing heavy: XLA flags can still be set)
+import harness  # noqa: E402  (these two import neither jax nor the package: XLA flags can still be set)
+from _provenance import machine, provenance  # noqa: E402
 
 DELAY_STEPS = 5
 D_MAX_STEPS = 20
@@ -85,18 +89,9 @@ def parse_args(argv=None):
     return args
 
 
-def configure_xla(devices: int) -> None:
-    """Ask XLA:CPU for ``devices`` host devices. Must run before jax is imported."""
-    if "jax" in sys.modules:
-        raise RuntimeError("configure_xla must run before jax is imported")
-    flags = re.sub(r"--xla_force_host_platform_device_count=\S+", "", os.environ.get("XLA_FLAGS", ""))
-    os.environ["XLA_FLAGS"] = (flags.strip() + f" --xla_force_host_platform_device_count={devices}").strip()
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-
-
 if __name__ == "__main__":
     ARGS = parse_args()
-    configure_xla(ARGS.devices)
+    harness.configure_xla(ARGS.devices)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -105,14 +100,7 @@ from jax import lax  # noqa: E402
 from jax.sharding import Mesh, NamedSharding  # noqa: E402
 from jax.sharding import PartitionSpec as P  # noqa: E402
 
-from jaxrl_delay.envs.building import BuildingEnvConfig, make_building_env, make_building_params  # noqa: E402
-from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params  # noqa: E402
-from jaxrl_delay.learn import targets  # noqa: E402
-from jaxrl_delay.learn.td3 import TD3Config  # noqa: E402
-from jaxrl_delay.learn.trainer import RunParams, TrainSpec, make_batched  # noqa: E402
-from jaxrl_delay.physics.buildings import benchmark_building  # noqa: E402
-from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
-from jaxrl_delay.physics.structure import preset  # noqa: E402
+from jaxrl_delay.learn.trainer import make_batched  # noqa: E402
 
 CONTROL_DT = 0.01  # s
 
@@ -121,22 +109,37 @@ CONTROL_DT = 0.01  # s
 # The envs
 # --------------------------------------------------------------------------------------------
 
+# The TD3 settings of both training cases (agent=td3 with these keys).
+AGENT = {"hidden": [64, 64], "batch_size": 64, "train_every": 4, "updates_per_step": 1, "learning_rate": 3e-4,
+         "buffer_transitions": 100_000, "learning_starts_slots": 1}
+# A building trains on synthetic motions (its params hold the config's first draw) and needs a held-out
+# record, scored only after training: Kobe, which ships with the package.
+ENV_OVERRIDES = {
+    "sdof": ["env=structural", "structure=paper_matched", "env.action=continuous", "ground_motion=default"],
+    "building_3": ["env=building", "env.building=ohtori_3story", "ground_motion=synthetic", "env.records=[Kobe]"],
+    "building_20": ["env=building", "env.building=ohtori_20story", "env.accelerometer_floors=[4,8,12,16,20]",
+                    "ground_motion=synthetic", "env.records=[Kobe]"],
+}
+DESCRIPTIONS = {
+    "sdof": "structural env, paper_matched SDOF, env.action=continuous",
+    "building_3": "building env, ohtori_3story, 3 devices, accelerometers at every floor and the ground",
+    "building_20": "building env, ohtori_20story, 25 devices, accelerometers at floors 4, 8, 12, 16, 20 and the ground",
+}
+
+
+def case_experiment(name: str, episode_steps: int, delay_steps: int, runs: int = 1, episodes: int = 1):
+    """The experiment the runner builds for one of :data:`ENV_NAMES`, with TD3."""
+    return harness.experiment([
+        *ENV_OVERRIDES[name], "agent=td3", "methods=one_step", *(f"agent.{k}={v}" for k, v in AGENT.items()),
+        f"env.episode_steps={episode_steps}", f"env.d_max_steps={D_MAX_STEPS}",
+        f"grid.delays=[{delay_steps * CONTROL_DT:g}]", f"grid.seeds=[{','.join(map(str, range(runs)))}]",
+        f"train.slots={episodes}", "eval.records=[]"])
+
+
 def make_case_env(name: str, episode_steps: int, delay_steps: int):
-    """``(env, params, description)`` of one of :data:`ENV_NAMES`."""
-    motion = default_motion()
-    delay_s = delay_steps * CONTROL_DT
-    if name == "sdof":
-        config = EnvConfig(action="continuous", episode_steps=episode_steps, d_max_steps=D_MAX_STEPS)
-        structure = preset("paper_matched")
-        return make_env(structure, config), make_params(structure, motion, config, delay_s), \
-            "structural env, paper_matched SDOF, env.action=continuous"
-    building = benchmark_building({"building_3": "ohtori_3story", "building_20": "ohtori_20story"}[name])
-    floors = TWENTY_STORY_ACCELEROMETERS if name == "building_20" else None
-    config = BuildingEnvConfig(episode_steps=episode_steps, d_max_steps=D_MAX_STEPS, accelerometer_floors=floors)
-    env = make_building_env(building, config)
-    where = "every floor" if floors is None else f"floors {[f + 1 for f in floors]} (1-based)"
-    return env, make_building_params(building, motion, config, delay_s), \
-        f"building env, {building.name}, {building.n_devices} devices, accelerometers at {where} and the ground"
+    """``(env, params, description)`` of one of :data:`ENV_NAMES`: the first run's env and params."""
+    exp = case_experiment(name, episode_steps, delay_steps)
+    return exp.train_spec.env, jax.tree.map(lambda x: x[0], exp.run_params.env), DESCRIPTIONS[name]
 
 
 def action_dim(env) -> int:
@@ -218,18 +221,16 @@ def compile_env_case(env, params, steps: int, sharding: str):
 # Training
 # --------------------------------------------------------------------------------------------
 
-AGENT = TD3Config(hidden=(64, 64), batch_size=64, train_every=4, updates_per_step=1, learning_rate=3e-4,
-                  buffer_transitions=100_000, learning_starts_episodes=1)
 
 
 class TrainingCase:
     """One env's TD3 training program over ``runs`` seeds; each call trains one more episode."""
 
     def __init__(self, name: str, runs: int, episode_steps: int, delay_steps: int, episodes: int):
-        env, params, self.description = make_case_env(name, episode_steps, delay_steps)
-        self.spec = TrainSpec(env=env, agent=AGENT, n_episodes=episodes)
-        self.runs = RunParams(env=copies(params, runs), target=targets.stack([targets.one_step(AGENT.gamma, 1)] * runs),
-                              seed=jnp.arange(runs, dtype=jnp.uint32))
+        exp = case_experiment(name, episode_steps, delay_steps, runs, episodes)
+        # Every episode on the run params' motion, as the env-alone cases (no fresh draw per episode).
+        self.spec = dataclasses.replace(exp.train_spec, episode_params=None)
+        self.runs, self.description = exp.run_params, DESCRIPTIONS[name]
         init, chunk = make_batched(self.spec)
         self.states = init(self.runs)
         t0 = time.perf_counter()
@@ -244,7 +245,7 @@ class TrainingCase:
     def __call__(self):
         self.states, metrics = self.compiled(self.states, self.runs, self.episode, jnp.int32(1))
         jax.block_until_ready(self.states)
-        if self.episode >= AGENT.learning_starts_episodes:
+        if self.episode >= AGENT["learning_starts_slots"]:
             self.losses.append(np.asarray(metrics["loss"]))
         self.episode += 1
 
@@ -287,17 +288,14 @@ def main(args) -> dict:
     out_path = Path(args.out) if args.out else _HERE / "results" / name
     n_devices = len(jax.devices())
     result = {"benchmark": "bench_building", "provenance": provenance(), "mode": "quick" if args.quick else "full",
-              "machine": {"cpu_count": os.cpu_count(), "devices": [str(d) for d in jax.devices()],
-                          "xla_flags": os.environ.get("XLA_FLAGS", ""), "loadavg_start": list(os.getloadavg())}}
+              "machine": machine()}
     result["settings"] = {
         "motion": "default_motion() (synthetic, dt 0.005 s)", "control_dt_s": CONTROL_DT,
         "delay_steps": args.delay, "d_max_steps": D_MAX_STEPS, "dtype": "float32",
         "env_alone": {"n_envs": args.env_counts, "steps_per_call": args.steps,
                       "timed_call_includes": "reset, K-step lax.scan of vmap(env.step) with hashed actions made "
                                              "per step, per-env reward and observation sums; not: compile"},
-        "training": {"learner": "td3", "hidden": list(AGENT.hidden), "batch_size": AGENT.batch_size,
-                     "train_every": AGENT.train_every, "updates_per_step": AGENT.updates_per_step,
-                     "learning_rate": AGENT.learning_rate, "buffer_transitions": AGENT.buffer_transitions,
+        "training": {"learner": "td3", **AGENT,
                      "runs": args.runs, "episode_steps": args.train_episode_steps,
                      "timed_call": "one compiled training chunk of one learning episode per run"},
         "rounds": args.rounds,

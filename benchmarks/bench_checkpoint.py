@@ -10,7 +10,7 @@ training needed: a checkpoint's size and cost depend on the shapes only):
 Two writers, each in a fresh subprocess so its peak resident memory (``ru_maxrss``) is its own:
 
 * ``streamed``: :func:`jaxrl_delay.run.checkpoint.save`, the project's (shard by shard to a file);
-* ``msgpack``: the previous format, ``flax.serialization.msgpack_serialize`` of the whole state
+* ``msgpack``: the peer, ``flax.serialization.msgpack_serialize`` of the whole state
   dict in memory, then one write (what a flax user writes without orbax).
 
 "extra memory" is the peak resident memory during the write (sampled every 2 ms) minus the
@@ -29,13 +29,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _provenance import provenance  # noqa: E402
+import harness  # noqa: E402
+from _provenance import machine, provenance  # noqa: E402
 
 PARTS = {
     "methods": ["experiment=paper_matched", "grid.seeds=[0,1,2,3,4,5,6,7,8,9]",
-                "agent.methods=[one_step,n_step,delay_shifted,filtered]"],
-    "delay_aware": ["experiment=paper_matched", "grid.seeds=[0,1,2,3,4,5,6,7,8,9]", "agent=delay_aware",
-                    "grid.delays=[5.0]"],
+                "methods.names=[one_step,n_step,delay_shifted,filtered]"],
+    "delay_aware": ["experiment=paper_matched", "grid.seeds=[0,1,2,3,4,5,6,7,8,9]", "agent=dqn", "methods=one_step",
+                    "observe=pending", "grid.delays=[5.0]"],
 }
 
 
@@ -45,17 +46,12 @@ def rss_mb() -> float:
 
 
 def measure(part: str, writer: str) -> dict:
-    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+    harness.configure_xla(2)
     import jax
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
 
     from jaxrl_delay.run import checkpoint, runner
-    from jaxrl_delay.run.config import register
 
-    register()
-    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "jaxrl_delay" / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose(config_name="config", overrides=[*PARTS[part], "eval.records=[]"]))
+    cfg = harness.compose([*PARTS[part], "eval.records=[]"])
     with tempfile.TemporaryDirectory() as tmp:
         prep = runner.prepare(cfg, tmp)
         state = prep.init(prep.run_params)
@@ -108,7 +104,7 @@ def main() -> None:
                   flush=True)
     out_path = Path(__file__).resolve().parent / "results" / "bench_checkpoint.json"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(json.dumps({"provenance": provenance(), "cases": rows}, indent=2) + "\n")
+    out_path.write_text(json.dumps({"provenance": provenance(), "machine": machine(), "cases": rows}, indent=2) + "\n")
     print(f"wrote {out_path}")
 
 

@@ -47,14 +47,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
-sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import harness  # noqa: E402
+
+harness.configure_xla(2)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from _provenance import provenance  # noqa: E402
+from _provenance import machine, provenance  # noqa: E402
 
 LEARNING_STARTS = 200  # env steps of random actions before the first update (one segment of 200)
 
@@ -76,20 +77,11 @@ def parse_args():
 
 
 def experiment(args, learner: str, width: int, seeds: int):
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from jaxrl_delay.run.config import register
-    from jaxrl_delay.run.gymnax_experiment import build
-
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "jaxrl_delay" / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[
-            "env=gymnax", "env.id=Pendulum-v1", f"agent={learner}", f"agent.hidden=[{width},{width}]",
-            f"grid.delays=[{args.delay}]", f"grid.seeds=[{','.join(map(str, range(seeds)))}]",
-            f"train.env_steps={args.steps}", "env.segment_steps=200",
-            f"agent.learning_starts_episodes={LEARNING_STARTS // 200}", "figures=false"])
-    return build(OmegaConf.to_object(cfg))
+    return harness.experiment([
+        "env=gymnax", "env.id=Pendulum-v1", f"agent={learner}", f"agent.hidden=[{width},{width}]",
+        f"grid.delays=[{args.delay}]", f"grid.seeds=[{','.join(map(str, range(seeds)))}]",
+        f"train.env_steps={args.steps}", "env.segment_steps=200",
+        f"agent.learning_starts_slots={LEARNING_STARTS // 200}"])
 
 
 def bench_trainer(args, learner: str, width: int) -> dict:
@@ -132,7 +124,6 @@ def rejax_env(args):
 def bench_rejax(args, learner: str, width: int) -> dict:
     try:
         import rejax
-        from importlib.metadata import version
     except ImportError as err:
         return {"skipped": f"rejax not installed ({err}); pip install rejax==0.1.3"}
     env, env_params = rejax_env(args)
@@ -161,7 +152,7 @@ def bench_rejax(args, learner: str, width: int) -> dict:
     jax.block_until_ready(train(keys))
     wall = time.perf_counter() - t0
     return {"env_steps_per_s": args.runs * args.steps / wall, "wall_s": wall, "runs": args.runs,
-            "steps_per_run": args.steps, "compile_s": compile_s, "rejax": version("rejax"),
+            "steps_per_run": args.steps, "compile_s": compile_s,
             "setup": "jit(vmap(algo.train)) over seeds, evaluation off"}
 
 
@@ -184,7 +175,6 @@ def delayed_gymnasium(delay: int):
 
 def bench_sb3(args, learner: str, width: int) -> dict:
     try:
-        import stable_baselines3
         import torch
         from stable_baselines3 import SAC, TD3
         from stable_baselines3.common.noise import NormalActionNoise
@@ -205,13 +195,12 @@ def bench_sb3(args, learner: str, width: int) -> dict:
     model.learn(total_timesteps=args.sb3_steps)
     wall = time.perf_counter() - t0
     return {"env_steps_per_s": args.sb3_steps / wall, "wall_s": wall, "steps": args.sb3_steps,
-            "torch_threads": torch.get_num_threads(), "sb3": stable_baselines3.__version__, "torch": torch.__version__,
-            "setup": "one env, torch 1 thread, cpu"}
+            "torch_threads": torch.get_num_threads(), "setup": "one env, torch 1 thread, cpu"}
 
 
 def main():
     args = parse_args()
-    results = {"args": vars(args), "cases": {}}
+    results = {"args": vars(args), "machine": machine(), "cases": {}}
     for width in [int(w) for w in args.widths.split(",")]:
         for learner in args.learners.split(","):
             case = {"trainer": bench_trainer(args, learner, width),
@@ -226,6 +215,7 @@ def main():
                               f"(x{case['ratios'].get(peer, float('nan')):.1f})" for peer in ("rejax", "sb3")),
                   flush=True)
     results["provenance"] = provenance()
+    results["machine"]["loadavg_end"] = list(os.getloadavg())
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp")

@@ -2,14 +2,15 @@
 
 What is timed, side by side in one process and round-robin (this machine's speed drifts): whole
 training episodes of ``trainer.make_batched`` at 30 runs (seeds 0..29), delay 10 s (1000 steps),
-one-step targets, ``DQNConfig()`` defaults (batch 50 every 4 steps, replay 10 episodes), preset
-``paper_matched`` with ``default_motion()``, 6000-step episodes, in three cases:
+one-step targets, the DQN defaults (batch 50 every 4 steps, replay 10 episodes), preset
+``paper_matched`` with ``default_motion()``, 6000-step episodes, built by the runner
+(``agent=dqn``, with ``observe=pending`` for the delay-aware one), in three cases:
 
 * ``plain``: the paper's 6 inputs (the learner ``bench_train.py`` times);
 * ``pending, commands stored``: 1006 inputs, the replay stores the 6 others and the actions
   (``TrainSpec(store_commands=True)``, the default);
-* ``pending, observations stored``: 1006 inputs, the replay stores whole observations (the
-  layout before; ``store_commands=False``).
+* ``pending, observations stored``: 1006 inputs, the replay stores whole observations
+  (``store_commands=False``).
 
 Each case's program is compiled AOT first (timed apart), one collecting and one learning episode
 warm it up, then ``--rounds`` learning episodes are timed per case. It reports env-steps/s (best,
@@ -24,6 +25,7 @@ Usage: ``python benchmarks/bench_delay_aware.py [--runs 30] [--rounds 3] [--quic
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -35,7 +37,8 @@ _HERE = Path(__file__).resolve().parent
 if str(_HERE) not in sys.path:
     sys.path.insert(0, str(_HERE))
 
-from _provenance import provenance  # noqa: E402  (imports nothing heavy: XLA flags can still be set)
+import harness  # noqa: E402  (these two import neither jax nor the package: XLA flags can still be set)
+from _provenance import machine, provenance  # noqa: E402
 
 
 def parse_args(argv=None):
@@ -55,18 +58,12 @@ def parse_args(argv=None):
 
 if __name__ == "__main__":
     ARGS = parse_args()
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
-                               + f" --xla_force_host_platform_device_count={ARGS.devices}").strip()
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    harness.configure_xla(ARGS.devices)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params  # noqa: E402
-from jaxrl_delay.learn import dqn, targets  # noqa: E402
 from jaxrl_delay.learn import trainer as train  # noqa: E402
-from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
-from jaxrl_delay.physics.structure import preset  # noqa: E402
 
 
 class Case:
@@ -75,15 +72,16 @@ class Case:
     def __init__(self, name: str, observe_pending: bool, store_commands: bool, args):
         self.name = name
         steps, d_max = (1000, 200) if args.quick else (6000, 1000)
-        config = EnvConfig(episode_steps=steps, d_max_steps=d_max, observe_pending=observe_pending)
-        env = make_env(preset("paper_matched"), config)
-        params = make_params(preset("paper_matched"), default_motion(), config, delay_s=d_max * config.control_dt)
-        agent = dqn.DQNConfig(buffer_transitions=10 * steps)
-        spec = train.TrainSpec(env=env, agent=agent, n_episodes=100, store_commands=store_commands)
+        exp = harness.experiment([
+            "structure=paper_matched", "ground_motion=default", "agent=dqn", "methods=one_step",
+            *(["observe=pending"] if observe_pending else []),
+            f"env.episode_steps={steps}", f"env.d_max_steps={d_max}", f"grid.delays=[{d_max * 0.01:g}]",
+            f"grid.seeds=[{','.join(map(str, range(args.runs)))}]", f"agent.buffer_transitions={10 * steps}",
+            "eval.records=[]"])
+        env = exp.train_spec.env
+        spec = dataclasses.replace(exp.train_spec, store_commands=store_commands)
         self.n, self.steps = args.runs, steps
-        runs = train.RunParams(env=stack_params([params] * self.n), target=targets.stack([targets.one_step(0.99, 1)] * self.n),
-                               seed=jnp.arange(self.n, dtype=jnp.uint32))
-        self.runs, _ = train.pad_runs(runs, len(jax.local_devices()))
+        self.runs, _ = train.pad_runs(exp.run_params, len(jax.local_devices()))
         init, chunk = train.make_batched(spec)
         self.init = init
         self.states = init(self.runs)
@@ -124,8 +122,7 @@ def main(args) -> dict:
     for _ in range(args.rounds):
         for c in cases:
             c.walls.append(c.step())
-    out = {"provenance": provenance(), "machine": {"cpu_count": os.cpu_count(), "jax": jax.__version__, "devices": [str(d) for d in jax.devices()],
-                       "loadavg_end": list(os.getloadavg())},
+    out = {"provenance": provenance(), "machine": {**machine(), "loadavg_end": list(os.getloadavg())},
            "settings": {"runs": args.runs, "rounds": args.rounds, "quick": args.quick},
            "cases": {c.name: c.summary() for c in cases}}
     print(f"\n{'case':>30s} {'inputs':>7s} {'env-steps/s best':>17s} {'median':>10s} {'replay MB/run':>14s}")

@@ -15,11 +15,11 @@ costs about as much as the whole 1000-env rollout on a small CPU (threefry), so 
 dominate the number. The generation cost of both is timed on its own and written to the JSON
 (``action_generation_s``) so it can be subtracted.
 
-The NumPy step (``NumpyEnvs.rollout``) is a plain vectorised implementation of the same step:
-the same phi/gamma matrices taken from the EnvParams, a (n_envs, d_max+1) ring buffer with
-one shared head (all environments step in lockstep), the same observation and reward. It uses
-the same hashed actions, and the script first asserts that it reproduces the JAX env's
-trajectory step by step for a few hundred steps (float32 tolerance) with several delays.
+The NumPy step is the NumPy peer (``benchmarks/numpy_peer.py``, ``NumpyPeer.rollout``) over a
+lockstep batch: the same phi/gamma matrices taken from the EnvParams, elementwise float32 NumPy
+over the env axis, a (n_envs, d_max+1) ring buffer with one shared head, the same observation and
+reward. It uses the same hashed actions, and the script first asserts that it reproduces the JAX
+env's trajectory step by step for a few hundred steps (float32 tolerance) with several delays.
 
 Everything is timed interleaved (round-robin over the cases, best and median of the rounds),
 because a shared machine's speed drifts: only ratios from one run mean anything. The JSON
@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import statistics
 import sys
@@ -47,7 +46,8 @@ _HERE = Path(__file__).resolve().parent
 if str(_HERE) not in sys.path:
     sys.path.insert(0, str(_HERE))
 
-from _provenance import provenance  # noqa: E402  (imports nothing heavy: XLA flags can still be set)
+import harness  # noqa: E402  (these two import neither jax nor the package: XLA flags can still be set)
+from _provenance import machine, provenance  # noqa: E402
 
 ENV_COUNTS = (1, 30, 1000)
 DELAY_S = 5.0  # 500 control steps of 0.01 s
@@ -78,19 +78,9 @@ def parse_args(argv=None):
     return args
 
 
-def configure_xla(devices: int) -> None:
-    """Ask XLA:CPU for ``devices`` host devices. Must run before jax is imported."""
-    if "jax" in sys.modules:
-        raise RuntimeError("configure_xla must run before jax is imported")
-    flag = f"--xla_force_host_platform_device_count={devices}"
-    flags = re.sub(r"--xla_force_host_platform_device_count=\S+", "", os.environ.get("XLA_FLAGS", ""))
-    os.environ["XLA_FLAGS"] = (flags.strip() + " " + flag).strip()
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-
-
 if __name__ == "__main__":
     ARGS = parse_args()
-    configure_xla(ARGS.devices)
+    harness.configure_xla(ARGS.devices)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -99,9 +89,8 @@ from jax import lax  # noqa: E402
 from jax.sharding import Mesh, NamedSharding  # noqa: E402
 from jax.sharding import PartitionSpec as P  # noqa: E402
 
-from jaxrl_delay.envs.structural import EnvConfig, EnvParams, make_env, make_params, stack_params  # noqa: E402
-from jaxrl_delay.physics.ground_motion import default_motion  # noqa: E402
-from jaxrl_delay.physics.structure import preset  # noqa: E402
+from jaxrl_delay import EnvConfig, EnvParams, default_motion, make_env, make_params, preset, stack_params  # noqa: E402
+from numpy_peer import NumpyPeer  # noqa: E402
 
 
 # --------------------------------------------------------------------------------------------
@@ -240,69 +229,6 @@ def time_action_generation(mode: str, steps: int, n: int) -> float:
 
 
 # --------------------------------------------------------------------------------------------
-# NumPy: the same step, vectorised over environments
-# --------------------------------------------------------------------------------------------
-
-class NumpyEnvs:
-    """The env's step in plain NumPy (float32), batched over environments, lockstep head."""
-
-    def __init__(self, p: EnvParams):
-        f = lambda v: np.array(v, dtype=np.float32)  # noqa: E731
-        m, acc = p.monitored, p.acceleration_row
-        self.m, self.n_dof = m, STRUCTURE.n_dof
-        self.phi, self.gamma_f, self.gamma_g = f(p.phi), f(p.gamma_f), f(p.gamma_g)
-        self.windows = f(p.ground_windows)
-        self.levels, self.delay = f(p.force_levels), np.array(p.delay, dtype=np.int64)
-        self.acc_x, self.acc_f, self.acc_g = f(p.out_x[:, acc, m, :]), f(p.out_f[:, acc, m]), f(p.out_g[:, acc, m])
-        self.response_max, self.obs_scale = f(p.response_max), f(p.obs_scale)
-        self.reward_weights, self.penalty = f(p.reward_weights), f(p.force_penalty_per_newton)
-        self.commanded_penalised = np.asarray(p.penalise_commanded) > 0
-        self.n = self.phi.shape[0]
-
-    def rollout(self, actions: np.ndarray, record: bool = False):
-        """Run len(actions) steps from reset. Returns (reward_sum, obs_sum) or, with ``record``,
-        per-step dict of obs, reward, applied force and state x."""
-        n, m, nd = self.n, self.m, self.n_dof
-        size = D_MAX_STEPS + 1
-        rows = np.arange(n)
-        x = np.zeros((n, 2 * nd), np.float32)
-        u_prev = np.zeros((n, 2), np.float32)
-        buf = np.zeros((n, size), np.float32)
-        head = 0
-        rsum = np.zeros(n, np.float32)
-        osum = np.zeros((n, 6), np.float32)
-        hist = {"obs": [], "reward": [], "applied": [], "x": []}
-        phi, gf, gg, win = self.phi, self.gamma_f, self.gamma_g, self.windows
-        for t in range(actions.shape[0]):
-            commanded = self.levels[rows, actions[t]]
-            head = (head + 1) % size
-            buf[:, head] = commanded
-            applied = buf[rows, (head - self.delay) % size]
-            w = win[:, min(t, EPISODE_STEPS - 1)]
-            g_end = w[:, -1]
-            x_new = np.einsum("nij,nj->ni", phi, x) + gf * applied[:, None] + np.einsum("nij,nj->ni", gg, w)
-            u, v = x_new[:, m], x_new[:, nd + m]
-            a = np.einsum("ni,ni->n", self.acc_x, x_new) + self.acc_f * applied + self.acc_g * g_end
-            u_prev = np.stack([x[:, m], u_prev[:, 0]], axis=1)
-            obs = np.stack([u, u_prev[:, 0], u_prev[:, 1], v, a, g_end], axis=1) / self.obs_scale
-            closeness = 1.0 - np.abs(np.stack([u, v, a], axis=1)) / self.response_max
-            penalised = np.where(self.commanded_penalised, np.abs(commanded), np.abs(applied))
-            reward = np.einsum("nk,nk->n", self.reward_weights, closeness) - self.penalty * penalised
-            x = x_new
-            if record:
-                hist["obs"].append(obs)
-                hist["reward"].append(reward)
-                hist["applied"].append(applied)
-                hist["x"].append(x)
-            else:
-                rsum += reward
-                osum += obs
-        if record:
-            return {k: np.stack(v) for k, v in hist.items()}
-        return rsum, osum
-
-
-# --------------------------------------------------------------------------------------------
 # Checks
 # --------------------------------------------------------------------------------------------
 
@@ -325,7 +251,7 @@ def check_numpy_against_env(steps: int = CHECK_STEPS) -> dict:
         return lax.scan(body, state, actions)[1]
 
     ref = {k: np.asarray(v) for k, v in run(jnp.asarray(actions), params).items()}
-    got = NumpyEnvs(params).rollout(actions, record=True)
+    got = NumpyPeer(params, dtype=np.float32).rollout(actions, record=True)
     errors = {}
     for k in ref:
         scale = float(np.abs(ref[k]).max())
@@ -386,28 +312,6 @@ def fmt_rate(r: float) -> str:
     return f"{r / 1e6:8.2f}M" if r >= 1e6 else f"{r / 1e3:8.1f}k"
 
 
-def machine_info() -> dict:
-    """What the run saw of the machine besides the provenance: cores, backend, devices, flags, load."""
-    try:
-        import jaxlib
-
-        jaxlib_version = jaxlib.__version__
-    except Exception:  # pragma: no cover
-        jaxlib_version = None
-    return {
-        "cpu_count": os.cpu_count(),
-        "cpu_affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
-        "platform": platform.platform(),
-        "jax": jax.__version__,
-        "jaxlib": jaxlib_version,
-        "numpy": np.__version__,
-        "backend": jax.default_backend(),
-        "devices": [str(d) for d in jax.devices()],
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "loadavg_start": list(os.getloadavg()),
-    }
-
-
 # --------------------------------------------------------------------------------------------
 # Main
 # --------------------------------------------------------------------------------------------
@@ -423,7 +327,7 @@ def main(args) -> dict:
           f"mode={'quick' if args.quick else 'full'}")
 
     result = {"benchmark": "bench_env", "provenance": provenance(), "mode": "quick" if args.quick else "full",
-              "machine": machine_info()}
+              "machine": machine()}
     result["settings"] = {
         "structure": STRUCTURE.name, "motion": "default_motion() (synthetic)",
         "delay_steps": CONFIG.delay_steps(DELAY_S),
@@ -467,7 +371,7 @@ def main(args) -> dict:
             case = Case(f"jax[{sh}] n={n}", call, n * K, info)
             cases.append(case)
             entry["jax"][sh] = case
-        npe = NumpyEnvs(params)
+        npe = NumpyPeer(params, dtype=np.float32)
 
         def np_call(npe=npe, n=n):
             if args.actions == "hash":

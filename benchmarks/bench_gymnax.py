@@ -29,20 +29,20 @@ import argparse
 import collections
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
-sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import harness  # noqa: E402
+
+harness.configure_xla(2)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from _provenance import provenance  # noqa: E402
+from _provenance import machine, provenance  # noqa: E402
 
 
 def parse_args():
@@ -64,19 +64,9 @@ def parse_args():
 def experiment(args, seeds: int):
     """The classic-control study's settings (``experiment=classic_control``: AD-DQN's) for one-step
     DQN on delayed CartPole-v1, past the learning start and then the timed steps."""
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from jaxrl_delay.run.config import register
-    from jaxrl_delay.run.gymnax_experiment import build
-
-    total = 10_000 + args.steps
-    register()
-    with initialize_config_dir(config_dir=str(ROOT / "jaxrl_delay" / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[
-            "experiment=classic_control", "env.id=CartPole-v1", "agent=dqn", f"grid.delays=[{args.delay}]",
-            f"grid.seeds=[{','.join(map(str, range(seeds)))}]", f"train.env_steps={total}", "figures=false"])
-    return build(OmegaConf.to_object(cfg))
+    return harness.experiment([
+        "experiment=classic_control", "env.id=CartPole-v1", "agent=dqn", f"grid.delays=[{args.delay}]",
+        f"grid.seeds=[{','.join(map(str, range(seeds)))}]", f"train.env_steps={10_000 + args.steps}"])
 
 
 def bench_trainer(args) -> dict:
@@ -127,7 +117,7 @@ def bench_sb3(args) -> dict:
         return {"skipped": f"stable-baselines3/torch not installed ({err}); pip install -e .[sb3]"}
     torch.set_num_threads(1)
     exp = experiment(args, 1)
-    a, segment = exp.agent, exp.slot_steps  # the schedules count 500-step segments
+    a, segment = exp.train_spec.agent, exp.slot_steps  # the schedules count 500-step segments
     learning_starts = a.learning_starts_episodes * segment
     model = DQN("MlpPolicy", delayed_gymnasium(args.delay), learning_rate=a.learning_rate,
                 buffer_size=a.buffer_transitions, learning_starts=learning_starts, batch_size=a.batch_size,
@@ -139,10 +129,8 @@ def bench_sb3(args) -> dict:
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.sb3_steps, reset_num_timesteps=False)
     wall = time.perf_counter() - t0
-    import stable_baselines3
-
     return {"env_steps_per_s": args.sb3_steps / wall, "wall_s": wall, "timed_steps": args.sb3_steps,
-            "torch_threads": torch.get_num_threads(), "sb3": stable_baselines3.__version__, "torch": torch.__version__}
+            "torch_threads": torch.get_num_threads()}
 
 
 def gymnax_env_only(args) -> dict:
@@ -208,13 +196,11 @@ def _best_of_rounds(calls: dict, repeats: int) -> dict:
 
 def main():
     args = parse_args()
-    load = os.getloadavg()
-    results = {"provenance": provenance(), "settings": vars(args), "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                                                  "jax": jax.__version__, "load_start": load}}
+    results = {"provenance": provenance(), "settings": vars(args), "machine": machine()}
     results["env_only"] = {**gymnax_env_only(args), **gymnasium_env_only(args)}
     results["sb3"] = bench_sb3(args)
     results["trainer"] = bench_trainer(args)
-    results["machine"]["load_end"] = os.getloadavg()
+    results["machine"]["loadavg_end"] = list(os.getloadavg())
     if "env_steps_per_s" in results["sb3"]:
         results["ratio"] = results["trainer"]["env_steps_per_s"] / results["sb3"]["env_steps_per_s"]
     env = results["env_only"]

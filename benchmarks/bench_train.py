@@ -9,11 +9,11 @@ env-steps/s = real runs x episode steps / wall seconds (padding runs added to fi
 devices are not counted). The run counts are timed round-robin, one episode each per round,
 because this machine's speed drifts 2-3x over an hour; best and median of the rounds.
 
-Runs: preset ``paper_matched`` with ``default_motion()``, delays cycling 0 / 5 / 10 s, methods
-alternating one-step and the paper's filtered target (``response_filter.build_filter`` per
-delay, ``targets.filtered(..., "after_cut", scale="sum")``), seeds 0, 1, 2, ...;
-``EnvConfig(episode_steps=6000, d_max_steps=1000)``; ``DQNConfig()`` defaults (buffer 60000
-transitions = 10 episodes, target sync every episode, Huber loss, gradient clipping 10).
+Runs: as the runner builds them (``structure=paper_matched ground_motion=default agent=dqn methods=paper``:
+``default_motion()``, delays 0 / 5 / 10 s, the one-step and the paper's filtered target), taken in
+the order seed, delay, method, so every run count mixes them evenly; 6000-step episodes,
+``env.d_max_steps=1000``; the DQN defaults (buffer 60000 transitions = 10 episodes, Huber loss,
+gradient clipping 10).
 
 Beside it, in the same process (``benchmarks/sb3_peer.py``): Stable-Baselines3's DQN on the same
 environment (delay 5 s) with matched settings (MLP 40-40, batch 50, train_freq 4, gradient_steps
@@ -30,7 +30,7 @@ two setups (named in the table and in the JSON as ``sb3.faster_setup``). The env
 actions, no learner; raw and through SB3's ``DummyVecEnv(Monitor(env))``) is timed too.
 
 That the trainer's update equals a plain DQN update on the same batch is checked by the unit
-tests (``tests/test_update.py``: double DQN, target precomputation and observation packing, all
+tests (``tests/test_dqn_update.py``: double DQN, target precomputation and observation packing, all
 combinations), not here.
 
 Usage:
@@ -47,8 +47,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import re
 import resource
 import statistics
 import sys
@@ -60,8 +58,9 @@ _HERE = Path(__file__).resolve().parent
 if str(_HERE) not in sys.path:
     sys.path.insert(0, str(_HERE))
 
-import sb3_peer  # imports neither jax nor torch: XLA flags can still be set below)
-from _provenance import cpu_model, provenance
+import harness  # noqa: E402  (these three import neither jax nor torch: XLA flags can still be set below)
+import sb3_peer  # noqa: E402
+from _provenance import machine, provenance  # noqa: E402
 
 RUN_COUNTS = (1, 6, 30, 120)
 EPISODE_STEPS = 6000
@@ -112,32 +111,15 @@ def parse_args(argv=None):
     return args
 
 
-def configure_xla(devices: int, extra: str) -> None:
-    """Ask XLA:CPU for ``devices`` host devices (plus ``extra`` flags). Must run before jax is imported."""
-    if "jax" in sys.modules:
-        raise RuntimeError("configure_xla must run before jax is imported")
-    flags = re.sub(r"--xla_force_host_platform_device_count=\S+", "", os.environ.get("XLA_FLAGS", ""))
-    parts = (flags.strip(), f"--xla_force_host_platform_device_count={devices}", extra.strip())
-    os.environ["XLA_FLAGS"] = " ".join(f for f in parts if f)
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-
-
 if __name__ == "__main__":
     ARGS = parse_args()
-    configure_xla(ARGS.devices, ARGS.xla_flags)
+    harness.configure_xla(ARGS.devices, ARGS.xla_flags)
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 
-from jaxrl_delay.envs import response_filter
-from jaxrl_delay.envs.structural import EnvConfig, make_env, make_params, stack_params
-from jaxrl_delay.learn import dqn, targets
-from jaxrl_delay.learn import trainer as train
-from jaxrl_delay.physics.ground_motion import default_motion
-from jaxrl_delay.physics.structure import preset
-
-STRUCTURE = preset("paper_matched")
+from jaxrl_delay.learn import trainer as train  # noqa: E402
 
 
 def maxrss_mb() -> float:
@@ -162,37 +144,31 @@ def device_memory() -> list | None:
 
 
 class Setup:
-    """Env, per-delay EnvParams and target specs (built once, shared by every run count)."""
+    """The runs as the runner builds them (``methods=paper``: one-step and filtered targets) for the
+    largest run count; each run count takes the first ``n`` in the order seed, delay, method."""
 
     def __init__(self, args):
-        self.config = EnvConfig(episode_steps=args.episode_steps, d_max_steps=args.d_max_steps)
-        self.env = make_env(STRUCTURE, self.config)
-        self.motion = default_motion()
-        self.delays_s = args.delays_s
-        self.params = {d: make_params(STRUCTURE, self.motion, self.config, delay_s=d) for d in self.delays_s}
-        filters = {d: response_filter.build_filter(self.env, self.params[d]) for d in self.delays_s}
-        self.filter_lengths = {d: f.length for d, f in filters.items()}
-        l_max = max(self.filter_lengths.values())
-        self.l_max = l_max
-        self.specs = {}
-        for d, f in filters.items():
-            self.specs[(d, "one_step")] = targets.one_step(0.99, l_max)
-            self.specs[(d, "filtered")] = targets.filtered(
-                f.weights, l_max, "after_cut", after_cut_value=f.after_cut_value, scale="sum"
-            )
+        steps, n_max = args.episode_steps, max(args.run_counts)
+        seeds = ",".join(str(s) for s in range(-(-n_max // (2 * len(args.delays_s)))))
         # The replay holds 10 episodes (60000 transitions at 6000 steps, the default), also in --quick.
-        self.agent = dqn.DQNConfig(buffer_transitions=10 * args.episode_steps)
-        self.spec = train.TrainSpec(env=self.env, agent=self.agent, n_episodes=100)
+        self.exp = harness.experiment([
+            "structure=paper_matched", "ground_motion=default", "agent=dqn", "methods=paper",
+            f"env.episode_steps={steps}",
+            f"env.d_max_steps={args.d_max_steps}", f"grid.delays=[{','.join(map(str, args.delays_s))}]",
+            f"grid.seeds=[{seeds}]", f"agent.buffer_transitions={10 * steps}", "eval.records=[]"])
+        self.spec = self.exp.train_spec
+        self.env, self.agent = self.spec.env, self.spec.agent
+        self.params = self.exp.env_params
+        self.filter_lengths = {d: f.length for d, f in self.exp.filters.items()}
+        self.l_max = self.exp.l_max
+        runs = self.exp.runs
+        self.order = sorted(range(len(runs)), key=lambda i: (runs[i].seed, runs[i].delay, runs[i].method != "one_step"))
 
     def runs(self, n: int):
-        """RunParams for runs 0..n-1: delay i % 3, method one-step / filtered alternating, seed i."""
-        keys = [(self.delays_s[i % len(self.delays_s)], ("one_step", "filtered")[i % 2]) for i in range(n)]
-        runs = train.RunParams(
-            env=stack_params([self.params[d] for d, _ in keys]),
-            target=targets.stack([self.specs[k] for k in keys]),
-            seed=jnp.arange(n, dtype=jnp.uint32),
-        )
-        return runs, keys
+        """The RunParams of the first ``n`` runs, and their (delay, method)."""
+        index = np.asarray(self.order[:n])
+        keys = [(self.exp.runs[i].delay, self.exp.runs[i].method) for i in index]
+        return jax.tree.map(lambda x: x[index], self.exp.run_params), keys
 
 
 # --------------------------------------------------------------------------------------------
@@ -272,14 +248,14 @@ class Case:
 
 def bench_sb3_setups(setup: Setup, args) -> dict:
     """SB3 DQN on the NumPy env copy and through the JAX adapter, round-robin, plus env-only rates."""
-    hp = sb3_peer.host_params(setup.params[args.sb3_delay_s])
+    env, params = setup.env, setup.params[args.sb3_delay_s]
     out = {"delay_s": args.sb3_delay_s, "settings": None, "env_only": [], "setups": {}}
 
     env_cases = [(kind, vec) for vec in (False, True) for kind in SB3_KINDS]
     env_rates = {c: [] for c in env_cases}
     for _ in range(args.sb3_rounds):
         for kind, vec in env_cases:
-            r = sb3_peer.bench_env_only(hp, args.env_only_steps, kind, through_vecenv=vec)
+            r = sb3_peer.bench_env_only(env, params, args.env_only_steps, kind, through_vecenv=vec)
             if "skipped" in r:
                 return {"skipped": r["skipped"]}
             env_rates[(kind, vec)].append(r["env_steps_per_s"])
@@ -293,7 +269,7 @@ def bench_sb3_setups(setup: Setup, args) -> dict:
     runs = {k: [] for k in SB3_KINDS}
     for _ in range(args.sb3_rounds):  # a fresh model per round, setups interleaved
         for kind in SB3_KINDS:
-            r = sb3_peer.bench_sb3(hp, args.sb3_steps, SB3_WARMUP_STEPS, kind, agent=setup.agent)
+            r = sb3_peer.bench_sb3(env, params, args.sb3_steps, SB3_WARMUP_STEPS, kind, agent=setup.agent)
             if "skipped" in r:
                 return {"skipped": r["skipped"]}
             runs[kind].append(r)
@@ -307,7 +283,6 @@ def bench_sb3_setups(setup: Setup, args) -> dict:
     first = runs[SB3_KINDS[0]][0]
     out["settings"] = first["settings"]
     out["torch_threads"] = first["torch_threads"]
-    out["versions"] = first["versions"]
     out["timed_steps"] = args.sb3_steps
     out["warmup_steps"] = first["warmup_steps"]
     best = {k: v["env_steps_per_s_best"] for k, v in out["setups"].items()}
@@ -323,27 +298,6 @@ def bench_sb3_setups(setup: Setup, args) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-def machine_info() -> dict:
-    import jaxlib
-
-    import jaxrl_delay
-
-    return {
-        "cpu_count": os.cpu_count(),
-        "cpu_model": cpu_model(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "jax": jax.__version__,
-        "jaxlib": jaxlib.__version__,
-        "numpy": np.__version__,
-        "backend": jax.default_backend(),
-        "devices": [str(d) for d in jax.devices()],
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "package": str(Path(jaxrl_delay.__file__).resolve().parent),
-        "loadavg_start": list(os.getloadavg()),
-    }
-
-
 def fmt(r: float) -> str:
     return f"{r / 1e3:8.1f}k" if r >= 1e3 else f"{r:8.1f} "
 
@@ -352,12 +306,12 @@ def main(args) -> dict:
     t_start = time.perf_counter()
     name = "bench_train_quick.json" if args.quick else "bench_train.json"
     out_path = Path(args.out) if args.out else _HERE / "results" / name
-    result = {"provenance": provenance(), "machine": machine_info(), "settings": {
+    result = {"provenance": provenance(), "machine": machine(), "settings": {
         "quick": args.quick, "episode_steps": args.episode_steps, "d_max_steps": args.d_max_steps,
         "delays_s": list(args.delays_s), "run_counts": list(args.run_counts), "rounds": args.rounds,
         "sb3_steps": args.sb3_steps, "sb3_rounds": args.sb3_rounds, "sb3_warmup_steps": SB3_WARMUP_STEPS,
         "env_only_steps": args.env_only_steps,
-        "agent": dict(dqn.DQNConfig().__dict__), "structure": "paper_matched", "motion": "default_motion()",
+        "structure": "paper_matched", "motion": "default_motion()",
     }}
     setup = Setup(args)
     result["settings"]["filter_lengths"] = {str(k): v for k, v in setup.filter_lengths.items()}

@@ -17,8 +17,8 @@ Usage:
     # --out PATH (default benchmarks/results/compare_trainers.json), --extra-baseline "...",
     # --extra-candidate "..." (more flags for that checkout's bench_train.py)
 
-A baseline whose bench_train.py still has the reference trainer (the layout before the package
-restructuring) gets ``--no-reference`` (found by reading its flags; nothing is changed there).
+A baseline whose bench_train.py has a ``--no-reference`` flag (it also times a reference trainer)
+gets it, found by reading its flags; nothing is changed there.
 """
 
 from __future__ import annotations
@@ -160,8 +160,8 @@ def main(args) -> dict:
     print(f"candidate / baseline: best {ratios['best']:.3f}x, median {ratios['median']:.3f}x, "
           f"per round {', '.join(f'{x:.3f}' for x in per_round)} (median {ratios['median_of_per_round_best']:.3f}x)")
 
-    result = {"provenance": provenance(), "settings": vars(args) | {"case": CASE, "flags": flags}, "summary": summary, "ratio": ratios,
-              "samples": samples, "total_s": time.perf_counter() - t_start}
+    result = {"provenance": provenance(), "settings": vars(args) | {"case": CASE, "flags": flags},
+              "summary": summary, "ratio": ratios, "samples": samples, "total_s": time.perf_counter() - t_start}
     out = Path(args.out) if args.out else HERE / "results" / "compare_trainers.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2, default=str) + "\n")
