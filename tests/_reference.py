@@ -9,7 +9,7 @@
   (T, L_MAX) gather and sum instead of the FFT, to check the FFT path against (small L_MAX only).
 * :func:`compute_target`: the TD target ``partial_return + bootstrap_weight * next_q_max``.
 * :func:`peak_reductions`: ``1 - peak / uncontrolled peak`` of an LQR rollout
-  (:func:`jaxrl_delay.baselines.lqr.lqr_policy_rollout`), the figure the LQR tests bound.
+  (:func:`jaxrl_delay.baselines.lqg.lqr_policy_rollout`), the figure the LQR tests bound.
 """
 
 from __future__ import annotations
