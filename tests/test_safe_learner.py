@@ -18,9 +18,9 @@ from jaxrl_delay.run.episodes import validation_windows
 from jaxrl_delay.run.structural_experiment import zero_force_action
 
 SAFE = ["experiment=generalisation", "eval.records=[]", "agent=safe", "env.episode_steps=120", "grid.seeds=[0,1]",
-        "grid.delays=[0.0,0.3]", "train.episodes=6", "agent.buffer_transitions=480", "eval.every_episodes=3",
+        "grid.delays=[0.0,0.3]", "train.slots=6", "agent.buffer_transitions=480", "eval.every_slots=3",
         "eval.chance_level=false", "eval.lqr=false", "eval.bounds=false", "figures=false",
-        "agent.validation_motions=2"]
+        "abstain.validation_motions=2"]
 
 
 def test_abstaining_greedy_acts_only_on_a_confident_advantage():

@@ -10,7 +10,7 @@ from omegaconf import OmegaConf
 from test_study_configs import compose_job
 
 from jaxrl_delay.analysis import frame as F
-from jaxrl_delay.analysis import report, study
+from jaxrl_delay.analysis import paired, study
 from jaxrl_delay.run.config import check_known_keys, methods_of
 
 METRICS = ("peak_displacement", "peak_velocity", "peak_relative_acceleration")
@@ -101,7 +101,7 @@ def test_paired_across_pairs_by_seed_not_by_position(tmp_path):
     # Same seeds, listed in another order, and one seed the reference never ran.
     ablated[9] = 0.001
     results = fake_results({("filtered", 0.0): ablated}, order=[9, 3, 1, 7, 0, 5, 2, 6, 4])
-    (row,) = report.paired_across(as_table(results, tmp_path, "a"), as_table(reference, tmp_path, "b"), "ablated",
+    (row,) = paired.paired_across(as_table(results, tmp_path, "a"), as_table(reference, tmp_path, "b"), "ablated",
                                   "default")
     seeds = range(8)
     diff = [100 * (1 - ablated[s] / 0.04) - 100 * (1 - base[s] / 0.04) for s in seeds]
@@ -116,7 +116,7 @@ def test_paired_across_compares_with_a_named_reference_method(tmp_path):
     reference = fake_results({("one_step", 5.0): {0: 0.05, 1: 0.06, 2: 0.07},
                               ("filtered", 5.0): {0: 0.01, 1: 0.01, 2: 0.01}}, order=[0, 1, 2])
     results = fake_results({("one_step", 5.0): {0: 0.04, 1: 0.05, 2: 0.06}}, order=[0, 1, 2])
-    (row,) = report.paired_across(as_table(results, tmp_path, "a"), as_table(reference, tmp_path, "b"), "delay-aware",
+    (row,) = paired.paired_across(as_table(results, tmp_path, "a"), as_table(reference, tmp_path, "b"), "delay-aware",
                                   "methods", reference_method="one_step")
     assert row["mean_difference"] == pytest.approx(100 * 0.01 / 0.04)
 

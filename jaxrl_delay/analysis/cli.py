@@ -65,6 +65,11 @@ def regenerate_command(module: str, studies: dict[str, Path], report_args: str) 
     return "; ".join([*runs, f"python -m jaxrl_delay.analysis.{module} {report_args}"])
 
 
+def regenerate_lines(command: str | None) -> list[str]:
+    """A report's line giving the command that regenerates it (none without a command)."""
+    return [f"Regenerate: `{command}` (finished jobs are read, not rerun).", ""] if command else []
+
+
 def folders_parser(description: str, study: str) -> argparse.ArgumentParser:
     """The command line of a report renderer: the run folders to render."""
     ap = argparse.ArgumentParser(description=description)

@@ -23,9 +23,8 @@ import numpy as np
 from ..files import write_text_atomic
 from . import cli, curves
 from . import frame as F
-from .delay_curve import jobs_table
 from .labels import REFERENCES, label
-from .tables import csv_text, paired, table_lines
+from .tables import csv_text, jobs_table, paired, table_lines
 
 STUDY = "continuous_curve"
 SHORT_DELAYS = (0.0, 0.01, 0.02, 0.05, 0.1)  # where the best learner should reach the 11-level tuned LQR
@@ -204,7 +203,7 @@ def write_report(folder: Path, dqn_dir: Path | None = None, command: str | None 
           f"Settings: {settings.get('n_seeds', '?')} seeds, {settings.get('episodes', '?')} episodes of 6000 steps per "
           "run for the continuous learners (2 × 64 networks, batch 64, an update every 4 steps); the DQN jobs are "
           f"the delay curve's (`{cli.shown(dqn_dir)}`), 400 episodes.", "",
-          *([f"Regenerate: `{command}` (finished jobs are read, not rerun).", ""] if command else []),
+          *cli.regenerate_lines(command),
           f"![continuous delay curve]({STUDY}.png)", "", "## The goals (held out)", "", *goal_lines(found, refs)]
     for protocol, title in (("held_out", "Held out"), ("in_sample", "In-sample (trained and scored on Lucerne 260)")):
         if protocol in found:

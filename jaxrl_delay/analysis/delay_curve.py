@@ -18,7 +18,7 @@ from ..files import write_text_atomic
 from . import cli, curves
 from . import frame as F
 from .labels import label
-from .tables import csv_text, table_lines
+from .tables import csv_text, jobs_table
 
 STUDY = "delay_curve"
 COLUMNS = (("final", "final", "training"), ("calibrated", "abstaining", "training"), ("best", "best", "training"),
@@ -124,7 +124,7 @@ def write_curve(out: Path, command: str | None = None) -> Path:
           "which no causal controller can beat) and the tuned LQR, a strong causal baseline (the LQR with the "
           "exact predictor, its force price tuned per delay on the training record). Held-out numbers are the "
           "mean over the held-out records of each seed, then over seeds.", "",
-          *([f"Regenerate: `{command}` (finished jobs are read, not rerun).", ""] if command else []),
+          *cli.regenerate_lines(command),
           "![delay curve](delay_curve.png)", "", "## Where each learner stops helping", "",
           *curves.marks_lines(marks(found)), "## Jobs", "", *jobs_table(runs),
           "Every number per delay: [`delay_curve.csv`](delay_curve.csv). "
@@ -133,14 +133,6 @@ def write_curve(out: Path, command: str | None = None) -> Path:
     path = out / f"{STUDY}.md"
     write_text_atomic(path, "\n".join(md))
     return path
-
-
-def jobs_table(runs: dict[str, dict], labels: dict | None = None) -> list[str]:
-    """Each finished job: its runs, episodes, wall time and speed (and its learner, given ``labels``)."""
-    head = ["job", *(["learner"] if labels else []), "runs", "episodes", "wall time [min]", "env-steps/s"]
-    return table_lines(head, [[n, *([labels[n]] if labels else []), str(len(r["runs"])), str(r["episodes"]),
-                               f"{r['timings']['total_s'] / 60:.1f}", f"{r['timings']['env_steps_per_s']:,.0f}"]
-                              for n, r in runs.items()])
 
 
 def command(folder: Path) -> str:

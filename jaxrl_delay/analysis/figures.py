@@ -102,7 +102,7 @@ def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return,
                  width=4.2, learner=learner)
 
 
-DRIFT_PROFILE = "drift_profile"  # the criteria block's key (jaxrl_delay.run.building_experiment.DRIFT_PROFILE)
+DRIFT_PROFILE = "drift_profile"  # the criteria block's key (jaxrl_delay.run.benchmark_criteria.DRIFT_PROFILE)
 FIG_DRIFT_PROFILE = "fig_drift_profile.png"
 
 

@@ -22,9 +22,8 @@ import numpy as np
 from ..files import write_text_atomic
 from . import cli, curves
 from . import frame as F
-from .delay_curve import jobs_table
 from .labels import label
-from .tables import holm_by, paired, table_lines
+from .tables import holm_by, jobs_table, paired, table_lines
 
 STUDY = "safe_learner"
 NO_HARM_MEAN, NO_HARM_LOW, NEAR_LQR, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
@@ -160,7 +159,7 @@ def write_report(out: Path, curve_dir: Path | None, command: str | None = None) 
           "final policy acting only where its advantage over zero force exceeds its validated margin (chosen per "
           "run on synthetic validation motions, 'never act' included); 'greedy' is the same policy without "
           "abstention.", "",
-          *([f"Regenerate: `{command}` (finished jobs are read, not rerun).", ""] if command else [])]
+          *cli.regenerate_lines(command)]
     if "held_out" in runs:
         rows = F.select(table, job="held_out")
         figure(out / "safe_learner.png", rows)

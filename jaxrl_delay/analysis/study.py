@@ -21,13 +21,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from omegaconf import OmegaConf
-
 from . import classic_control, cli, curves, delay_curve, safe_learner
 from . import frame as F
-from . import report as R
-from .overrides import expanded_overrides, part_overrides  # noqa: F401  (expanded_overrides: the tests')
-from .labels import AGENTS
+from . import paired as P
+from . import structural_run as S
+from .parts import expanded_overrides, resolved_parts  # noqa: F401  (expanded_overrides: the tests')
+from .labels import AGENTS, label
 from .tables import difference, holm_by, table_lines
 
 CLASSIC_CONTROL = "classic_control"  # the part read by analysis/classic_control.py (gymnax grids)
@@ -44,63 +43,21 @@ def parts() -> dict[str, dict]:
 PARTS = parts()
 
 
-def part_folder(out: Path, name: str, part: dict) -> Path:
-    """``out/<part>``, or for another multirun's part (where that does not exist) its own folder beside ``out``."""
-    own = out / name
-    return own if own.exists() or part["sweep"] == "study" else out.parent / part["sweep"] / part["job"]
-
-
-def _override(overrides: list[str] | None, *keys: str):
-    return next((o.split("=", 1)[1] for key in keys for o in overrides or () if o.startswith(f"{key}=")), None)
-
-
-def _seeds(overrides: list[str] | None, folder: Path) -> int | None:
-    """The number of seeds the overrides fix, else that of the run's resolved config, if any."""
-    seeds = _override(overrides, "grid.seeds")
-    if seeds:
-        return len(seeds.strip("[]").split(","))
-    resolved = folder / "config_resolved.yaml"
-    return len(OmegaConf.load(resolved).grid.seeds) if resolved.exists() else None
-
-
-def _about(name: str, part: dict, overrides: list[str] | None, folder: Path) -> str:
-    """The part's description (its part file's), with what its config fixes: an ablation's number of
-    target syncs, another multirun's number of seeds."""
-    about = cli.about(part["sweep"], part["job"])
-    slots = _override(overrides, "train.slots", "train.episodes")
-    if name.startswith("ablation") and slots:
-        period = int(_override(overrides, "agent.target_period_slots", "agent.target_period_episodes") or 1)
-        about += f" ({int(slots) // period} target syncs over {slots} episodes)"
-    seeds = _seeds(overrides, folder) if part["sweep"] != "study" else None
-    return about + (f", {seeds} seeds" if seeds else "")
-
-
-def resolved_parts(out: Path, spec: dict) -> dict[str, dict]:
-    """Each part with its run's ``folder``, its ``overrides`` and its full ``about``."""
-    out = Path(out)
-    resolved = {}
-    for name, part in spec.items():
-        folder = part_folder(out, name, part)
-        overrides = part_overrides(part, folder)
-        about = _about(name, part, overrides, folder)
-        resolved[name] = {**part, "folder": folder, "overrides": overrides, "about": about}
-    return resolved
-
 
 def _rows(table, name):
-    """A part's displacement rows of its results table (:func:`report.results_rows`)."""
+    """A part's displacement rows of its results table (:func:`structural_run.results_rows`)."""
     rows = F.select(table, job=name)
-    return R.results_rows(rows, "", rows.learner[rows.learner != ""].iloc[0], ("displacement",))
+    return S.results_rows(rows, "", rows.learner[rows.learner != ""].iloc[0], ("displacement",))
 
 
 def _name(rows, method: str) -> str:
     learned = rows[rows.learner != ""]
-    return R.label(method, learned.learner.iloc[0], learned.observe.iloc[0], agent=learned.agent.iloc[0])
+    return label(method, learned.learner.iloc[0], learned.observe.iloc[0], agent=learned.agent.iloc[0])
 
 
 def _cells(r: dict, paper: bool = True) -> list[str]:
     return [r["improvement"].format(), *(r[c].format() if c in r else "" for c in ("best", "chance")),
-            R.lqr_to_clairvoyant_cell(r), f"{r['paper'][2]:g}" if paper and "paper" in r else ""]
+            S.lqr_to_clairvoyant_cell(r), f"{r['paper'][2]:g}" if paper and "paper" in r else ""]
 
 
 def _aware(table, loaded) -> list[str]:
@@ -116,9 +73,9 @@ def _baseline_table(table, loaded) -> list[str]:
     rows = [(r["delay_s"], [f"{r['delay_s']:g}", _name(F.select(table, job=n), r["method"]), f"{r['uncontrolled']:.2f}",
                             *_cells(r, n == "methods")])
             for n in ["methods", *_aware(table, loaded)] if n in loaded for r in _rows(table, n)
-            if r["protocol"] == "in_sample" and (n == "methods" or not R.is_model_based(r["method"]))]
+            if r["protocol"] == "in_sample" and (n == "methods" or not S.is_model_based(r["method"]))]
     return table_lines(["delay [s]", "controller", "uncontrolled peak [cm]", "final improvement %",
-                        "best of training %", "chance level %", R.LQR_TO_CLAIRVOYANT, "paper %"],
+                        "best of training %", "chance level %", S.LQR_TO_CLAIRVOYANT, "paper %"],
                        [r for _, r in sorted(rows, key=lambda t: t[0])])
 
 
@@ -127,7 +84,7 @@ def _held_out_table(table, loaded) -> list[str]:
     cells, records = {}, []
     for n in [p for p in ("methods", "synthetic_training") if p in loaded] + _aware(table, loaded):
         for r in _rows(table, n):
-            model = R.is_model_based(r["method"])
+            model = S.is_model_based(r["method"])
             if r["protocol"] != "held_out" or (model and n != "methods"):
                 continue
             records += [] if r["record"] in records else [r["record"]]
@@ -153,7 +110,7 @@ def _paired_table(rows: list[dict]) -> list[str]:
 def _ablation_table(table, loaded, spec) -> list[str]:
     """Each ablation against the default, paired by seed, with Holm's correction over the family."""
     rows = [(n, p) for n in loaded if n.startswith("ablation") and "methods" in loaded
-            for p in R.paired_across(F.select(table, job=n), F.select(table, job="methods"), n, "methods")
+            for p in P.paired_across(F.select(table, job=n), F.select(table, job="methods"), n, "methods")
             if p["protocol"] == "in_sample"]
     if not rows:
         return ["No ablation has finished yet.", ""]
@@ -175,13 +132,13 @@ def _winner_table(table, loaded) -> list[str]:
     for n in ["methods", *(n for n in loaded if n.startswith("ablation"))]:
         rows = F.select(table, job=n)
         one = rows if "one_step" in F.methods(rows) else F.select(table, job="methods")
-        for record, protocol in R._records(rows):
+        for record, protocol in P.records(rows):
             for d in sorted(F.delays(rows[rows.learner != ""])) if protocol == "in_sample" else ():
                 cells = ["default" if n == "methods" else n.removeprefix("ablation_"), f"{d:g}"]
                 for policy in ("final", "best"):
-                    p = R.paired_row(record, protocol, d, "filtered", "one_step", "",
-                                     R.seed_reductions(rows, record, "filtered", d, policy=policy),
-                                     R.seed_reductions(one, record, "one_step", d, policy=policy))
+                    p = P.paired_row(record, protocol, d, "filtered", "one_step", "",
+                                     P.seed_reductions(rows, record, "filtered", d, policy=policy),
+                                     P.seed_reductions(one, record, "one_step", d, policy=policy))
                     cells += [f"{p['mean_a']:.1f}", f"{p['mean_b']:.1f}", difference(p),
                               f"{p['p_sign_flip']:.3g}"] if p else [""] * 4
                 out.append(cells)
@@ -199,10 +156,10 @@ def _part_section(name: str, part: dict, table, results: dict, out: Path) -> lis
           f"{overrides}Wall time {results['timings']['total_s'] / 60:.1f} min "
           f"({results['n_seeds']} seeds, {results['episodes']} episodes).", "",
           *table_lines(["record", "protocol", "delay [s]", "method", "final %", "best of training %", "chance level %",
-                        R.LQR_TO_CLAIRVOYANT, "paper %"],
+                        S.LQR_TO_CLAIRVOYANT, "paper %"],
                        [[r["record"], r["protocol"], f"{r['delay_s']:g}", _name(rows, r["method"]), *_cells(r)]
                         for r in _rows(table, name)])]
-    paired = R.paired_rows(rows)
+    paired = P.paired_rows(rows)
     if paired:
         md += ["Paired by seed against one-step DQN (final policy, peak displacement improvement):", "",
                *_paired_table(paired)]
@@ -270,7 +227,7 @@ def write_study(out: Path, spec: dict | None = None, command: str | None = None)
           *([f"Regenerate every part and this report: `{command}` (finished parts are read, not rerun).", ""]
             if command else []),
           "## Every controller, in-sample (paper_matched, trained and scored on Lucerne 260)", "",
-          f"'{R.LQR_TO_CLAIRVOYANT}' places a learner's final and best-of numbers between the tuned LQR "
+          f"'{S.LQR_TO_CLAIRVOYANT}' places a learner's final and best-of numbers between the tuned LQR "
           "(0: the LQR with the exact predictor, its force price tuned on the training record, a strong causal "
           "baseline, not a bound) and the clairvoyant bound (1: the best plan for the record known in advance, "
           "which no causal controller can beat); above 0 is above the tuned LQR.", "",
@@ -279,15 +236,15 @@ def write_study(out: Path, spec: dict | None = None, command: str | None = None)
     methods = F.select(table, job="methods")
     if len(methods):
         md += ["Each learner against one-step DQN on the same seeds (the `methods` part):", "",
-               *_paired_table(R.paired_rows(methods))]
+               *_paired_table(P.paired_rows(methods))]
         for n in _aware(table, loaded):
             md += [f"`{n}` ({_name(F.select(table, job=n), 'one_step')}) against one-step DQN, same seeds:", "",
-                   *_paired_table(R.paired_across(F.select(table, job=n), methods, n, "methods", "one_step"))]
+                   *_paired_table(P.paired_across(F.select(table, job=n), methods, n, "methods", "one_step"))]
     md += ["## Best of training against the chance level", "",
            "Each seed's best-of-training number against the same selection over as many untrained networks "
            "(same seed): where the difference is not significant, luck explains the best-of number.", "",
            *_paired_table([p for n in ["methods", *_aware(table, loaded)] if n in loaded
-                           for p in R.best_vs_chance_rows(F.select(table, job=n))]),
+                           for p in P.best_vs_chance_rows(F.select(table, job=n))]),
            "## Ablations (each against the default run of the same seeds, in-sample)", "",
            *_ablation_table(table, loaded, spec),
            "## Which method wins, under the default and under each ablation (in-sample, paired by seed)", "",

@@ -21,7 +21,8 @@ from omegaconf import OmegaConf
 from .. import stats
 from ..files import write_text_atomic
 from . import frame as F
-from . import report
+from . import paired as P
+from . import structural_run as S
 from .tables import interval, table_lines, write_csv
 
 
@@ -69,11 +70,11 @@ def collect(sweep_dir: Path, reference: str | None = None, metric_key: str = "di
     for name, results in finished.items():
         paired = {}
         if name != ref_name:
-            for p in report.paired_across(results, finished[ref_name], "job", "reference", metric=metric):
+            for p in P.paired_across(results, finished[ref_name], "job", "reference", metric=metric):
                 paired[(p["record"], p["delay_s"], p["method"].split(" (")[0])] = p
         learner = results.learner[results.learner != ""].iloc[0]
-        for r in report.results_rows(results, runs[name].get("acceleration", ""), learner, (metric_key,)):
-            if report.is_model_based(r["method"]):
+        for r in S.results_rows(results, runs[name].get("acceleration", ""), learner, (metric_key,)):
+            if S.is_model_based(r["method"]):
                 continue
             p = paired.get((r["record"], r["delay_s"], r["method"]), {})
             final = r["improvement"]

@@ -68,6 +68,14 @@ def holm_by(rows: list[dict], family) -> list[bool]:
     return reject
 
 
+def jobs_table(runs: dict[str, dict], labels: dict | None = None) -> list[str]:
+    """Each finished job: its runs, episodes, wall time and speed (and its learner, given ``labels``)."""
+    head = ["job", *(["learner"] if labels else []), "runs", "episodes", "wall time [min]", "env-steps/s"]
+    return table_lines(head, [[n, *([labels[n]] if labels else []), str(len(r["runs"])), str(r["episodes"]),
+                               f"{r['timings']['total_s'] / 60:.1f}", f"{r['timings']['env_steps_per_s']:,.0f}"]
+                              for n, r in runs.items()])
+
+
 def plt():
     """matplotlib's pyplot on the file-only backend."""
     import matplotlib

@@ -1,5 +1,6 @@
-"""A study part's overrides as its report shows them: those its job was launched with, each part
-file it selects (``+<study>_part=<job>``) spelled out as the overrides it stands for."""
+"""A study's parts as its report shows them: each part's run folder, its overrides (those its job was
+launched with, each part file it selects, ``+<study>_part=<job>``, spelled out as the overrides it
+stands for) and its description (its part file's comment, with what its config fixes)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+from . import cli
 from .cli import part_file
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -113,3 +115,46 @@ def part_overrides(part: dict, folder: Path) -> list[str] | None:
     else:
         return None
     return [_shown_override(o, folder) for o in expanded_overrides(items)]
+
+
+def part_folder(out: Path, name: str, part: dict) -> Path:
+    """``out/<part>``, or for another multirun's part (where that does not exist) its own folder beside ``out``."""
+    own = out / name
+    return own if own.exists() or part["sweep"] == "study" else out.parent / part["sweep"] / part["job"]
+
+
+def _override(overrides: list[str] | None, *keys: str):
+    return next((o.split("=", 1)[1] for key in keys for o in overrides or () if o.startswith(f"{key}=")), None)
+
+
+def _seeds(overrides: list[str] | None, folder: Path) -> int | None:
+    """The number of seeds the overrides fix, else that of the run's resolved config, if any."""
+    seeds = _override(overrides, "grid.seeds")
+    if seeds:
+        return len(seeds.strip("[]").split(","))
+    resolved = folder / "config_resolved.yaml"
+    return len(OmegaConf.load(resolved).grid.seeds) if resolved.exists() else None
+
+
+def _about(name: str, part: dict, overrides: list[str] | None, folder: Path) -> str:
+    """The part's description (its part file's), with what its config fixes: an ablation's number of
+    target syncs, another multirun's number of seeds."""
+    about = cli.about(part["sweep"], part["job"])
+    slots = _override(overrides, "train.slots", "train.episodes")
+    if name.startswith("ablation") and slots:
+        period = int(_override(overrides, "agent.target_period_slots", "agent.target_period_episodes") or 1)
+        about += f" ({int(slots) // period} target syncs over {slots} episodes)"
+    seeds = _seeds(overrides, folder) if part["sweep"] != "study" else None
+    return about + (f", {seeds} seeds" if seeds else "")
+
+
+def resolved_parts(out: Path, spec: dict) -> dict[str, dict]:
+    """Each part with its run's ``folder``, its ``overrides`` and its full ``about``."""
+    out = Path(out)
+    resolved = {}
+    for name, part in spec.items():
+        folder = part_folder(out, name, part)
+        overrides = part_overrides(part, folder)
+        about = _about(name, part, overrides, folder)
+        resolved[name] = {**part, "folder": folder, "overrides": overrides, "about": about}
+    return resolved
