@@ -26,7 +26,7 @@ from jaxrl_delay.physics.ground_motion import (
 from jaxrl_delay.physics.presets import benchmark_building, preset
 from jaxrl_delay.physics.response import discretise, simulate, simulate_building
 from jaxrl_delay.physics.sensors import Sensors
-from jaxrl_delay.run.building_experiment import lqg_design
+from jaxrl_delay.run.benchmark_criteria import lqg_design
 
 CONTROL_DT = 0.01
 
@@ -370,7 +370,7 @@ def test_candidates_are_checked():
 def test_a_run_with_bounds_writes_the_hindsight_lqr_rows(hydra_compose, tmp_path):
     require_records()
     cfg = hydra_compose(["experiment=benchmark_3story", "eval.bounds=true", "env.records=[El Centro]",
-                         "env.intensities=[[1.0]]", "train.episodes=2", "grid.seeds=[0]"])
+                         "env.intensities=[[1.0]]", "train.slots=2", "grid.seeds=[0]"])
     results = run_in_folder(cfg, tmp_path)
     baselines = results["criteria"]["baselines"]
     for delay in ("0.0", "0.02"):

@@ -30,7 +30,7 @@ CASES = {
     "smoke_td3": ["experiment=smoke", "agent=td3", "env.action=continuous"],
     "benchmark_3story": ["experiment=benchmark_3story"],
     "cartpole": ["env=gymnax", "env.id=CartPole-v1", "grid.delays=[0,5]", "grid.seeds=[0,1]", "train.env_steps=20000"],
-    "held_out": ["experiment=delay_curve_held_out", "grid.delays=[0.0,5.0]", "grid.seeds=[0,1]", "train.episodes=10"],
+    "held_out": ["experiment=delay_curve_held_out", "grid.delays=[0.0,5.0]", "grid.seeds=[0,1]", "train.slots=10"],
     "pendulum_sac": ["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "grid.delays=[0,2]", "grid.seeds=[0,1]",
                      "train.env_steps=20000"],
 }
