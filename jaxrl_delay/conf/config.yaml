@@ -42,10 +42,6 @@ hydra:
                        (methods.names=[...] for any list)
         abstain        none, or validated (abstain where the policy cannot help; its margin chosen
                        per run on synthetic validation motions)
-      Choices of one key: observe=paper|pending|predicted (what the learner observes: the commands in
-      flight, or the Smith predictor's state), residual=none|lqr_tuned|lqg (the base controller a
-      continuous learner corrects). For example: agent=sac observe=predicted residual=lqg abstain=validated.
-      The old agent names (agent=safe, sac_residual, ...) still work for one release: docs/configuration.md.
         structure      env=structural: paper, paper_matched, three_story, custom_sdof
         ground_motion  env=structural: default (embedded synthetic), lucerne260, record (your file), synthetic
                        (env=building trains on synthetic)
@@ -57,6 +53,13 @@ hydra:
                        benchmark_20story (env=building), classic_control; with -m, a whole study:
                        classic_control_cartpole, classic_control_acrobot, pendulum_delay (one job
                        per learner)
+        held_out       +held_out=trained_on_synthetic | trained_on_lucerne260: the held-out records a
+                       run is scored on (eval.records)
+      Keys with a closed set of choices: observe=paper|pending|predicted (what the learner observes
+      beyond the env's state: the commands in flight, or the Smith predictor's state),
+      residual=none|lqr_tuned|lqg (the base controller a continuous learner corrects). For example:
+      agent=sac observe=predicted residual=lqg abstain=validated. The old agent names (agent=safe,
+      agent=sac_residual, ...) still run for one release, with a warning: docs/configuration.md.
       Other nodes: train (train.env_steps or train.slots, chunks, checkpoints), eval (evaluation,
       held-out records, chance level, LQR and bounds), target (n_step, the filter's p, bootstrap,
       scaling), tracking (TensorBoard, W&B).
