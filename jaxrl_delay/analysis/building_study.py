@@ -4,7 +4,9 @@
 ``sweeps/benchmark_20story.yaml`` runs one job per learner (``multirun/benchmark_20story/<agent>/``);
 an abstaining job gives two learners, its greedy policy and its abstaining one (which, for a residual,
 falls back to its base law where it abstains). ``python -m jaxrl_delay.analysis.building_study
-FOLDER`` runs nothing: it writes ``FOLDER/building_study.md`` and ``.csv`` from the jobs' results only.
+[FOLDER ...]`` (default: ``multirun/benchmark_20story`` and the archived
+``docs/results/benchmark_20story``) runs nothing: it writes ``FOLDER/building_study.md`` and ``.csv``
+from the jobs' results only.
 
 The headline numbers are the benchmark's: for each criterion, the maximum over the held-out records
 x intensities (the column a controller is judged on). A learner's is that maximum per seed, then the
@@ -16,17 +18,16 @@ mean over seeds with its 95 % bootstrap interval, and the worst seed. The goals 
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
+from . import cli
 from . import frame as F
-from .cli import ReportCallback
 from .labels import REFERENCES, short
-from .tables import csv_text, interval
+from .tables import csv_text, interval, table_lines
 
 STUDY = "building_study"
 CRITERIA = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14")
@@ -98,14 +99,13 @@ def _cell(row: dict | None) -> str:
     return interval(row["mean"], row["low"], row["high"]).format(3) + worst
 
 
-def table_lines(all_rows: list[dict], delay: float) -> list[str]:
+def criteria_table(all_rows: list[dict], delay: float) -> list[str]:
+    """Criterion (rows) by learner or baseline (columns) at ``delay``."""
     here = [r for r in all_rows if r["delay"] == delay]
     labels = list(dict.fromkeys(r["label"] for r in here))
-    lines = ["| criterion (max over records) | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
-    for k in CRITERIA:
-        cells = [_cell(next((r for r in here if r["label"] == lab and r["criterion"] == k), None)) for lab in labels]
-        lines.append(f"| {k} | " + " | ".join(cells) + " |")
-    return lines
+    return table_lines(["criterion (max over records)", *labels],
+                       [[k, *(_cell(next((r for r in here if r["label"] == lab and r["criterion"] == k), None))
+                              for lab in labels)] for k in CRITERIA])
 
 
 def goal_lines(table, runs: dict, all_rows: list[dict]) -> list[str]:
@@ -157,7 +157,7 @@ def write_report(folder: Path) -> Path:
              "LQG and full-state LQR are designed for each delay, noise-free.", "", "## The goals (held out)", "",
              *goal_lines(table, runs, all_rows), ""]
     for delay in sorted({r["delay"] for r in all_rows}):
-        lines += [f"## {delay * 1000:g} ms", "", *table_lines(all_rows, delay), ""]
+        lines += [f"## {delay * 1000:g} ms", "", *criteria_table(all_rows, delay)]
     lines += ["Every number: [`building_study.csv`](building_study.csv). Regenerate: "
               f"`python -m jaxrl_delay.analysis.building_study {folder}`."]
     write_text_atomic(folder / f"{STUDY}.csv", csv_text(
@@ -169,18 +169,7 @@ def write_report(folder: Path) -> Path:
     return out
 
 
-class Report(ReportCallback):
-    """The Hydra callback of ``sweeps/benchmark_20story.yaml``: the report when the multirun ends."""
-
-    def render(self, folder: Path) -> Path:
-        return write_report(folder)
-
-
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("folders", nargs="+", type=Path)
-    for folder in parser.parse_args(argv).folders:
-        print(f"report: {write_report(folder)}")
+Report, main = cli.report(__name__, __doc__, "benchmark_20story", lambda folder, args: write_report(folder))
 
 
 if __name__ == "__main__":

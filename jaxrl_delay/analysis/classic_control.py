@@ -2,7 +2,7 @@
 
     python -m jaxrl_delay -m experiment=classic_control_cartpole   # the runs
     python -m jaxrl_delay -m experiment=classic_control_acrobot
-    python -m jaxrl_delay.analysis.classic_control multirun/classic_control   # this report
+    python -m jaxrl_delay.analysis.classic_control [multirun/classic_control]   # this report
 
 reads every finished run folder below the folder given (``results.csv``, ``results.json`` and
 ``figure_data.npz`` of ``python -m jaxrl_delay env=gymnax ...`` runs), groups them by env, and
@@ -23,22 +23,18 @@ This module reads results files and writes text and a figure; it does not import
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
-
-import numpy as np
 
 from .. import stats
 from ..files import write_text_atomic
-from ..run.results_table import RESULTS_CSV
+from . import cli
 from . import frame as F
+from .figures import figure_return_grid
 from .labels import label
 from . import tables
-from .tables import holm_by, paired
+from .paired import compare
+from .tables import holm_by
 
-COLORS = {"one_step": "tab:blue", "n_step": "tab:purple", "delay_shifted": "tab:red", "filtered": "tab:orange",
-          "delay_aware": "tab:green", "delay_aware_wide": "tab:olive", "sac": "tab:blue", "sac_augmented": "tab:green",
-          "bpql": "tab:red", "td3": "tab:purple", "td3_augmented": "tab:olive"}  # one colour per learner in every panel
 # Each question is asked of both augmented states (the paper's 40-40 network and one sized for its inputs),
 # so that a conclusion against the augmented state holds against the stronger of the two.
 PAIRS = [("filtered", "one_step"), ("filtered", "delay_shifted"), ("filtered", "delay_aware"),
@@ -62,7 +58,7 @@ def load(folder: Path) -> dict[str, dict]:
     delay, seed): (env_steps, greedy returns)}, "env_steps": budget, "speeds": [...]}}`` from every
     finished gymnax run folder below ``folder`` (delays in env steps). Runs of one env must share the
     budget and the evaluation points, and no (learner, delay, seed) may repeat."""
-    folders = {p.parent.relative_to(folder).as_posix(): p.parent for p in sorted(Path(folder).rglob(RESULTS_CSV))}
+    folders = F.below(folder)
     if not folders:
         raise FileNotFoundError(f"{folder}: no finished run folder (results.csv) below it; run the study first "
                                 "(python -m jaxrl_delay -m experiment=classic_control_cartpole)")
@@ -86,8 +82,7 @@ def load(folder: Path) -> dict[str, dict]:
         again = sorted(set(zip(rows.learner_label, rows.delay, rows.seed)) & set(study["curves"]))
         if again:
             raise ValueError(f"{folders[job]}: runs {again[:3]} are already in another {env} run folder")
-        with np.load(folders[job] / "figure_data.npz") as data:
-            steps, returns = data["eval_env_steps"], data["eval_return"]
+        steps, returns = F.learning_curves(folders[job])
         for i, run in enumerate(results["runs"]):
             key = learner_of(results["agent"], results["observe"], run["method"], results.get("learner", "dqn"))
             study["curves"][(key, run["delay"], run["seed"])] = (steps, returns[i])
@@ -130,18 +125,8 @@ def paired_rows(env: str, study: dict) -> list[dict]:
     """The pairs of :data:`PAIRS` present in the runs, at every delay, on the final return."""
     frame = study["frame"]
     learners, delays = _axes(frame)
-    out = []
-    for a, b in PAIRS:
-        if a not in learners or b not in learners:
-            continue
-        for delay in delays:
-            found = paired(_values(frame, a, delay, "final"), _values(frame, b, delay, "final"))
-            if not found:
-                continue
-            comp = found[1]
-            out.append({"env": env, "delay": delay, "a": a, "b": b, "n": comp.n,
-                        "difference": comp.mean_difference, "low": comp.interval.low, "high": comp.interval.high,
-                        "p_sign_flip": comp.p_value, "direction": comp.direction})
+    out = [{"env": env, "delay": delay, "a": a, "b": b, **p} for a, b in PAIRS if a in learners and b in learners
+           for delay in delays if (p := compare(_values(frame, a, delay, "final"), _values(frame, b, delay, "final")))]
     # One family per question: a pair's comparisons at every delay (with 10 seeds the exact sign-flip
     # test's smallest p is 0.002, so a family of more than 25 tests could never reject).
     for row, reject in zip(out, holm_by(out, lambda r: (r["env"], r["a"], r["b"]))):
@@ -159,8 +144,8 @@ def verdict(pairs: list[dict], a: str, b: str) -> str:
     rows = [p for p in pairs if p["a"] == a and p["b"] == b]
     groups = {"better": [], "worse": [], "not different": []}
     for p in rows:
-        found = ("better" if p["difference"] > 0 else "worse") if p["significant_holm"] else "not different"
-        groups[found].append(f"{p['delay']:g} ({p['difference']:+.1f})")
+        found = ("better" if p["mean_difference"] > 0 else "worse") if p["significant_holm"] else "not different"
+        groups[found].append(f"{p['delay']:g} ({p['mean_difference']:+.1f})")
     parts = [f"{found} at delays {', '.join(v)}" for found, v in groups.items() if v]
     return f"{name(a)} against {name(b)} (final return, difference in brackets): " + "; ".join(parts) + "."
 
@@ -200,7 +185,7 @@ def markdown(studies: dict[str, dict]) -> str:
         lines += ["", "| delay | comparison | difference | p (sign-flip) | Holm |", "|---|---|---|---|---|"]
         for p in pairs:
             lines.append(f"| {p['delay']:g} | {name(p['a'])} − {name(p['b'])} | "
-                         f"{tables.interval(p['difference'], p['low'], p['high']).format(signed=True)} | "
+                         f"{tables.difference(p)} | "
                          f"{p['p_sign_flip']:.3f} "
                          f"| {'significant' if p['significant_holm'] else 'not significant'} |")
         present = [(a, b) for a, b in PAIRS if any(p["a"] == a and p["b"] == b for p in pairs)]
@@ -217,63 +202,26 @@ def csv_text(studies: dict[str, dict]) -> str:
                             for env, study in studies.items() for r in summary_rows(env, study)], lineterminator="\n")
 
 
-def figure(studies: dict[str, dict], path: Path) -> None:
-    """Greedy return against env steps, mean over seeds (band: one standard error), one panel per
-    (env, delay)."""
-    plt = tables.plt()
-    envs = list(studies)
-    delays = sorted({d for s in studies.values() for _, d, _ in s["curves"]})
-    fig, axes = plt.subplots(len(envs), len(delays), figsize=(3.2 * len(delays), 2.6 * len(envs)), squeeze=False,
-                             sharex=True)
-    for i, env in enumerate(envs):
-        curves = studies[env]["curves"]
-        for j, delay in enumerate(delays):
-            ax = axes[i][j]
-            for learner in dict.fromkeys(k[0] for k in curves):
-                runs = [v for (lab, d, _), v in curves.items() if lab == learner and d == delay]
-                if not runs:
-                    continue
-                steps = np.asarray(runs[0][0]) / 1000
-                values = np.array([r[1] for r in runs])
-                mean = values.mean(0)
-                err = values.std(0, ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0
-                color = COLORS.get(learner)
-                ax.plot(steps, mean, label=name(learner), color=color)
-                ax.fill_between(steps, mean - err, mean + err, alpha=0.2, color=color)
-            ax.set_title(f"{env}, delay {delay:g}", fontsize=9)
-            ax.grid(alpha=0.3)
-            if j == 0:
-                ax.set_ylabel("greedy return")
-                ax.legend(fontsize=6)  # each env's own learners
-            if i == len(envs) - 1:
-                ax.set_xlabel("env steps (thousands)")
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-
-
 def write(folder: Path, figures: bool = True) -> dict[str, dict]:
     folder = Path(folder)
     studies = load(folder)
     write_text_atomic(folder / "classic_control.md", markdown(studies))
     write_text_atomic(folder / "classic_control.csv", csv_text(studies))
     if figures:
-        figure(studies, folder / "learning_curves.png")
+        figure_return_grid(folder / "learning_curves.png", {env: s["curves"] for env, s in studies.items()})
     return studies
 
 
-def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description="Tables and figures of the classic-control study (reads finished runs).")
-    p.add_argument("folder", type=Path, help="a folder with finished gymnax run folders below it")
-    p.add_argument("--no-figures", action="store_true")
-    args = p.parse_args(argv)
+def render(folder: Path, args) -> Path:
     try:
-        write(args.folder, figures=not args.no_figures)
+        write(folder, figures=not args.no_figures)
     except (FileNotFoundError, KeyError, ValueError) as err:
         raise SystemExit(f"error: {err}") from None
-    print(f"tables: {args.folder / 'classic_control.md'}")
+    return folder / "classic_control.md"
+
+
+Report, main = cli.report(__name__, __doc__, "classic_control", render,
+                          [("--no-figures", dict(action="store_true", help="the tables only"))])
 
 
 if __name__ == "__main__":

@@ -103,3 +103,31 @@ class ReportCallback(Callback):
             print(f"report: {self.render(Path(config.hydra.sweep.dir))}")
         except (OSError, KeyError, ValueError) as err:
             print(f"report not written: {err!r}")
+
+
+def report(module: str, doc: str, study: str, write, options=()):
+    """A study report's Hydra callback class and its ``main(argv)``: ``write(folder, args)`` renders
+    one folder's report and returns its path (``args``: the command line's options, ``options``
+    as (flag, argparse keywords); the callback passes their defaults). ``module`` names the
+    callback's home (``__name__``), where ``sweeps/<study>.yaml`` finds it."""
+
+    def parser() -> argparse.ArgumentParser:
+        ap = folders_parser(doc.splitlines()[0], study)
+        for flag, keywords in options:
+            ap.add_argument(flag, **keywords)
+        return ap
+
+    class Report(ReportCallback):
+        __doc__ = f"Renders the report when the multirun of ``sweeps/{study}.yaml`` ends."
+
+        def render(self, folder: Path) -> Path:
+            return write(folder, parser().parse_args([]))
+
+    def main(argv=None) -> None:
+        args = parse_folders(parser(), argv, study)
+        for folder in args.folders:
+            print(f"report: {write(folder, args)}")
+
+    Report.__module__, Report.__qualname__ = module, "Report"
+    Report.render.__module__ = main.__module__ = module
+    return Report, main

@@ -24,7 +24,8 @@ from ..files import write_text_atomic
 from . import cli, curves
 from . import frame as F
 from .labels import REFERENCES, label
-from .tables import csv_text, jobs_table, paired, table_lines
+from .paired import compare
+from .tables import csv_text, difference, jobs_table, table_lines
 
 STUDY = "continuous_curve"
 SHORT_DELAYS = (0.0, 0.01, 0.02, 0.05, 0.1)  # where the best learner should reach the 11-level tuned LQR
@@ -138,15 +139,9 @@ def paired_lines(found: dict) -> list[str]:
     dqn = next((c for c in held if c["dqn"] and c["label"].startswith("predicted")), None)
     if best is None or dqn is None:
         return []
-    rows = []
-    for d in sorted(best["points"]):
-        a, b = best["points"][d], dqn["points"].get(d, {})
-        result = paired(a, b, min_seeds=2)
-        if result:
-            seeds, comp = result
-            rows.append([f"{d:g}", f"{np.mean([a[s] for s in seeds]):.1f}", f"{np.mean([b[s] for s in seeds]):.1f}",
-                         comp.interval.format(signed=True),
-                         f"{comp.p_value:.3g}", str(comp.n)])
+    rows = [[f"{d:g}", f"{p['mean_a']:.1f}", f"{p['mean_b']:.1f}", difference(p), f"{p['p_sign_flip']:.3g}",
+             str(p["n"])] for d in sorted(best["points"])
+            if (p := compare(best["points"][d], dqn["points"].get(d, {}), min_seeds=2))]
     if not rows:
         return []
     return [f"## {best['label']} against the predicted-state DQN (held out, paired by seed)", "",
@@ -227,26 +222,14 @@ def dqn_folder(folder: Path) -> Path:
     return beside if beside.is_dir() else cli.ARCHIVE / "delay_curve"
 
 
-def command(folder: Path) -> str:
-    """The line that regenerates ``folder``'s jobs and report."""
-    return cli.regenerate_command(STUDY, {STUDY: folder}, cli.shown(folder))
+def render(folder: Path, args) -> Path:
+    """``folder``'s report, with the line that regenerates its jobs and report."""
+    return write_report(folder, args.dqn, cli.regenerate_command(STUDY, {STUDY: folder}, cli.shown(folder)))
 
 
-class Report(cli.ReportCallback):
-    """Renders ``continuous_curve.md`` when the multirun of ``sweeps/continuous_curve.yaml`` ends."""
-
-    def render(self, folder: Path) -> Path:
-        return write_report(folder, command=command(folder))
-
-
-def main(argv=None):
-    ap = cli.folders_parser(__doc__.splitlines()[0], STUDY)
-    ap.add_argument("--dqn", type=Path, default=None,
-                    help="the DQN delay curve's folder (default: delay_curve beside FOLDER, "
-                         "else docs/results/delay_curve)")
-    args = cli.parse_folders(ap, argv, STUDY)
-    for folder in args.folders:
-        print(f"report: {write_report(folder, args.dqn, command(folder))}")
+Report, main = cli.report(__name__, __doc__, STUDY, render, [("--dqn", dict(
+    type=Path, default=None, help="the DQN delay curve's folder (default: delay_curve beside FOLDER, "
+                                  "else docs/results/delay_curve)"))])
 
 
 if __name__ == "__main__":

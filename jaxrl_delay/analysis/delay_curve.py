@@ -135,22 +135,12 @@ def write_curve(out: Path, command: str | None = None) -> Path:
     return path
 
 
-def command(folder: Path) -> str:
-    """The line that regenerates ``folder``'s jobs and report."""
-    return cli.regenerate_command(STUDY, {STUDY: folder}, cli.shown(folder))
+def render(folder: Path, args) -> Path:
+    """``folder``'s report, with the line that regenerates its jobs and report."""
+    return write_curve(folder, cli.regenerate_command(STUDY, {STUDY: folder}, cli.shown(folder)))
 
 
-class Report(cli.ReportCallback):
-    """Renders ``delay_curve.md`` when the multirun of ``sweeps/delay_curve.yaml`` ends."""
-
-    def render(self, folder: Path) -> Path:
-        return write_curve(folder, command(folder))
-
-
-def main(argv=None):
-    args = cli.parse_folders(cli.folders_parser(__doc__.splitlines()[0], STUDY), argv, STUDY)
-    for folder in args.folders:
-        print(f"report: {write_curve(folder, command(folder))}")
+Report, main = cli.report(__name__, __doc__, STUDY, render)
 
 
 if __name__ == "__main__":

@@ -95,6 +95,49 @@ def figure_filters(path: Path, filters: dict, control_dt: float | None) -> None:
     plt.close(fig)
 
 
+LEARNER_COLORS = {"one_step": "tab:blue", "n_step": "tab:purple", "delay_shifted": "tab:red", "filtered": "tab:orange",
+                  "delay_aware": "tab:green", "delay_aware_wide": "tab:olive", "sac": "tab:blue",
+                  "sac_augmented": "tab:green", "bpql": "tab:red", "td3": "tab:purple",
+                  "td3_augmented": "tab:olive"}  # one colour per learner in every panel
+
+
+def figure_return_grid(path: Path, curves: dict[str, dict]) -> None:
+    """Greedy return against env steps, mean over seeds (band: one standard error), one panel per
+    (env, delay): ``curves`` is ``{env: {(learner, delay, seed): (env steps, returns)}}``, a learner
+    a DQN target or an agent (``delay_aware``, ``sac``, ...)."""
+    plt = _plt()
+    envs = list(curves)
+    delays = sorted({d for c in curves.values() for _, d, _ in c})
+    fig, axes = plt.subplots(len(envs), len(delays), figsize=(3.2 * len(delays), 2.6 * len(envs)), squeeze=False,
+                             sharex=True)
+    for i, env in enumerate(envs):
+        for j, delay in enumerate(delays):
+            ax = axes[i][j]
+            for learner in dict.fromkeys(k[0] for k in curves[env]):
+                runs = [v for (lab, d, _), v in curves[env].items() if lab == learner and d == delay]
+                if not runs:
+                    continue
+                steps = np.asarray(runs[0][0]) / 1000
+                values = np.array([r[1] for r in runs])
+                mean = values.mean(0)
+                err = values.std(0, ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0
+                color = LEARNER_COLORS.get(learner)
+                ax.plot(steps, mean, label=label(learner, agent=learner), color=color)
+                ax.fill_between(steps, mean - err, mean + err, alpha=0.2, color=color)
+            ax.set_title(f"{env}, delay {delay:g}", fontsize=9)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("greedy return")
+                ax.legend(fontsize=6)  # each env's own learners
+            if i == len(envs) - 1:
+                ax.set_xlabel("env steps (thousands)")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
 def figure_learning_curves(path: Path, runs: list[dict], env_steps, eval_return, unit: str,
                            learner: str = "dqn") -> None:
     """Greedy return at each evaluation point, mean and 95 % band over seeds, one panel per delay."""

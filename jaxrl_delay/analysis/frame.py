@@ -15,6 +15,8 @@ import pandas as pd
 
 from ..run.results_table import RESULTS_CSV, csv_text, is_table, load_results, read, rows
 
+FIGURE_DATA = "figure_data.npz"  # a run's curves (jaxrl_delay.run.outputs)
+
 PEAKS = {"displacement": "peak_displacement", "velocity": "peak_velocity"}
 
 
@@ -55,6 +57,17 @@ def load(folders: dict[str, Path]) -> pd.DataFrame:
         return pd.DataFrame(columns=["job", "method", "delay", "seed", "record", "protocol", "policy", "metric",
                                      "value", "improvement", "learner", "observe"])
     return with_improvement(pd.concat(tables, ignore_index=True))
+
+
+def below(folder: Path) -> dict[str, Path]:
+    """Every finished run folder below ``folder`` (one with a results.csv), by its path from ``folder``."""
+    return {p.parent.relative_to(folder).as_posix(): p.parent for p in sorted(Path(folder).rglob(RESULTS_CSV))}
+
+
+def learning_curves(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A run folder's evaluation points [env steps] and each run's greedy return there (runs, points)."""
+    with np.load(Path(folder) / FIGURE_DATA) as data:
+        return data["eval_env_steps"], data["eval_return"]
 
 
 def summaries(folders: dict[str, Path]) -> dict[str, dict]:

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import stats
 from . import frame as F
-from .tables import paired
 
 
 def seed_reductions(rows, record: str, method: str, delay: float, metric: str = "peak_displacement",
@@ -17,17 +17,30 @@ def seed_reductions(rows, record: str, method: str, delay: float, metric: str = 
     return F.by_seed(F.select(rows, record=record, method=method, delay=delay, policy=policy, metric=metric))
 
 
-def paired_row(record, protocol, delay, method, baseline, metric, a: dict, b: dict) -> dict | None:
-    """``a`` against ``b`` (seed -> value) on their common seeds; None if they share none."""
-    found = paired(a, b)
-    if found is None:
+def compare(a: dict, b: dict, min_seeds: int = 1) -> dict | None:
+    """``a`` against ``b`` (seed -> value) on their common seeds: their means (``mean_a``,
+    ``mean_b``), the difference a - b with its 95 % interval (``mean_difference``, ``low``,
+    ``high``), the sign-flip and Wilcoxon p-values, ``n``, ``significant``, ``direction``, and the
+    :class:`jaxrl_delay.stats.PairedComparison` itself (``comparison``); None below ``min_seeds``."""
+    seeds = sorted(set(a) & set(b))
+    if len(seeds) < max(min_seeds, 1):
         return None
-    seeds, comp = found
+    comp = stats.paired_comparison([a[s] for s in seeds], [b[s] for s in seeds])
+    return dict(mean_a=float(np.mean([a[s] for s in seeds])), mean_b=float(np.mean([b[s] for s in seeds])),
+                mean_difference=comp.mean_difference, low=comp.interval.low, high=comp.interval.high,
+                p_sign_flip=comp.p_value, p_wilcoxon=comp.wilcoxon_p, n=comp.n, significant=comp.significant,
+                direction=comp.direction, comparison=comp)
+
+
+def paired_row(record, protocol, delay, method, baseline, metric, a: dict, b: dict) -> dict | None:
+    """``a`` against ``b`` (:func:`compare`) as a row naming what is compared; None without a common seed."""
+    row = compare(a, b)
+    if row is None:
+        return None
+    comp = row.pop("comparison")
     return dict(record=record, protocol=protocol, delay_s=delay, method=method, baseline=baseline, metric=metric,
-                mean_a=float(np.mean([a[s] for s in seeds])), mean_b=float(np.mean([b[s] for s in seeds])),
-                summary=comp.summary(method, baseline, unit="pp"), mean_difference=comp.mean_difference,
-                low=comp.interval.low, high=comp.interval.high, p_sign_flip=comp.p_value,
-                p_wilcoxon=comp.wilcoxon_p, n=comp.n, significant=comp.significant, direction=comp.direction)
+                mean_a=row.pop("mean_a"), mean_b=row.pop("mean_b"), summary=comp.summary(method, baseline, unit="pp"),
+                **row)
 
 
 def records(rows):

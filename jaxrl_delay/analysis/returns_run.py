@@ -11,7 +11,8 @@ from .. import stats
 from ..files import write_text_atomic
 from . import frame as F
 from .labels import label
-from .tables import cell, paired, table_lines, write_csv
+from .paired import compare
+from .tables import cell, table_lines, write_csv
 
 
 def returns_summary(frame) -> list[dict]:
@@ -41,13 +42,11 @@ def returns_paired(frame, baseline: str = "one_step") -> list[dict]:
         for method in dict.fromkeys(at.method):
             if method == baseline or not base:
                 continue
-            found = paired(dict(zip(at[at.method == method].seed, at[at.method == method].value)), base, min_seeds=2)
-            if not found:
-                continue
-            seeds, comp = found
-            out.append({"delay": delay, "method": method, "baseline": baseline, "n": len(seeds),
-                        "mean_difference": comp.mean_difference, "low": comp.interval.low, "high": comp.interval.high,
-                        "p_sign_flip": comp.p_value, "summary": comp.summary(method, baseline, unit="")})
+            found = compare(dict(zip(at[at.method == method].seed, at[at.method == method].value)), base, min_seeds=2)
+            if found:
+                out.append({"delay": delay, "method": method, "baseline": baseline, "n": found["n"],
+                            **{k: found[k] for k in ("mean_difference", "low", "high", "p_sign_flip")},
+                            "summary": found["comparison"].summary(method, baseline, unit="")})
     return out
 
 

@@ -23,7 +23,8 @@ from ..files import write_text_atomic
 from . import cli, curves
 from . import frame as F
 from .labels import label
-from .tables import holm_by, jobs_table, paired, table_lines
+from .paired import compare
+from .tables import difference, holm_by, jobs_table, table_lines
 
 STUDY = "safe_learner"
 NO_HARM_MEAN, NO_HARM_LOW, NEAR_LQR, SHORT_DELAY = -2.0, -5.0, 5.0, 0.1
@@ -96,24 +97,15 @@ def lever_rows(rows, curve=None) -> list[dict]:
         levers.append(("predicted state vs the paper's state (greedy)", lambda d: [
             (label(m), held(rows, m, d, "final"), held(curve, m, d, "final")) for m in methods
             if m in F.methods(curve)]))
-    out = []
-    for lever, pairs in levers:
-        for delay in F.delays(rows):
-            for target, a, b in pairs(delay):
-                found = paired(a, b)
-                if found:
-                    seeds, comp = found
-                    out.append(dict(lever=lever, method=target, delay_s=delay, mean_a=np.mean([a[s] for s in seeds]),
-                                    mean_b=np.mean([b[s] for s in seeds]), comp=comp, p_sign_flip=comp.p_value,
-                                    mean_difference=comp.mean_difference))
-    return out
+    return [dict(lever=lever, method=target, delay_s=delay, **p) for lever, pairs in levers for delay in F.delays(rows)
+            for target, a, b in pairs(delay) if (p := compare(a, b))]
 
 
 def lever_table(rows: list[dict]) -> list[str]:
     if not rows:
         return ["No lever has finished yet.", ""]
     cells = [[r["lever"], r["method"], f"{r['delay_s']:g}", f"{r['mean_a']:.1f}", f"{r['mean_b']:.1f}",
-              r["comp"].interval.format(signed=True), str(r["comp"].n), f"{r['p_sign_flip']:.3g}",
+              difference(r), str(r["n"]), f"{r['p_sign_flip']:.3g}",
               "yes" if rej else "no"]
              for r, rej in zip(rows, holm_by(rows, lambda r: r["lever"]))]
     return table_lines(["lever", "target", "delay [s]", "with lever %", "base %", "difference, pp [95 % CI]",
@@ -180,28 +172,16 @@ def curve_folder(folder: Path) -> Path:
     return folder.parent / "delay_curve"
 
 
-def command(folder: Path, curve_dir: Path) -> str:
-    """The line that regenerates ``folder``'s jobs and report."""
-    args = cli.shown(folder) + ("" if curve_dir == curve_folder(folder) else f" --curve {cli.shown(curve_dir)}")
-    return cli.regenerate_command(STUDY, {STUDY: folder}, args)
+def render(folder: Path, args) -> Path:
+    """``folder``'s report, with the line that regenerates its jobs and report."""
+    curve = args.curve or curve_folder(folder)
+    shown = cli.shown(folder) + ("" if curve == curve_folder(folder) else f" --curve {cli.shown(curve)}")
+    return write_report(folder, curve, cli.regenerate_command(STUDY, {STUDY: folder}, shown))
 
 
-class Report(cli.ReportCallback):
-    """Renders ``safe_learner.md`` when the multirun of ``sweeps/safe_learner.yaml`` ends."""
-
-    def render(self, folder: Path) -> Path:
-        return write_report(folder, curve_folder(folder), command(folder, curve_folder(folder)))
-
-
-def main(argv=None):
-    ap = cli.folders_parser(__doc__.splitlines()[0], STUDY)
-    ap.add_argument("--curve", type=Path, default=None,
-                    help="the delay curve's folder (its held_out job is the base of the state lever; "
-                         "default: the delay_curve folder beside each FOLDER)")
-    args = cli.parse_folders(ap, argv, STUDY)
-    for folder in args.folders:
-        curve = args.curve or curve_folder(folder)
-        print(f"report: {write_report(folder, curve, command(folder, curve))}")
+Report, main = cli.report(__name__, __doc__, STUDY, render, [("--curve", dict(
+    type=Path, default=None, help="the delay curve's folder (its held_out job is the base of the state lever; "
+                                  "default: the delay_curve folder beside each FOLDER)"))])
 
 
 if __name__ == "__main__":

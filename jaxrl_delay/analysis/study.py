@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ..files import write_text_atomic
 from . import classic_control, cli, curves, delay_curve, safe_learner
 from . import frame as F
 from . import paired as P
@@ -254,8 +255,7 @@ def write_study(out: Path, spec: dict | None = None, command: str | None = None)
         md += (_part_section(n, part, table, loaded[n], out) if n in loaded else
                [f"### {n}", "", f"_{part['about']}_", "", "not run yet (no results.json)", ""])
     path = out / "study.md"
-    path.with_suffix(".md.tmp").write_text("\n".join(md))
-    path.with_suffix(".md.tmp").replace(path)
+    write_text_atomic(path, "\n".join(md))
     return path
 
 
@@ -266,17 +266,7 @@ def command(out: Path) -> str:
     return cli.regenerate_command("study", folders, cli.shown(out))
 
 
-class Report(cli.ReportCallback):
-    """Renders ``study.md`` when the multirun of ``sweeps/study.yaml`` ends."""
-
-    def render(self, folder: Path) -> Path:
-        return write_study(folder, PARTS, command(folder))
-
-
-def main(argv=None):
-    args = cli.parse_folders(cli.folders_parser(__doc__.splitlines()[0], "study"), argv, "study")
-    for out in args.folders:
-        print(f"report: {write_study(out, PARTS, command(out))}")
+Report, main = cli.report(__name__, __doc__, "study", lambda out, args: write_study(out, PARTS, command(out)))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Markdown tables, CSV files, paired tests and the figure backend every report uses."""
+"""Markdown tables, CSV files, Holm's correction and the figure backend every report uses."""
 
 from __future__ import annotations
 
@@ -48,14 +48,6 @@ def csv_text(header: list[str], rows, lineterminator: str = "\r\n") -> str:
     writer.writerow(header)
     writer.writerows(rows)
     return buf.getvalue()
-
-
-def paired(a: dict, b: dict, min_seeds: int = 1) -> tuple[list, stats.PairedComparison] | None:
-    """``a`` and ``b`` (seed -> value) compared on their common seeds (a - b); None below ``min_seeds``."""
-    seeds = sorted(set(a) & set(b))
-    if len(seeds) < max(min_seeds, 1):
-        return None
-    return seeds, stats.paired_comparison([a[s] for s in seeds], [b[s] for s in seeds])
 
 
 def holm_by(rows: list[dict], family) -> list[bool]:
