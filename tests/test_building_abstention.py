@@ -13,7 +13,7 @@ import pytest
 
 from conftest import require_records, run_and_restore
 from jaxrl_delay.physics.ground_motion import GroundMotion, scale
-from jaxrl_delay.run import building_experiment, config, contract, runner
+from jaxrl_delay.run import benchmark_criteria, config, contract, runner, structural_experiment
 from jaxrl_delay.run.episodes import validation_windows
 
 MARGINS = [0.0, 0.001, 0.01, 0.1]
@@ -29,7 +29,7 @@ NAMES = STRUCTURAL + ("J11", "J12", "J13", "J14", "J15", "J16")
 
 def test_margins_validate_for_a_continuous_learner_on_a_building(hydra_compose):
     cfg = hydra_compose(["experiment=benchmark_3story", "abstain.margins=[0.0,0.001,0.01,0.1]"])
-    building, env_config, *_ = building_experiment.validate(cfg)
+    building, env_config, *_ = structural_experiment.validate_building(cfg)
     assert building.name == "ohtori_3story" and list(cfg.abstain.margins) == MARGINS
     windows = validation_windows(cfg.ground_motion, env_config, 2)
     assert windows.shape == (2, env_config.episode_steps, 3)  # 0.01 s steps of the draws' 0.005 s samples
@@ -51,13 +51,13 @@ def test_margins_validate_for_a_continuous_learner_on_a_building(hydra_compose):
 def test_abstention_configs_that_cannot_run_are_refused_naming_the_key(hydra_compose, overrides, key):
     cfg = hydra_compose(["experiment=benchmark_3story", *overrides])
     with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
-        building_experiment.validate(cfg)
+        structural_experiment.validate_building(cfg)
 
 
 def test_the_sampling_refusal_is_abstentions_own(hydra_compose):
     """Without margins the same control step passes validation (build refuses it for training)."""
     cfg = hydra_compose(["experiment=benchmark_3story", "env.control_dt=0.007", "grid.delays=[0.0]"])
-    building_experiment.validate(cfg)
+    structural_experiment.validate_building(cfg)
 
 
 def test_validation_draws_must_match_the_envs_ground_windows(hydra_compose):
@@ -66,10 +66,10 @@ def test_validation_draws_must_match_the_envs_ground_windows(hydra_compose):
     from jaxrl_delay.run.episodes import check_validation_sampling as _check_validation_sampling
 
     cfg = hydra_compose(["experiment=benchmark_3story"])
-    building, env_config, *_ = building_experiment.validate(cfg)
+    building, env_config, *_ = structural_experiment.validate_building(cfg)
     t = np.arange(400) * env_config.control_dt
     coarse = GroundMotion(dt=env_config.control_dt, acceleration=np.sin(2 * np.pi * t), name="coarse")
-    params = building_experiment.make_params(building, coarse, env_config)
+    params = benchmark_criteria.make_params(building, coarse, env_config)
     with pytest.raises(config.ConfigError, match=r"abstain\.margins"):
         _check_validation_sampling(env_config, params)
 
@@ -152,16 +152,16 @@ def test_never_acting_is_exactly_the_uncontrolled_building(finished):
     exp, n = prep.exp, prep.n_runs
     params = training.state.learner.params
     windows = validation_windows(prep.cfg.ground_motion, exp.env_config, 2)
-    found = building_experiment.validation_scores(prep.abstaining_fn, params, np.array([np.inf, np.inf]), windows,
+    found = benchmark_criteria.validation_scores(prep.abstaining_fn, params, np.array([np.inf, np.inf]), windows,
                                                   prep.run_params.env, n)
     assert np.all(found["validation_score"] == 0.0)
     assert np.all(found["validation_j1"] == 1.0) and np.all(found["validation_j2"] == 1.0)
-    never = building_experiment.calibrated_policy(exp.train_spec.learner.abstain, params, np.full(n, np.inf))
-    crit = building_experiment.learner_criteria(exp, {"calibrated": never}, n)
+    never = benchmark_criteria.calibrated_policy(exp.train_spec.learner.abstain, params, np.full(n, np.inf))
+    crit = benchmark_criteria.learner_criteria(exp, {"calibrated": never}, n)
     for row in crit["calibrated"]:
         assert all(j[k] == 1.0 for j in row for k in STRUCTURAL)
         assert all(j["J11"] == 0.0 and j["J13"] == 0.0 and j["J14"] == 0.0 for j in row)
-    assert crit["acting_fraction"]["calibrated"] == [[0.0] * len(exp.columns)] * n
+    assert crit["acting_fraction"]["calibrated"] == [[0.0] * len(exp.held_out)] * n
     assert crit["drift_profile"]["calibrated"] == [crit["drift_profile"]["uncontrolled"]] * n
 
 
@@ -175,7 +175,7 @@ def test_zero_force_on_a_validation_draw_is_a_zero_action_rollout(finished):
     padded = prep.run_params.seed.shape[0]
     batch = prep.run_params.env.replace(ground_windows=jnp.broadcast_to(w, (padded,) + w.shape))
     never = prep.abstaining_fn(training.state.learner.params, jnp.full((padded,), jnp.inf), batch)
-    zeros = building_experiment.make_peak_evaluator(exp.env, lambda p, obs: jnp.zeros(exp.env.action_dim))(
+    zeros = benchmark_criteria.make_peak_evaluator(exp.env, lambda p, obs: jnp.zeros(exp.env.action_dim))(
         training.state.learner.params, batch)
     for key in ("peak_drift_ratio", "peak_absolute_acceleration"):
         np.testing.assert_allclose(np.asarray(never[key]), np.asarray(zeros[key]), rtol=1e-6)
@@ -186,8 +186,8 @@ def test_zero_force_on_a_validation_draw_is_a_zero_action_rollout(finished):
 def test_the_margins_are_chosen_on_validation_draws_alone(finished):
     """Scaling every held-out record changes no chosen margin: the records are not looked at."""
     _, results, prep, training = finished
-    louder = dataclasses.replace(prep.exp, columns=[
-        dataclasses.replace(c, intensity=3 * c.intensity, motion=scale(c.motion, 3.0)) for c in prep.exp.columns])
+    louder = dataclasses.replace(prep.exp, held_out=[
+        dataclasses.replace(c, intensity=3 * c.intensity, motion=scale(c.motion, 3.0)) for c in prep.exp.held_out])
     again = dataclasses.replace(prep, exp=louder)
     records = runner.record_params(again)
     evaluations = runner.final_evaluation(again, training, records)
@@ -245,10 +245,10 @@ def test_an_abstaining_policy_that_always_acts_scores_as_the_final_one(finished)
     its J rows on the held-out records are the final greedy policy's."""
     _, results, prep, training = finished
     exp, n = prep.exp, prep.n_runs
-    always = building_experiment.calibrated_policy(exp.train_spec.learner.abstain, training.state.learner.params,
+    always = benchmark_criteria.calibrated_policy(exp.train_spec.learner.abstain, training.state.learner.params,
                                                    np.full(n, -np.inf))
-    crit = building_experiment.learner_criteria(exp, {"calibrated": always}, n)
-    assert crit["acting_fraction"]["calibrated"] == [[1.0] * len(exp.columns)] * n
+    crit = benchmark_criteria.learner_criteria(exp, {"calibrated": always}, n)
+    assert crit["acting_fraction"]["calibrated"] == [[1.0] * len(exp.held_out)] * n
     for mine, final in zip(crit["calibrated"], results["criteria"]["final"]):
         for a, b in zip(mine, final):
             assert a == pytest.approx(b, rel=1e-5, abs=1e-12)

@@ -136,19 +136,20 @@ def test_the_experiment_residual_on_lqg_with_no_correction_is_the_lqg_row(hydra_
     float64 closed loop); the criteria then score a correction that is zero throughout as that
     row's own response, exactly."""
     from conftest import require_records
-    from jaxrl_delay.run import building_experiment as be
+    from jaxrl_delay.run import benchmark_criteria as be
+    from jaxrl_delay.run import structural_experiment as se
 
     require_records()
     cfg = hydra_compose(["experiment=benchmark_3story", "residual=lqg", "grid.seeds=[0]",
                          "grid.delays=[0.0,0.02]", "env.records=[El Centro]", "env.intensities=[[1.0]]"])
-    exp = be.build(cfg)
+    exp = se.build(cfg)
     assert exp.env.residual and set(exp.base_laws) == {0.0, 0.02}
     responses = be.baseline_responses(exp)
     baselines = be.baseline_criteria(exp, responses)
     zero = lambda params, obs: jnp.zeros((exp.env.action_dim,), jnp.float32)  # noqa: E731
     dummy = jnp.zeros((len(exp.runs),))
     n = len(exp.runs)
-    uncontrolled = [be.uncontrolled_response(exp, c) for c in exp.columns]
+    uncontrolled = [be.uncontrolled_response(exp, c) for c in exp.held_out]
     rolled, _, acting = be.policy_criteria(exp, zero, dummy, n, uncontrolled)  # no base: the JAX rollout itself
     for run, by_column in zip(exp.runs, rolled):
         want = baselines[be.LQG][str(run.delay)][0]
@@ -164,17 +165,17 @@ def test_the_experiment_residual_on_lqg_with_no_correction_is_the_lqg_row(hydra_
 
 
 def test_residual_bases_belong_to_their_env(hydra_compose):
-    from jaxrl_delay.run import building_experiment as be
+    from jaxrl_delay.run import structural_experiment as se
     from jaxrl_delay.run import config
     from jaxrl_delay.run.config import ConfigError
 
     with pytest.raises(ConfigError, match="residual: .*lqg"):
-        be.validate(hydra_compose(["experiment=benchmark_3story", "residual=lqr_tuned"]))
+        se.validate_building(hydra_compose(["experiment=benchmark_3story", "residual=lqr_tuned"]))
     with pytest.raises(ConfigError, match="residual: .*lqr_tuned"):
         config.validate(hydra_compose(["agent=sac", "methods=one_step", "env.action=continuous", "residual=lqg"]))
-    be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "residual=lqg", "abstain=validated", "abstain.margins=[0.0,0.0001,0.001,0.01,0.1]", "abstain.validation_intensities=[0.5,1.0,1.5]"]))
+    se.validate_building(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "residual=lqg", "abstain=validated", "abstain.margins=[0.0,0.0001,0.001,0.01,0.1]", "abstain.validation_intensities=[0.5,1.0,1.5]"]))
     with pytest.raises(ConfigError, match=r"env\.correction_scale: scales a residual's correction.*got 0\.5"):
-        be.validate(hydra_compose(["experiment=benchmark_3story", "env.correction_scale=0.5"]))
-    near = be.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "residual=lqg",
+        se.validate_building(hydra_compose(["experiment=benchmark_3story", "env.correction_scale=0.5"]))
+    near = se.validate_building(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "residual=lqg",
                                       "env.correction_scale=0.1"]))[1]
     assert near.residual and near.correction_scale == 0.1

@@ -14,7 +14,7 @@ import pytest
 
 from conftest import require_records, run_and_restore, run_in_folder
 from jaxrl_delay.envs.structural import make_env
-from jaxrl_delay.run import building_experiment as be
+from jaxrl_delay.run import benchmark_criteria as be
 from jaxrl_delay.run import runner
 from jaxrl_delay.run.episodes import validation_windows
 
@@ -55,7 +55,7 @@ def test_never_correcting_is_scored_as_the_lqg_on_the_validation_draws(finished)
     exp, n = prep.exp, prep.n_runs
     cal = results["evaluations"][next(iter(results["evaluations"]))]["calibration"]
     j1, j2 = np.asarray(cal["validation_j1"]), np.asarray(cal["validation_j2"])
-    plain = make_env(exp.building, dataclasses.replace(exp.env_config, residual=False))
+    plain = make_env(exp.plant, dataclasses.replace(exp.env_config, residual=False))
     padded = prep.run_params.seed.shape[0]
     params = training.state.learner.params
     windows = validation_windows(prep.cfg.ground_motion, exp.env_config, 2, (1.0, 0.5))
@@ -88,12 +88,12 @@ def test_a_run_that_never_corrects_is_the_lqg_row_on_every_record(finished):
         assert row == lqg[be.LQG][str(run.delay)] and all(set(j) == set(NAMES) for j in row)
         assert profile == lqg["drift_profile"][be.LQG][str(run.delay)]
         assert max(j["J1"] for j in row) < 1.0
-    assert crit["acting_fraction"]["calibrated"] == [[0.0] * len(exp.columns)] * n
+    assert crit["acting_fraction"]["calibrated"] == [[0.0] * len(exp.held_out)] * n
     written = results["criteria"]
     chosen = np.asarray(results["evaluations"][next(iter(results["evaluations"]))]["calibration"]["chosen"])
     for i in np.flatnonzero(chosen == 0):
         assert written["calibrated"][i] == written["baselines"][be.LQG][str(exp.runs[i].delay)]
-        assert written["acting_fraction"]["calibrated"][i] == [0.0] * len(exp.columns)
+        assert written["acting_fraction"]["calibrated"][i] == [0.0] * len(exp.held_out)
 
 
 def test_an_abstaining_residual_that_always_corrects_scores_as_the_final_one(finished):
@@ -103,7 +103,7 @@ def test_an_abstaining_residual_that_always_corrects_scores_as_the_final_one(fin
     always = be.calibrated_policy(exp.train_spec.learner.abstain, training.state.learner.params,
                                   np.full(n, -np.inf))
     crit = be.learner_criteria(exp, {"calibrated": always}, n, base=be.baseline_responses(exp)[be.LQG])
-    assert crit["acting_fraction"]["calibrated"] == [[1.0] * len(exp.columns)] * n
+    assert crit["acting_fraction"]["calibrated"] == [[1.0] * len(exp.held_out)] * n
     for mine, final in zip(crit["calibrated"], results["criteria"]["final"]):
         for a, b in zip(mine, final):
             assert a == pytest.approx(b, rel=1e-5, abs=1e-12)

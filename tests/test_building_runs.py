@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import require_records, run_in_folder
-from jaxrl_delay.run import building_experiment, config
+from jaxrl_delay.run import benchmark_criteria, config, structural_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 STRUCTURAL = ("J1", "J2", "J3", "J4", "J5", "J6")
@@ -119,25 +119,25 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
     assert training.episodes_done == prep.exp.n_slots
     exp = prep.exp
     index = next(r.index for r in exp.runs if r.delay > 0)
-    column_index = [c.label for c in exp.columns].index("El Centro x1")
-    column = exp.columns[column_index]
+    column_index = [c.label for c in exp.held_out].index("El Centro x1")
+    column = exp.held_out[column_index]
     dt = exp.env_config.control_dt
-    steps = building_experiment.record_steps(column.motion, dt)
-    record_config = building_experiment.dataclasses.replace(exp.env_config, episode_steps=steps)
-    env = building_experiment.make_env(exp.building, record_config)
+    steps = benchmark_criteria.record_steps(column.motion, dt)
+    record_config = benchmark_criteria.dataclasses.replace(exp.env_config, episode_steps=steps)
+    env = benchmark_criteria.make_env(exp.plant, record_config)
     reference = exp.env_params[exp.runs[index].delay]
-    params = building_experiment.make_params(exp.building, column.motion, record_config,
+    params = benchmark_criteria.make_params(exp.plant, column.motion, record_config,
                                                       exp.runs[index].delay).replace(
         sensor_scale=reference.sensor_scale, reward_scale=reference.reward_scale)
     learner = jax.tree.map(lambda x: np.asarray(x)[index:index + 1], jax.device_get(training.state.learner.params))
     batch = jax.tree.map(lambda x: np.asarray(x)[None], params)
-    _, forces, _ = building_experiment.make_history_rollout(env, exp.train_spec.learner.greedy)(learner, batch)
+    _, forces, _ = benchmark_criteria.make_history_rollout(env, exp.train_spec.learner.greedy)(learner, batch)
     forces = np.asarray(forces)[0]
     assert np.abs(forces).max() > 0  # the policy acts, so the check is not trivially J1 = 1
-    host = simulate_building(exp.building, column.motion, _Replay(forces), dt)
-    uncontrolled = simulate_building(exp.building, column.motion, None, dt)
-    b = exp.building
-    cut = building_experiment.first_samples
+    host = simulate_building(exp.plant, column.motion, _Replay(forces), dt)
+    uncontrolled = simulate_building(exp.plant, column.motion, None, dt)
+    b = exp.plant
+    cut = benchmark_criteria.first_samples
     expected = criteria(cut(host, steps), cut(uncontrolled, steps), np.diag(b.mass), b.story_heights, 4)["J1"]
     reported = results["criteria"]["final"][index][column_index]["J1"]
     assert reported == pytest.approx(expected, rel=1e-4)
@@ -161,25 +161,25 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
 def test_bad_building_configs_are_refused_naming_the_key(hydra_compose, overrides, key):
     cfg = hydra_compose(["experiment=benchmark_3story", *overrides])
     with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
-        building_experiment.validate(cfg)
+        structural_experiment.validate_building(cfg)
 
 
 def test_pending_observation_appends_the_commands_in_flight(hydra_compose):
     cfg = hydra_compose(["experiment=benchmark_3story", "observe=pending"])
-    building, env_config, *_ = building_experiment.validate(cfg)
-    env = building_experiment.make_env(building, env_config)
+    building, env_config, *_ = structural_experiment.validate_building(cfg)
+    env = benchmark_criteria.make_env(building, env_config)
     assert env_config.observe_pending and env_config.d_max_steps == 2
     assert env.observation_size == env.n_sensors + 2 * building.n_devices
 
 
 def test_predicted_observation_appends_the_predicted_state(hydra_compose):
     cfg = hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "observe=predicted"])
-    building, env_config, *_ = building_experiment.validate(cfg)
-    env = building_experiment.make_env(building, env_config)
+    building, env_config, *_ = structural_experiment.validate_building(cfg)
+    env = benchmark_criteria.make_env(building, env_config)
     assert env_config.observe_predicted and not env_config.observe_pending and not env_config.residual
     assert env.observation_size == env.n_sensors + 2 * building.n_floors
     # The abstaining learner may observe it too (its zero-force rollout keeps the estimator running).
-    building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "observe=predicted",
+    structural_experiment.validate_building(hydra_compose(["experiment=benchmark_3story", "agent=sac", "methods=one_step", "observe=predicted",
                                                 "abstain.margins=[0.0,0.1]"]))
 
 
@@ -190,7 +190,7 @@ def test_predicted_observation_appends_the_predicted_state(hydra_compose):
 def test_the_study_experiments_compose_and_validate(hydra_compose, experiment, building, devices, floors):
     cfg = hydra_compose([f"experiment={experiment}"])
     assert config.is_building(cfg) and not config.is_structural(cfg)
-    b, env_config, learner, _, n_slots, columns = building_experiment.validate(cfg)
+    b, env_config, learner, _, n_slots, columns = structural_experiment.validate_building(cfg)
     assert b.name == building and b.n_devices == devices and env_config.accelerometer_floors == floors
     assert list(cfg.grid.delays) == [0.0, 0.01, 0.02, 0.05] and len(cfg.grid.seeds) == 5
     assert str(cfg.agent.learner) == "td3" and type(learner).__name__ == "TD3Config"

@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 from jaxrl_delay import renamed
 from jaxrl_delay.envs import structural as env
 from jaxrl_delay.learn import registry
-from jaxrl_delay.run import building_experiment, config, gymnax_experiment
+from jaxrl_delay.run import config, gymnax_experiment, structural_experiment
 from jaxrl_delay.run.tracking import TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,7 +87,7 @@ def test_conf_agent_holds_one_file_per_learner():
 def validate(cfg):
     """The validation of ``cfg``'s env family; returns what it returns."""
     if config.is_building(cfg):
-        return building_experiment.validate(cfg)
+        return structural_experiment.validate_building(cfg)
     if config.is_structural(cfg):
         return config.validate(cfg)
     return gymnax_experiment.validate(cfg)

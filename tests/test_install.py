@@ -133,15 +133,15 @@ def test_every_config_that_needs_a_peer_record_names_it(fresh_install, compose_t
 
 
 def test_the_shipped_records_need_nothing_else(fresh_install, compose_typed):
-    from jaxrl_delay.run import building_experiment
+    from jaxrl_delay.run import benchmark_criteria, structural_experiment
 
     cfg = compose_typed(["experiment=benchmark_3story"])
     assert list(cfg.env.records) == ["Kobe", "Northridge"] and cfg.env.records_folder is None
     records.check_records(cfg)
     for overrides in (["experiment=smoke"], ["env=gymnax"]):
         records.check_records(compose_typed(overrides))
-    *_, specs = building_experiment.validate(cfg)
-    columns = building_experiment.load_columns(None, specs)
+    *_, specs = structural_experiment.validate_building(cfg)
+    columns = benchmark_criteria.load_columns(None, specs)
     assert [c.label for c in columns] == ["Kobe x0.5", "Kobe x1", "Northridge x0.5", "Northridge x1"]
 
 

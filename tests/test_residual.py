@@ -146,13 +146,13 @@ def test_hydra_refuses_an_unknown_residual_base(hydra_compose):
 
 
 def test_the_gymnax_and_building_envs_refuse_a_residual(hydra_compose):
-    from jaxrl_delay.run import building_experiment, gymnax_experiment
+    from jaxrl_delay.run import gymnax_experiment, structural_experiment
 
     with pytest.raises(ConfigError, match="residual"):
         gymnax_experiment.validate(hydra_compose(["env=gymnax", "env.id=Pendulum-v1", "agent=sac", "methods=one_step",
                                                   "residual=lqr_tuned", "grid.delays=[0]"]))
     with pytest.raises(ConfigError, match="residual"):
-        building_experiment.validate(hydra_compose(["experiment=benchmark_3story", "residual=lqr_tuned"]))
+        structural_experiment.validate_building(hydra_compose(["experiment=benchmark_3story", "residual=lqr_tuned"]))
 
 
 @pytest.mark.slow
@@ -165,7 +165,7 @@ def test_the_experiment_gives_each_delay_the_tuned_lqrs_gain(hydra_compose):
                          "grid.seeds=[0]", "env.episode_steps=1500", "train.slots=1"])
     exp = experiment.build(cfg)
     for d, params in exp.env_params.items():
-        tuned = tuned_lqr(exp.structure, exp.motion, delay_s=d, force="continuous",
+        tuned = tuned_lqr(exp.plant, exp.motion, delay_s=d, force="continuous",
                           env_config=dataclasses.replace(exp.env_config, action="discrete", residual=False))
         want = np.zeros(2) if tuned.gain is None else tuned.gain
         np.testing.assert_allclose(np.asarray(params.base_gain), want, rtol=1e-6)
@@ -195,11 +195,11 @@ def test_never_correcting_a_residual_is_scored_as_the_tuned_lqr_it_leaves_acting
     cal = next(iter(evaluations.values()))["calibration"]
     scores = np.asarray(cal["validation_improvement"])
     exp = prep.exp
-    plain_env = make_env(exp.structure, dataclasses.replace(exp.env_config, residual=False))
+    plain_env = make_env(exp.plant, dataclasses.replace(exp.env_config, residual=False))
     windows = validation_windows(prep.cfg.ground_motion, exp.env_config, prep.cfg.abstain.validation_motions)
     for i, run in enumerate(exp.runs):
         params = exp.env_params[run.delay_s]
-        controller = lqr.make_lqr(exp.structure, exp.env_config, force="continuous", r_weight=1.0)
+        controller = lqr.make_lqr(exp.plant, exp.env_config, force="continuous", r_weight=1.0)
         controller = dataclasses.replace(controller, gain=np.asarray(params.base_gain, np.float64))
         want = 0.0
         for w in windows:

@@ -21,9 +21,9 @@ class _Cfg:
 
 
 def test_each_env_config_type_has_its_family():
-    assert families.FAMILIES[EnvConf].__module__.endswith("structural_experiment")
-    assert families.FAMILIES[BuildingEnvConf].__module__.endswith("building_experiment")
-    assert families.FAMILIES[GymnaxEnvConf].__module__.endswith("gymnax_experiment")
+    assert families.FAMILIES[EnvConf].build.__module__.endswith("structural_experiment")
+    assert families.FAMILIES[BuildingEnvConf].build is families.FAMILIES[EnvConf].build  # one structural plant
+    assert families.FAMILIES[GymnaxEnvConf].build.__module__.endswith("gymnax_experiment")
 
 
 def test_a_registered_family_is_found_by_its_env_config_type_and_its_subclasses(monkeypatch):
@@ -51,3 +51,20 @@ def test_an_env_config_of_no_family_is_refused_by_name():
 def test_the_runner_names_no_family_and_no_residual_flag(name):
     source = (RUN / name).read_text()
     assert not re.search(r"kind ==|kind !=|residual_on", source)
+
+
+def test_the_records_a_config_needs_are_its_familys_to_check(monkeypatch):
+    from jaxrl_delay.run import records
+
+    class MyEnvConf:
+        pass
+
+    seen = []
+    monkeypatch.setattr(families, "FAMILIES", dict(families.FAMILIES))
+    families.register_family(MyEnvConf, lambda cfg: None, check_records=seen.append)
+    cfg = _Cfg(MyEnvConf())
+    records.check_records(cfg)
+    assert seen == [cfg]
+    families.register_family(MyEnvConf, lambda cfg: None)  # a family that reads no record: nothing to check
+    records.check_records(cfg)
+    assert seen == [cfg]

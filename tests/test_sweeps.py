@@ -12,7 +12,7 @@ from test_study import fake_results
 from test_study_configs import STUDIES
 
 from jaxrl_delay.analysis.sweep_table import SweepTable, collect
-from jaxrl_delay.run import building_experiment, gymnax_experiment
+from jaxrl_delay.run import gymnax_experiment, structural_experiment
 from jaxrl_delay.run.config import check_known_keys, is_building, is_structural, register, validate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,7 +62,7 @@ def test_every_swept_value_composes_and_validates(name):
             if is_structural(typed):
                 validate(typed)
             elif is_building(typed):
-                building_experiment.validate(typed)
+                structural_experiment.validate_building(typed)
             else:
                 gymnax_experiment.validate(typed)
     if reference:

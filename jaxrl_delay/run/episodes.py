@@ -1,11 +1,9 @@
-"""What the structural families share: delays in seconds, one earthquake episode per slot, and the
-ground motions they train and validate on.
+"""The ground motions a structural-plant experiment (:mod:`jaxrl_delay.run.structural_experiment`)
+trains and validates on, one earthquake episode per slot.
 
-The structural env (:mod:`jaxrl_delay.run.structural_experiment`) and a benchmark building
-(:mod:`jaxrl_delay.run.building_experiment`) both train on ``cfg.ground_motion``: a record, or a
-fresh synthetic Clough-Penzien draw every episode (:func:`synthetic_episode_params`). Both choose
-an abstention margin on synthetic validation draws (:func:`validation_windows`), never on a scored
-record.
+Training plays ``cfg.ground_motion``: a record, or a fresh synthetic Clough-Penzien draw every
+episode (:func:`synthetic_episode_params`). An abstention margin is chosen on synthetic validation
+draws (:func:`validation_windows`), never on a scored record.
 """
 
 from __future__ import annotations
@@ -116,24 +114,3 @@ def episode_train_spec(cfg, env, agent, env_config, n_slots: int) -> TrainSpec:
     except ValueError as err:
         raise ConfigError(str(err)) from None
 
-
-class EpisodeExperiment:
-    """What the structural env's and a building's experiments share: delays in seconds and one
-    episode per slot. A subclass has ``cfg`` and ``env``."""
-
-    delay_unit = "s"
-    slot_name = "episode"  # what one slot of the schedules is
-
-    @property
-    def env_id(self) -> str:
-        return self.cfg.env.id
-
-    @property
-    def slot_steps(self) -> int:
-        return self.env.episode_steps
-
-    def validation_windows(self):
-        """The abstention's validation draws (``abstain.validation_motions`` x ``validation_intensities``)."""
-        abstain = self.cfg.abstain
-        return validation_windows(self.cfg.ground_motion, self.env_config, abstain.validation_motions,
-                                  tuple(abstain.validation_intensities))

@@ -1,35 +1,49 @@
 """The env families, each registered by the type of its env config (the ``env`` group's schema).
 
 ``build_experiment(cfg)`` looks up ``type(cfg.env)`` (or a base class of it) and calls the family's
-``build(cfg) -> Experiment`` (:class:`jaxrl_delay.run.contract.Experiment`). A new family
-registers its own env config class with :func:`register_family`; the runner needs no change.
+``build(cfg) -> Experiment`` (:class:`jaxrl_delay.run.contract.Experiment`); ``family_of(cfg)``
+gives the whole entry, whose ``check_records(cfg)`` (or None) checks the records the config needs
+before anything is built. A new family registers its own env config class with
+:func:`register_family`; the runner needs no change.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple, Optional
 
-from . import building_experiment, gymnax_experiment, structural_experiment
+from . import gymnax_experiment, structural_experiment
 from .config import BuildingEnvConf, ConfigError, EnvConf, GymnaxEnvConf
 from .contract import Experiment
 
-FAMILIES: dict[type, Callable[..., Experiment]] = {
-    EnvConf: structural_experiment.build,
-    BuildingEnvConf: building_experiment.build,
-    GymnaxEnvConf: gymnax_experiment.build,
+
+class Family(NamedTuple):
+    build: Callable[..., Experiment]  # build(cfg) -> Experiment; every check happens here, before any compile
+    check_records: Optional[Callable] = None  # check_records(cfg): raise RecordNotFound naming the key
+
+
+FAMILIES: dict[type, Family] = {
+    EnvConf: Family(structural_experiment.build, structural_experiment.check_records),
+    BuildingEnvConf: Family(structural_experiment.build, structural_experiment.check_records),
+    GymnaxEnvConf: Family(gymnax_experiment.build),
 }
 
 
-def register_family(env_conf: type, build: Callable[..., Experiment]) -> None:
-    """Run every config whose ``env`` is an ``env_conf`` through ``build(cfg) -> Experiment``."""
-    FAMILIES[env_conf] = build
+def register_family(env_conf: type, build: Callable[..., Experiment], check_records: Callable | None = None) -> None:
+    """Run every config whose ``env`` is an ``env_conf`` through ``build(cfg) -> Experiment`` (and
+    ``check_records(cfg)`` first, where given)."""
+    FAMILIES[env_conf] = Family(build, check_records)
+
+
+def family_of(cfg) -> Family:
+    """The family registered for ``type(cfg.env)`` or the nearest of its base classes."""
+    for conf_type in type(cfg.env).__mro__:
+        if conf_type in FAMILIES:
+            return FAMILIES[conf_type]
+    known = ", ".join(t.__name__ for t in FAMILIES)
+    raise ConfigError(f"env: no experiment family takes a {type(cfg.env).__name__} (registered: {known})")
 
 
 def build_experiment(cfg) -> Experiment:
     """The experiment of ``cfg``, built by its env config's family; every check happens here,
     before any compile."""
-    for conf_type in type(cfg.env).__mro__:
-        if conf_type in FAMILIES:
-            return FAMILIES[conf_type](cfg)
-    known = ", ".join(t.__name__ for t in FAMILIES)
-    raise ConfigError(f"env: no experiment family takes a {type(cfg.env).__name__} (registered: {known})")
+    return family_of(cfg).build(cfg)

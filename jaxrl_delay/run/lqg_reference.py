@@ -30,22 +30,20 @@ import dataclasses
 import io
 import sys
 from pathlib import Path
-from typing import Callable
-
 import numpy as np
 
 from .. import data
 from ..baselines.bounds import clairvoyant_drift_bound as clairvoyant_bound
-from ..baselines.bounds import hindsight_lqr
-from ..baselines.lqg import LQGDesign, choose_r_weight, make_lqg
+from ..baselines.lqg import LQGDesign, make_lqg
 from ..baselines.lqg import make_full_state_lqr as make_lqr
 from ..files import write_text_atomic
 from ..physics.response import simulate_building
 from ..physics.sensors import Sensors, n_sensors
 from ..physics.plant import Plant as Building
 from ..physics.presets import benchmark_building
-from ..physics.criteria import CRITERIA, criteria, criteria_table
-from ..physics.ground_motion import GroundMotion, read_at2, read_text, scale
+from ..physics.criteria import CRITERIA, criteria_table
+from ..physics.ground_motion import GroundMotion, scale
+from .benchmark_criteria import RECORDS, RecordSpec, hindsight, lqg_design, score  # noqa: F401 (RecordSpec)
 
 CONTROL_DT = 0.01  # s
 DELAYS_S = (0.01, 0.02, 0.05)
@@ -90,44 +88,7 @@ def benchmark_cases() -> list[BuildingCase]:
     ]
 
 
-@dataclasses.dataclass(frozen=True)
-class RecordSpec:
-    """A record: its label, file name in the records folder, reader and intensities."""
-
-    label: str
-    filename: str
-    read: Callable[[Path], GroundMotion]
-    intensities: tuple[float, ...]
-    note: str
-
-
-RECORDS: tuple[RecordSpec, ...] = (
-    RecordSpec("El Centro", "RSN6_IMPVALL.I_I-ELC180.AT2", read_at2, (0.5, 1.0, 1.5),
-               "El Centro 1940 N-S (Imperial Valley, array #9, 180 deg), PEER NGA-West2 AT2"),
-    RecordSpec("Kobe", "FDZ_kobe_JMA_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=0, name="Kobe 1995 JMA FN"),
-               (0.5, 1.0), "Kobe 1995, JMA station, column 0 (fault-normal), cm/s^2 at 0.005 s"),
-    RecordSpec("Northridge", "FDZ_northridge_sylmar_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=0, name="Northridge 1994 Sylmar FN"),
-               (0.5, 1.0), "Northridge 1994, Sylmar station, column 0 (fault-normal), cm/s^2 at 0.005 s"),
-)
 DELAY_RECORD = ("El Centro", 1.0)
-
-# Records a building run may also be scored on (env.records), outside the benchmark's set: the other
-# components in the same files and the paper's Landers station, e.g. to confirm on records that no
-# choice of configuration was made on.
-OTHER_RECORDS: tuple[RecordSpec, ...] = (
-    RecordSpec("Kobe FP", "FDZ_kobe_JMA_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=1, name="Kobe 1995 JMA FP"),
-               (0.5, 1.0), "Kobe 1995, JMA station, column 1 (fault-parallel), cm/s^2 at 0.005 s"),
-    RecordSpec("Northridge FP", "FDZ_northridge_sylmar_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=1, name="Northridge 1994 Sylmar FP"),
-               (0.5, 1.0), "Northridge 1994, Sylmar station, column 1 (fault-parallel), cm/s^2 at 0.005 s"),
-    RecordSpec("Landers LCN260", "RSN879_LANDERS_LCN260.AT2", read_at2, (0.5, 1.0),
-               "Landers 1992, Lucerne station, 260 deg (the paper's record), PEER NGA-West2 AT2"),
-    RecordSpec("Landers LCN345", "RSN879_LANDERS_LCN345.AT2", read_at2, (0.5, 1.0),
-               "Landers 1992, Lucerne station, 345 deg, PEER NGA-West2 AT2"),
-)
 
 RECORD_NOTES = (
     "Hachinohe 1968, the benchmark's fourth record, has no openly licensed file here and is left out.",
@@ -168,15 +129,12 @@ class CaseResult:
 
 
 def _score(case: BuildingCase, controlled, uncontrolled, sensors: Sensors) -> dict:
-    b = case.building
-    return criteria(controlled, uncontrolled, np.diag(b.mass), b.story_heights, n_sensors(b, sensors))
+    return score(case.building, controlled, uncontrolled, n_sensors(case.building, sensors))
 
 
 def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion], clairvoyant: bool = False) -> CaseResult:
     building = case.building
-    design = case.design
-    if design.r_weight is None:
-        design = dataclasses.replace(design, r_weight=choose_r_weight(building, CONTROL_DT, design))
+    design = lqg_design(building, CONTROL_DT, case.design)
     lqg = make_lqg(building, case.sensors, CONTROL_DT, 0, design)
     lqr = make_lqr(building, CONTROL_DT, 0, design)
     full_state = Sensors.full_state()
@@ -186,10 +144,7 @@ def evaluate_case(case: BuildingCase, motions: dict[str, GroundMotion], clairvoy
     uncontrolled_runs, peaks = {}, {}
 
     def bound(key, motion, uncontrolled, delay_s, steps):
-        tuned = hindsight_lqr(building, motion, design, lambda r: _score(case, r, uncontrolled, full_state),
-                              CONTROL_DT, steps,
-                              nothing=criteria(uncontrolled, uncontrolled, np.diag(building.mass),
-                                               building.story_heights, 0))
+        tuned = hindsight(building, motion, design, uncontrolled, CONTROL_DT, steps)
         scores.setdefault((LQR_HINDSIGHT, delay_s), {})[key] = tuned.scores
         bound_designs.setdefault(delay_s, {})[key] = "nothing" if tuned.candidate is None else tuned.candidate.label
 
