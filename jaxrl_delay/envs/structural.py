@@ -322,9 +322,11 @@ class EnvParams:
     gamma_f: jnp.ndarray  # (n_x, n_devices) per N; every force matrix drops its device axis for one device
     gamma_g: jnp.ndarray  # (n_x, S+1) per m/s^2
     ground_windows: jnp.ndarray  # (T, S+1) m/s^2
-    out_x: jnp.ndarray  # (4, n, n_x): displacement, velocity, relative, absolute acceleration from x
-    out_f: jnp.ndarray  # (4, n, n_devices) from the held force (per N)
-    out_g: jnp.ndarray  # (4, n) from the ground acceleration
+    # out_*: rows displacement, velocity, relative, absolute acceleration (response form); the
+    # drift_acceleration form keeps the absolute row only, (1, ...), so a step reads it unsliced.
+    out_x: jnp.ndarray  # (4, n, n_x) or (1, n, n_x), from x
+    out_f: jnp.ndarray  # (4, n, n_devices) or (1, n, n_devices), from the held force (per N)
+    out_g: jnp.ndarray  # (4, n) or (1, n), from the ground acceleration
     drift_u: jnp.ndarray  # (n, n): story drifts [m] from the floor displacements
     force_levels: jnp.ndarray  # (A,) N, the discrete adapter's; continuous: [-cap, cap] of device 0
     force_caps: jnp.ndarray  # (n_devices,) N: an action a commands clip(a, -1, 1) * force_caps
@@ -487,7 +489,7 @@ class Env:
             return dict(zip(("displacement", "velocity", "relative_acceleration", "absolute_acceleration"), resp))
         n = self.n_floors
         return {"displacement": x[:n], "velocity": x[n:2 * n],
-                "absolute_acceleration": self._readings(params.out_x[3], params.out_f[3], x, force),
+                "absolute_acceleration": self._readings(params.out_x[-1], params.out_f[-1], x, force),
                 "drift": self._mv(params.drift_u, x[:n])}
 
     def observation(self, key, state: EnvState, params: EnvParams):
@@ -816,7 +818,7 @@ def _sensor_params(plant: Plant, motion: GroundMotion, config: BuildingEnvConfig
     state_peaks = np.abs(x[:, :2 * n]).max(axis=0)
     arrays = dict(
         phi=model.phi, gamma_f=model.gamma_f, gamma_g=model.gamma_g, ground_windows=windows,
-        out_x=out_x, out_f=out_f, out_g=out_g, drift_u=plant.interstory_drift_matrix(),
+        out_x=out_x[3:], out_f=out_f[3:], out_g=out_g[3:], drift_u=plant.interstory_drift_matrix(),
         force_levels=[-caps[0], caps[0]], force_caps=caps, delay=delay, reward_weights=config.reward_weights,
         reward_scale=peaks, force_penalty=config.force_penalty, penalise_commanded=0.0, story_heights=heights,
         sensor_x=sensor_x, sensor_f=sensor_f, sensor_g=sensor_g, sensor_scale=np.where(readings > 0, readings, 1.0),
