@@ -64,14 +64,19 @@ class RecordSpec:
     note: str
 
 
+def _fdz(column: int, name: str) -> Callable[[Path], GroundMotion]:
+    """The reader of one column of an FDZ record file (two columns, cm/s^2 at 0.005 s)."""
+    return lambda path: read_text(path, dt=0.005, units="cm/s2", column=column, name=name)
+
+
 RECORDS: tuple[RecordSpec, ...] = (
     RecordSpec("El Centro", "RSN6_IMPVALL.I_I-ELC180.AT2", read_at2, (0.5, 1.0, 1.5),
                "El Centro 1940 N-S (Imperial Valley, array #9, 180 deg), PEER NGA-West2 AT2"),
     RecordSpec("Kobe", "FDZ_kobe_JMA_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=0, name="Kobe 1995 JMA FN"),
+               _fdz(column=0, name="Kobe 1995 JMA FN"),
                (0.5, 1.0), "Kobe 1995, JMA station, column 0 (fault-normal), cm/s^2 at 0.005 s"),
     RecordSpec("Northridge", "FDZ_northridge_sylmar_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=0, name="Northridge 1994 Sylmar FN"),
+               _fdz(column=0, name="Northridge 1994 Sylmar FN"),
                (0.5, 1.0), "Northridge 1994, Sylmar station, column 0 (fault-normal), cm/s^2 at 0.005 s"),
 )
 
@@ -80,10 +85,10 @@ RECORDS: tuple[RecordSpec, ...] = (
 # choice of configuration was made on.
 OTHER_RECORDS: tuple[RecordSpec, ...] = (
     RecordSpec("Kobe FP", "FDZ_kobe_JMA_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=1, name="Kobe 1995 JMA FP"),
+               _fdz(column=1, name="Kobe 1995 JMA FP"),
                (0.5, 1.0), "Kobe 1995, JMA station, column 1 (fault-parallel), cm/s^2 at 0.005 s"),
     RecordSpec("Northridge FP", "FDZ_northridge_sylmar_FN_FP.txt",
-               lambda path: read_text(path, dt=0.005, units="cm/s2", column=1, name="Northridge 1994 Sylmar FP"),
+               _fdz(column=1, name="Northridge 1994 Sylmar FP"),
                (0.5, 1.0), "Northridge 1994, Sylmar station, column 1 (fault-parallel), cm/s^2 at 0.005 s"),
     RecordSpec("Landers LCN260", "RSN879_LANDERS_LCN260.AT2", read_at2, (0.5, 1.0),
                "Landers 1992, Lucerne station, 260 deg (the paper's record), PEER NGA-West2 AT2"),
