@@ -174,3 +174,42 @@ def test_td3_trains_on_it_with_finite_numbers(frame32):
         assert np.all(np.isfinite(metrics[name])) and np.all(metrics[name] > 0), name
     assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree.leaves(states.learner.params))
     assert metrics["peak_force"].max() <= 1e6 * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("delay_steps", [0, 2])
+def test_a_zero_correction_is_the_sample_controller_closed_around_the_frame(delay_steps):
+    """The residual env with a zero action against ``nonlinear_sample.closed_loop`` (a separate loop
+    of the same controller, unquantised, noise-free) on a yielding pulse, in float64: the story
+    forces and the floors' response agree to rounding; with the compensator switched off
+    (``without_base_law``) it is the uncontrolled frame."""
+    from jaxrl_delay.baselines import nonlinear_sample
+
+    with jax.enable_x64(True):
+        frame = nf.benchmark_frame()
+        controller = nonlinear_sample.sample_controller()
+        config = yielding.YieldingEnvConfig(episode_steps=STEPS, d_max_steps=2, residual=True, correction_scale=0.5)
+        env = yielding.make_env(frame, config)
+        law = yielding.compensator_from_controller(controller, config)
+        params = yielding.make_params(frame, pulse(), config, delay_steps * 0.01, compensator=law)
+        zeros = jnp.zeros((STEPS, 25))
+        _, (_, (_, _, _, info)) = rollout(env, params, zeros)
+        ground = jnp.asarray(yielding.ground_history(params.ground_windows))
+        loop = nonlinear_sample.closed_loop(frame, controller, ground, delay_steps=delay_steps, quantise=False)
+        story = np.asarray(info["story_force"])
+        assert np.abs(story).max() > 1e5  # the controller acts
+        np.testing.assert_allclose(story, np.asarray(loop.story_force), rtol=0, atol=1e-6 * np.abs(story).max())
+        np.testing.assert_allclose(np.asarray(info["displacement"]), np.asarray(loop.response.displacement)[1:],
+                                   rtol=0, atol=1e-9)
+        _, (_, (_, _, _, off)) = rollout(env, yielding.without_base_law(params), zeros)
+        free = nf.simulate(frame, ground)
+        assert np.abs(np.asarray(off["story_force"])).max() == 0
+        np.testing.assert_allclose(np.asarray(off["displacement"]), np.asarray(free.displacement)[1:], rtol=0,
+                                   atol=1e-12)
+
+
+def test_a_residual_needs_its_compensator_and_a_plain_env_refuses_one(frame32):
+    config = yielding.YieldingEnvConfig(episode_steps=STEPS, residual=True)
+    with pytest.raises(ValueError, match="compensator"):
+        yielding.make_params(frame32, pulse(), config)
+    with pytest.raises(ValueError, match="env.correction_scale"):
+        yielding.YieldingEnvConfig(correction_scale=0.5)

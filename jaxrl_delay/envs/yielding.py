@@ -31,6 +31,16 @@ One env step is one 0.01 s control step:
    its uncontrolled peak, with white Gaussian noise of ``noise_rms`` from the step's key, and
    optionally the commands in flight over the caps (``observe_pending``). Episodes end only by the
    time limit (``truncated``).
+
+Residual (``residual=True``): the action corrects a fixed discrete compensator, the benchmark's
+sample controller (:class:`Compensator`, :func:`compensator_from_controller`): the command is
+``clip(correction_scale * clip(a, -1, 1) * caps + clip(c @ z_k, -caps, caps), -caps, caps)``, and it
+enters the delay line like any command. The compensator reads its own accelerometers at ``t_k`` with
+the step's force just applied (the right limit: the frame's floor accelerations at ``t_k`` plus the
+story forces' load step over the floor masses, the sample controller's closed loop of
+:mod:`jaxrl_delay.baselines.nonlinear_sample`), clipped to the A/D range, with the env's noise
+rule, and steps ``z_(k+1) = a z_k + b y_k``. A zero correction is that compensator acting alone,
+without its 16-bit quantisation.
 """
 
 from __future__ import annotations
@@ -92,6 +102,8 @@ class YieldingEnvConfig(_Steps):  # _Steps: the delay conversion of the linear f
     devices_per_story: tuple[int, ...] = TWENTY_STORY_DEVICES
     force_cap: float = BENCHMARK_FORCE_CAP
     max_iter: int = 60
+    residual: bool = False
+    correction_scale: float = 1.0
 
     def __post_init__(self):
         if not (_finite_number(self.control_dt) and abs(self.control_dt - nf.OUTPUT_DT) < 1e-12):
@@ -105,7 +117,7 @@ class YieldingEnvConfig(_Steps):  # _Steps: the delay conversion of the linear f
             _bad("accelerometer_floors", self.accelerometer_floors,
                  f"must be distinct 0-based floors in 0..{nf.N_FLOORS - 1}")
         object.__setattr__(self, "accelerometer_floors", tuple(int(i) for i in floors))
-        for field in ("observe_ground", "observe_pending"):
+        for field in ("observe_ground", "observe_pending", "residual"):
             if not isinstance(getattr(self, field), (bool, np.bool_)):
                 _bad(field, getattr(self, field), "must be True or False")
             object.__setattr__(self, field, bool(getattr(self, field)))
@@ -121,10 +133,27 @@ class YieldingEnvConfig(_Steps):  # _Steps: the delay conversion of the linear f
         object.__setattr__(self, "devices_per_story", tuple(int(c) for c in counts))
         if not (_finite_number(self.force_cap) and self.force_cap > 0):
             _bad("force_cap", self.force_cap, "must be a positive force [N]")
+        if not (_finite_number(self.correction_scale) and 0 < self.correction_scale <= 1):
+            _bad("correction_scale", self.correction_scale, "must be in (0, 1], a fraction of each cap")
+        if self.correction_scale != 1 and not self.residual:
+            _bad("correction_scale", self.correction_scale, "scales a residual's correction: set residual, or leave it at 1")
 
     @property
     def n_devices(self) -> int:
         return sum(self.devices_per_story)
+
+
+@struct.dataclass
+class Compensator:
+    """A residual env's fixed discrete compensator on accelerometers of its own (SI units; the
+    module docstring): the benchmark's sample controller without its 16-bit quantisation."""
+
+    a: jnp.ndarray  # (n_c, n_c)
+    b: jnp.ndarray  # (n_c, n_readings) per m/s^2
+    c: jnp.ndarray  # (n_devices, n_c) N per unit of z
+    floors: jnp.ndarray  # (n_readings,) int32, 0-based floors of its accelerometers
+    sensor_range: jnp.ndarray  # () m/s^2: the A/D converters' saturation
+    noise_scale: jnp.ndarray  # (n_readings,) m/s^2: each reading's uncontrolled peak on the params' motion
 
 
 @struct.dataclass
@@ -141,6 +170,8 @@ class YieldingParams:
     force_penalty: jnp.ndarray  # per unit of sum |f_k| / cap_k
     sensor_scale: jnp.ndarray  # (n_sensors,) m/s^2: each sensor's uncontrolled peak
     noise_rms: jnp.ndarray  # relative to sensor_scale
+    correction_scale: jnp.ndarray  # a residual's correction reach, a fraction of each cap
+    compensator: Compensator | None = None  # the fixed law a residual corrects
 
 
 @struct.dataclass
@@ -150,6 +181,7 @@ class YieldingState:
     force_applied: jnp.ndarray  # (n_devices,) N acting over the last step
     ground: jnp.ndarray  # () m/s^2 at the state's time
     t: jnp.ndarray  # int32 control step
+    compensator: jnp.ndarray  # (n_c,) the compensator's state (residual), else (0,)
 
 
 def frame_digest(frame: nf.NonlinearFrame) -> str:
@@ -175,6 +207,7 @@ class YieldingBuildingEnv:
     noisy: bool
     max_iter: int
     frame_id: str
+    residual: bool
     frame: nf.NonlinearFrame = dataclasses.field(compare=False, hash=False, repr=False)
 
     n_floors = nf.N_FLOORS
@@ -213,9 +246,10 @@ class YieldingBuildingEnv:
         dtype = self._dtype()
         ground0 = params.ground_windows[0, 0].astype(dtype)
         zeros = jnp.zeros((self.n_devices,), dtype)
+        memory = jnp.zeros((params.compensator.a.shape[0] if self.residual else 0,), dtype)
         state = YieldingState(frame=nf.initial_state(self.frame, ground0),
                               line=delay_line.full(self.d_max_steps, zeros), force_applied=zeros,
-                              ground=ground0, t=jnp.zeros((), jnp.int32))
+                              ground=ground0, t=jnp.zeros((), jnp.int32), compensator=memory)
         return self.observation(key, state, params), state
 
     def absolute_acceleration(self, state: YieldingState):
@@ -236,9 +270,30 @@ class YieldingBuildingEnv:
         pending = delay_line.pending(state.line, params.delay) / params.force_caps
         return jnp.concatenate([readings, pending.reshape(-1)])
 
+    def base_command(self, state: YieldingState, params: YieldingParams):
+        """The compensator's command [N] at ``state`` (its state alone, clipped to the caps)."""
+        return jnp.clip(params.compensator.c @ state.compensator, -params.force_caps, params.force_caps)
+
     def step(self, key, state: YieldingState, action, params: YieldingParams):
         """Advance one control step. Returns (obs, state, reward, terminated, truncated, info)."""
-        return self.step_command(key, state, self.commanded_force(action, params), params)
+        commanded = self.commanded_force(action, params)
+        if self.residual:  # static: a plain env's program is unchanged
+            commanded = jnp.clip(params.correction_scale * commanded + self.base_command(state, params),
+                                 -params.force_caps, params.force_caps)
+        return self.step_command(key, state, commanded, params)
+
+    def _compensator_step(self, key, state: YieldingState, story_force, params: YieldingParams):
+        """The compensator's next state: its accelerometers at the step's start with ``story_force``
+        [N] just applied (module docstring), noise from a stream of ``key`` apart from the observation's."""
+        law = params.compensator
+        before = nf.floor_loads(params.story_of_device @ state.force_applied)
+        jump = (nf.floor_loads(story_force) - before) / self.frame.floor_mass
+        reading = (self.absolute_acceleration(state) + jump)[law.floors]
+        if self.noisy:
+            noise = jax.random.normal(jax.random.fold_in(key, 1), reading.shape, reading.dtype)
+            reading = reading + params.noise_rms * law.noise_scale * noise
+        reading = jnp.clip(reading, -law.sensor_range, law.sensor_range)
+        return law.a @ state.compensator + law.b @ reading
 
     def step_command(self, key, state: YieldingState, commanded, params: YieldingParams):
         """:meth:`step` with the device commands [N] (n_devices,) given."""
@@ -248,9 +303,10 @@ class YieldingBuildingEnv:
         applied = delay_line.read(line, params.delay)
         story_force = params.story_of_device @ applied
         window = params.ground_windows[jnp.minimum(state.t, self.episode_steps - 1)].astype(dtype)
+        memory = self._compensator_step(key, state, story_force, params) if self.residual else state.compensator
         frame_state, out = nf.control_step(self.frame, state.frame, window[1:], story_force, max_iter=self.max_iter)
         new_state = YieldingState(frame=frame_state, line=line, force_applied=applied, ground=window[-1],
-                                  t=state.t + 1)
+                                  t=state.t + 1, compensator=memory)
         drift = out.displacement - jnp.concatenate([jnp.zeros((1,), dtype), out.displacement[:-1]])
         acceleration = out.acceleration
         worst = jnp.stack([jnp.max(jnp.abs(drift) / params.story_heights), jnp.max(jnp.abs(acceleration))])
@@ -260,7 +316,8 @@ class YieldingBuildingEnv:
         ductility = jnp.max(jnp.where(hinged, jnp.abs(frame_state.phi) / self.frame.yield_curvature[:, None], 0.0))
         info = {"displacement": out.displacement, "velocity": out.velocity, "absolute_acceleration": acceleration,
                 "drift": drift, "force_applied": applied, "force_commanded": commanded, "story_force": story_force,
-                "ground_acceleration": window[-1], "ductility": ductility, "iterations": out.iterations}
+                "ground_acceleration": window[-1], "ductility": ductility, "iterations": out.iterations,
+                "step_output": out}
         obs = self.observation(key, new_state, params)
         truncated = new_state.t >= self.episode_steps
         return obs, new_state, reward, jnp.zeros((), bool), truncated, info
@@ -287,7 +344,7 @@ def make_env(frame: nf.NonlinearFrame, config: YieldingEnvConfig) -> YieldingBui
         n_devices=config.n_devices, episode_steps=int(config.episode_steps), d_max_steps=int(config.d_max_steps),
         accelerometer_floors=config.accelerometer_floors, observe_ground=config.observe_ground,
         observe_pending=config.observe_pending, noisy=config.noise_rms > 0, max_iter=int(config.max_iter),
-        frame_id=frame_digest(frame), frame=frame)
+        frame_id=frame_digest(frame), residual=config.residual, frame=frame)
 
 
 def story_matrix(devices_per_story) -> np.ndarray:
@@ -308,10 +365,11 @@ def ground_history(windows) -> np.ndarray:
     return np.concatenate([windows[:, :-1].reshape(-1), windows[-1:, -1]])
 
 
-def uncontrolled_peaks(frame: nf.NonlinearFrame, windows, config: YieldingEnvConfig) -> dict:
+def uncontrolled_peaks(frame: nf.NonlinearFrame, windows, config: YieldingEnvConfig, extra_floors=()) -> dict:
     """The uncontrolled frame's peaks on ``windows`` (open loop, no force): ``drift_ratio`` [-],
-    ``acceleration`` [m/s^2] (over every floor and output step, t = 0 included) and ``sensors``
-    (n_sensors,) [m/s^2], each observed sensor's."""
+    ``acceleration`` [m/s^2] (over every floor and output step, t = 0 included), ``sensors``
+    (n_sensors,) [m/s^2], each observed sensor's, and ``compensator`` the absolute acceleration
+    peaks of ``extra_floors`` (0-based) [m/s^2]."""
     response = nf.simulate(frame, jnp.asarray(ground_history(windows), frame.mass.dtype), max_iter=config.max_iter)
     acceleration = np.asarray(response.acceleration, np.float64)
     drift = np.asarray(response.drift, np.float64)
@@ -322,18 +380,25 @@ def uncontrolled_peaks(frame: nf.NonlinearFrame, windows, config: YieldingEnvCon
     if config.observe_ground:
         sensors.append(np.abs(ground).max(keepdims=True))
     return {"drift_ratio": float(np.abs(drift / heights).max()), "acceleration": float(np.abs(acceleration).max()),
-            "sensors": np.concatenate(sensors)}
+            "sensors": np.concatenate(sensors),
+            "compensator": np.abs(acceleration[:, list(extra_floors)]).max(axis=0) if extra_floors else np.zeros(0)}
 
 
 def make_params(frame: nf.NonlinearFrame, motion: GroundMotion, config: YieldingEnvConfig,
-                delay_s: float = 0.0) -> YieldingParams:
+                delay_s: float = 0.0, compensator: dict | None = None) -> YieldingParams:
     """Validated params of one run on ``frame`` under ``motion`` (zero-padded or trimmed to the
     episode) with the commands delayed by ``delay_s`` [s]. The reward normalisers and the sensors'
     scales are the peaks of the uncontrolled yielding frame on ``motion``, run here once (in the
-    frame's dtype). Arrays take the frame's dtype."""
+    frame's dtype). ``compensator``: :func:`compensator_from_controller`'s arrays, required in a
+    residual env and refused elsewhere (its noise scales are set here, from the same run). Arrays
+    take the frame's dtype."""
     delay = config.delay_steps(delay_s)
+    if config.residual != (compensator is not None):
+        raise ValueError("compensator: a residual env (residual=True) needs its compensator "
+                         "(compensator_from_controller), and only a residual env takes one")
     windows = windows_for(motion, config)
-    peaks = uncontrolled_peaks(frame, windows, config)
+    floors = tuple(int(f) for f in compensator["floors"]) if compensator is not None else ()
+    peaks = uncontrolled_peaks(frame, windows, config, floors)
     if not (peaks["drift_ratio"] > 0 and peaks["acceleration"] > 0):
         raise ValueError(f"motion: {motion.name!r} gives no uncontrolled response within the episode, so the "
                          "reward has nothing to normalise by")
@@ -345,4 +410,38 @@ def make_params(frame: nf.NonlinearFrame, motion: GroundMotion, config: Yielding
         force_caps=f(np.full(config.n_devices, config.force_cap)), story_of_device=f(story_matrix(
             config.devices_per_story)), story_heights=f(TWENTY_STORY_HEIGHTS), reward_weights=f(config.reward_weights),
         reward_scale=f([peaks["drift_ratio"], peaks["acceleration"]]), force_penalty=f(config.force_penalty),
-        sensor_scale=f(np.where(sensors > 0, sensors, 1.0)), noise_rms=f(config.noise_rms))
+        sensor_scale=f(np.where(sensors > 0, sensors, 1.0)), noise_rms=f(config.noise_rms),
+        correction_scale=f(config.correction_scale), compensator=None if compensator is None else Compensator(
+            a=f(compensator["a"]), b=f(compensator["b"]), c=f(compensator["c"]),
+            floors=jnp.asarray(floors, jnp.int32), sensor_range=f(compensator["sensor_range"]),
+            noise_scale=f(np.where(peaks["compensator"] > 0, peaks["compensator"], 1.0))))
+
+
+def compensator_from_controller(controller, config: YieldingEnvConfig) -> dict:
+    """The arrays of :class:`Compensator` (float64, SI; its ``noise_scale`` is :func:`make_params`')
+    from a :class:`jaxrl_delay.baselines.sample_lqg.SampleLQG` (volts in, volts out, one command per
+    story) at the env's 0.01 s: the volt gains folded into its matrices (``b = Bk`` V per m/s^2,
+    ``c = force_per_volt Ck`` per device, each device taking its story's command), its accelerometers
+    (``sensor_floors``), the A/D range ``full_scale_volts / volts_per_acceleration`` [m/s^2]."""
+    if abs(float(controller.dt) - config.control_dt) > 1e-12:
+        raise ValueError(f"compensator: the controller samples every {controller.dt} s, the env steps every "
+                         f"{config.control_dt} s")
+    if np.any(np.asarray(controller.Dk) != 0):
+        raise ValueError("compensator: the compensator must have no feedthrough (Dk = 0)")
+    if tuple(controller.devices_per_story) != tuple(config.devices_per_story):
+        raise ValueError(f"compensator: the env has devices per story {tuple(config.devices_per_story)}, the "
+                         f"controller was designed for {tuple(controller.devices_per_story)}")
+    stories = np.repeat(np.arange(len(config.devices_per_story)), config.devices_per_story)
+    gain = float(controller.volts_per_acceleration)
+    return {"a": np.asarray(controller.Ak, np.float64), "b": np.asarray(controller.Bk, np.float64) * gain,
+            "c": float(controller.force_per_volt) * np.asarray(controller.Ck, np.float64)[stories],
+            "floors": tuple(int(f) for f in controller.sensor_floors),
+            "sensor_range": float(controller.full_scale_volts) / gain}
+
+
+def without_base_law(params: YieldingParams) -> YieldingParams:
+    """``params`` with the compensator's output zeroed: a zero correction then commands zero force,
+    so a residual env runs as the uncontrolled frame. A plain env's params come back unchanged."""
+    if params.compensator is None:
+        return params
+    return params.replace(compensator=params.compensator.replace(c=jnp.zeros_like(params.compensator.c)))
