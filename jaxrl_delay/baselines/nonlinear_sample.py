@@ -43,14 +43,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..physics import nonlinear_frame as nf
-from ..physics.benchmark_model import (BENCHMARK_CASES, TWENTY_STORY_FLOOR_MASSES, TWENTY_STORY_HEIGHTS,
-                                       TWENTY_STORY_WEIGHT, model_from_plant, read_benchmark_record)
+from ..physics.benchmark_model import (BENCHMARK_CASES, TWENTY_STORY_DEVICES, TWENTY_STORY_FLOOR_MASSES,
+                                       TWENTY_STORY_HEIGHTS, TWENTY_STORY_WEIGHT, model_from_plant, read_benchmark_record)
 from ..physics.criteria import Response, criteria, nonlinear_criteria
 from ..physics.presets import benchmark_building
 from .sample_lqg import SampleLQG, design_sample_lqg, jax_converter, modal_design_model, sensor_noise
 
 __all__ = ["ClosedLoopRun", "CaseScore", "sample_controller", "closed_loop", "case_ground", "evaluate_ten_cases",
-           "response_for_criteria", "ten_case_table"]
+           "response_for_criteria", "score_frame_run", "sample_runs", "uncontrolled_runs", "ten_case_table"]
 
 
 class ClosedLoopRun(NamedTuple):
@@ -245,6 +245,47 @@ def _peaks(response: nf.FrameResponse) -> dict:
             "energy": float(np.max(np.abs(np.asarray(response.energy))))}
 
 
+def score_frame_run(controlled: nf.FrameResponse, story_force, uncontrolled: nf.FrameResponse, t_f: float,
+                    n_sensors: int, n_controller_states: int = 0,
+                    devices_per_story=TWENTY_STORY_DEVICES) -> dict:
+    """The criteria of one controlled run of the yielding frame against the uncontrolled one under the
+    same ground, over ``[0, t_f]`` [s]: J1-J6 and J11-J17 by :func:`~jaxrl_delay.physics.criteria.criteria`
+    (the whole building's weight), J7-J10 by :func:`~jaxrl_delay.physics.criteria.nonlinear_criteria`,
+    in the order J1, J2, ... ``story_force`` (K, 20) [N]: each story's force over control step k
+    (None: no device acts)."""
+    controlled_h = response_for_criteria(controlled, story_force, None if story_force is None else devices_per_story)
+    values = criteria(controlled_h, response_for_criteria(uncontrolled), TWENTY_STORY_FLOOR_MASSES,
+                      TWENTY_STORY_HEIGHTS, n_sensors, n_controller_states=n_controller_states,
+                      weight=TWENTY_STORY_WEIGHT, t_f=t_f)
+    values.update(nonlinear_criteria(controlled, uncontrolled))
+    return {name: values[name] for name in sorted(values, key=lambda n: int(n[1:]))}
+
+
+def sample_runs(frame: nf.NonlinearFrame, controller: SampleLQG, grounds, *, delay_steps: int = 0,
+                noise: bool = True, seed: int = 0, quantise: bool = True, max_iter: int = 60) -> list[ClosedLoopRun]:
+    """:func:`closed_loop` on each of ``grounds`` (n, S + 1) [m/s^2] of one length, in one vmapped
+    call, as host (numpy) runs; sensor noise from :func:`~jaxrl_delay.baselines.sample_lqg.sensor_noise`
+    with ``seed`` (the same draw for every ground) when ``noise``; ``max_iter`` the frame's iteration cap."""
+    per_output = int(round(nf.OUTPUT_DT / float(frame.dt)))
+    grounds = np.asarray(grounds)
+    n_out = (grounds.shape[1] - 1) // per_output
+    draw = sensor_noise(controller, n_out, seed) if noise else np.zeros((n_out, controller.n_sensors))
+    noises = np.broadcast_to(draw, (len(grounds),) + draw.shape)
+    runs = jax.vmap(lambda g, n: closed_loop(frame, controller, g, delay_steps=delay_steps, noise=n,
+                                             quantise=quantise, steps_per_output=per_output, max_iter=max_iter))(
+        jnp.asarray(grounds), jnp.asarray(noises))
+    return [_host(runs, j) for j in range(len(grounds))]
+
+
+def uncontrolled_runs(frame: nf.NonlinearFrame, grounds, max_iter: int = 60) -> list[nf.FrameResponse]:
+    """:func:`~jaxrl_delay.physics.nonlinear_frame.simulate` of each of ``grounds`` (n, S + 1) [m/s^2]
+    (one length) with no force, in one vmapped call, as host responses."""
+    per_output = int(round(nf.OUTPUT_DT / float(frame.dt)))
+    free = jax.vmap(lambda g: nf.simulate(frame, g, steps_per_output=per_output, max_iter=max_iter))(
+        jnp.asarray(grounds))
+    return [_host(free, j) for j in range(len(grounds))]
+
+
 def evaluate_ten_cases(folder: str | PathLike, controller: SampleLQG | None = None, *, delay_steps: int = 0,
                        noise: bool = True, seed: int = 0, quantise: bool = True, cases=BENCHMARK_CASES,
                        frame: nf.NonlinearFrame | None = None) -> list[CaseScore]:
@@ -262,30 +303,18 @@ def evaluate_ten_cases(folder: str | PathLike, controller: SampleLQG | None = No
     """
     controller = sample_controller() if controller is None else controller
     frame = nf.benchmark_frame() if frame is None else frame
-    per_output = int(round(nf.OUTPUT_DT / float(frame.dt)))
     by_duration: dict[float, list[int]] = {}
     for i, case in enumerate(cases):
         by_duration.setdefault(float(case.t_f), []).append(i)
     scores: list[CaseScore | None] = [None] * len(cases)
     for t_f, indices in by_duration.items():
         grounds = np.stack([case_ground(cases[i], folder, float(frame.dt)) for i in indices])
-        n_out = (grounds.shape[1] - 1) // per_output
-        draw = sensor_noise(controller, n_out, seed) if noise else np.zeros((n_out, controller.n_sensors))
-        noises = np.broadcast_to(draw, (len(indices),) + draw.shape)
-        runs = jax.vmap(lambda g, n: closed_loop(frame, controller, g, delay_steps=delay_steps, noise=n,
-                                                 quantise=quantise, steps_per_output=per_output))(
-            jnp.asarray(grounds), jnp.asarray(noises))
-        free = jax.vmap(lambda g: nf.simulate(frame, g, steps_per_output=per_output))(jnp.asarray(grounds))
-        for j, i in enumerate(indices):
-            run, unc = _host(runs, j), _host(free, j)
-            controlled = response_for_criteria(run.response, run.story_force, controller.devices_per_story)
-            uncontrolled = response_for_criteria(unc)
-            values = criteria(controlled, uncontrolled, TWENTY_STORY_FLOOR_MASSES, TWENTY_STORY_HEIGHTS,
-                              controller.n_sensors, n_controller_states=controller.n_states,
-                              weight=TWENTY_STORY_WEIGHT, t_f=t_f)
-            values.update(nonlinear_criteria(run.response, unc))
-            ordered = {name: values[name] for name in sorted(values, key=lambda n: int(n[1:]))}
-            scores[i] = CaseScore(cases[i].record, float(cases[i].intensity), ordered, _peaks(run.response),
+        runs = sample_runs(frame, controller, grounds, delay_steps=delay_steps, noise=noise, seed=seed,
+                           quantise=quantise)
+        for i, run, unc in zip(indices, runs, uncontrolled_runs(frame, grounds)):
+            values = score_frame_run(run.response, run.story_force, unc, t_f, controller.n_sensors,
+                                     controller.n_states, controller.devices_per_story)
+            scores[i] = CaseScore(cases[i].record, float(cases[i].intensity), values, _peaks(run.response),
                                   _peaks(unc))
     return scores
 
