@@ -193,10 +193,17 @@ def load_columns(folder, specs) -> list[Column]:
 # ----------------------------------------------------------------------------- scoring
 
 
-def _rollout(env, greedy, params, env_params):
-    """One greedy episode: ``(rewards (T,), step metrics {k: (T,)}, states after each step (T, n_x),
-    forces acting over each step (T, n_devices), whether each step's action is nonzero (T,))``: a
-    plain env's nonzero action commands a force, a residual env's corrects its base law."""
+def _states_and_forces(state, info):
+    """What a linear building's history rollout keeps of a step: the state after it and the force
+    acting over it."""
+    return state.x, info["force_applied"]
+
+
+def _rollout(env, greedy, params, env_params, keep=None):
+    """One greedy episode: ``(rewards (T,), step metrics {k: (T,)}, whether each step's action is
+    nonzero (T,), kept (T, ...) or None)``: a plain env's nonzero action commands a force, a
+    residual env's corrects its base law; ``keep(state after the step, info)`` says what else to
+    stack per step, and the final state comes back with it."""
     keys = jax.random.split(jax.random.PRNGKey(EVAL_SEED), env.episode_steps + 1)
     obs, state = env.reset(keys[0], env_params)
 
@@ -204,10 +211,11 @@ def _rollout(env, greedy, params, env_params):
         state, obs = carry
         action = greedy(params, obs)
         obs, state, reward, _, _, info = env.step(key, state, action, env_params)
-        return (state, obs), (reward, env.step_metrics(info, env_params), state.x, info["force_applied"],
-                              jnp.any(action != 0))
+        kept = None if keep is None else keep(state, info)
+        return (state, obs), (reward, env.step_metrics(info, env_params), jnp.any(action != 0), kept)
 
-    return jax.lax.scan(body, (state, obs), keys[1:])[1]
+    (final, _), (rewards, metrics, acting, kept) = jax.lax.scan(body, (state, obs), keys[1:])
+    return rewards, metrics, acting, (final, kept)
 
 
 def _peaks(rewards, metrics) -> dict:
@@ -221,7 +229,7 @@ def make_peak_evaluator(env, greedy):
     floor acceleration [m/s^2] and peak device force [N] of each run's greedy episode, and its
     mean reward (one jitted program over the runs)."""
     def episode(params, env_params):
-        rewards, metrics, _, _, _ = _rollout(env, greedy, params, env_params)
+        rewards, metrics, _, _ = _rollout(env, greedy, params, env_params)
         return _peaks(rewards, metrics)
 
     return jax.jit(jax.vmap(episode))
@@ -241,19 +249,20 @@ def make_abstaining_evaluator(env, abstaining):
     policy = with_margin(abstaining)
 
     def episode(params, margin, env_params):
-        rewards, metrics, _, _, acting = _rollout(env, policy, (params, margin), env_params)
+        rewards, metrics, acting, _ = _rollout(env, policy, (params, margin), env_params)
         return {**_peaks(rewards, metrics), "acting_fraction": acting.mean()}
 
     return jax.jit(jax.vmap(episode))
 
 
-def make_history_rollout(env, policy):
-    """``fn(params, env_batch) -> (states (runs, T, n_x), forces (runs, T, n_devices), acting
-    fractions (runs,))`` of each run's episode under ``policy(params_i, obs)``: the state after each
-    step, the force acting over it, and the fraction of steps whose action is nonzero."""
+def make_history_rollout(env, policy, keep=_states_and_forces):
+    """``fn(params, env_batch) -> (kept, acting fractions (runs,), final states)`` of each run's
+    episode under ``policy(params_i, obs)``: ``keep(state, info)`` stacked over the steps (by
+    default the state after each step (runs, T, n_x) and the force acting over it (runs, T,
+    n_devices)), the fraction of steps whose action is nonzero, and the state the episode ends in."""
     def episode(params, env_params):
-        _, _, states, forces, acting = _rollout(env, policy, params, env_params)
-        return states, forces, acting.mean()
+        _, _, acting, (final, kept) = _rollout(env, policy, params, env_params, keep)
+        return kept, acting.mean(), final
 
     return jax.jit(jax.vmap(episode))
 
@@ -338,7 +347,7 @@ def policy_criteria(exp, policy, policy_params, n_runs: int, uncontrolled: list,
         steps, record_config, batch = _column_batch(exp, column)
         if steps not in rollouts:
             rollouts[steps] = make_history_rollout(make_env(exp.plant, record_config), policy)
-        states, forces, fractions = jax.device_get(rollouts[steps](params, batch))
+        (states, forces), fractions, _ = jax.device_get(rollouts[steps](params, batch))
         for i in range(n_runs):
             if not np.any(forces[i]):
                 controlled = unc
@@ -386,7 +395,7 @@ def calibrated_policy(abstaining, learner_params, margins):
 
 
 def validation_scores(abstaining_fn, learner_params, candidates, windows, env_batch, n_runs: int,
-                      residual: bool = False) -> dict:
+                      residual: bool = False, switch_off=without_base_law) -> dict:
     """Each candidate margin's score per run on the validation draws, by the benchmark's own rule.
 
     On each draw (``windows``: (draws, T, substeps + 1) ground windows [m/s^2], in place of the
@@ -397,8 +406,8 @@ def validation_scores(abstaining_fn, learner_params, candidates, windows, env_ba
     must be inf (never act). In a plain env its rollout is the zero-force reference itself, so its
     J1 = J2 = 1 and its score 0, exactly. In a ``residual`` env never correcting leaves the base law
     (the LQG) acting, so the zero-force reference is a rollout of its own with the base law switched
-    off (:func:`~jaxrl_delay.envs.structural.without_base_law`) and never correcting scores what the LQG
-    scores on the draw. Returns ``{"validation_score": (runs, candidates), "validation_j1" and
+    off (``switch_off``, default :func:`~jaxrl_delay.envs.structural.without_base_law`; the yielding
+    env's is its own) and never correcting scores what the base law scores on the draw. Returns ``{"validation_score": (runs, candidates), "validation_j1" and
     "validation_j2": (runs, candidates, draws)}``.
     """
     if not np.isinf(candidates[0]):
@@ -411,7 +420,7 @@ def validation_scores(abstaining_fn, learner_params, candidates, windows, env_ba
             env_batch.ground_windows.dtype))
         peaks = [jax.device_get(abstaining_fn(learner_params, jnp.full((padded,), c, jnp.float32), batch))
                  for c in candidates]
-        zero_force = jax.device_get(abstaining_fn(learner_params, never, without_base_law(batch))) \
+        zero_force = jax.device_get(abstaining_fn(learner_params, never, switch_off(batch))) \
             if residual else peaks[0]
         for c, p in enumerate(peaks):
             for i, key in enumerate(("peak_drift_ratio", "peak_absolute_acceleration")):

@@ -228,6 +228,30 @@ class BuildingEnvConf:
     records_folder: Optional[str] = None  # a folder that holds every env.records file; null: each looked up by name
 
 
+YIELDING_ENV_ID = "BuildingYielding-v0"
+# The benchmark's own four record files (a user's copy), their ten cases zero-padded to t_f.
+BENCHMARK_FILE_LABELS = ("benchmark El Centro", "benchmark Hachinohe", "benchmark Northridge", "benchmark Kobe")
+
+
+@dataclass
+class YieldingEnvConf(BuildingEnvConf):
+    """env=building_yielding: the benchmark's 20-story frame with yielding members
+    (:mod:`jaxrl_delay.envs.yielding`, :mod:`jaxrl_delay.physics.nonlinear_frame`), one continuous
+    action per device (the benchmark's 25, 1000 kN each), at the frame's 0.01 s output step; the keys
+    of env=building that apply to it, with the benchmark's defaults. Training plays a fresh synthetic
+    motion every episode; the benchmark's ten cases on its own record files (``records``) are held out
+    and scored at the end by J1-J17 (J7-J10 the yielding frame's) beside the sample controller on the
+    same frame. ``residual=sample_lqg`` corrects that controller. The frame trains in float32
+    (``max_iter``: its Newton iteration cap per 0.005 s step).
+    """
+
+    id: str = YIELDING_ENV_ID
+    building: str = "ohtori_20story"  # the only one: the frame is the 20-story's
+    accelerometer_floors: Optional[List[int]] = field(default_factory=lambda: [4, 8, 12, 16, 20])
+    records: List[str] = field(default_factory=lambda: list(BENCHMARK_FILE_LABELS))
+    max_iter: int = 60
+
+
 LEARNER_SCHEMAS: dict[str, type] = {}  # learner name -> its agent node's schema, built once
 _SCHEMA_SOURCES: dict[str, type] = {}  # learner name -> the config type its schema was built from
 
@@ -408,6 +432,7 @@ def register() -> None:
     cs.store(group="env", name="structural_schema", node=EnvConf)
     cs.store(group="env", name="gymnax_schema", node=GymnaxEnvConf)
     cs.store(group="env", name="building_schema", node=BuildingEnvConf)
+    cs.store(group="env", name="building_yielding_schema", node=YieldingEnvConf)
     OmegaConf.register_new_resolver("records", records_dir, replace=True)
     OmegaConf.register_new_resolver("record", data.default_path, replace=True)
     OmegaConf.register_new_resolver("run_name", run_name, replace=True)

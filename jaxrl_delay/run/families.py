@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple, Optional
 
-from . import gymnax_experiment, structural_experiment
-from .config import BuildingEnvConf, ConfigError, EnvConf, GymnaxEnvConf
+from . import gymnax_experiment, structural_experiment, yielding_experiment
+from .config import BuildingEnvConf, ConfigError, EnvConf, GymnaxEnvConf, YieldingEnvConf
 from .contract import Experiment
 
 
@@ -24,6 +24,7 @@ class Family(NamedTuple):
 FAMILIES: dict[type, Family] = {
     EnvConf: Family(structural_experiment.build, structural_experiment.check_records),
     BuildingEnvConf: Family(structural_experiment.build, structural_experiment.check_records),
+    YieldingEnvConf: Family(yielding_experiment.build, yielding_experiment.check_records),
     GymnaxEnvConf: Family(gymnax_experiment.build),
 }
 

@@ -167,6 +167,14 @@ class Face:
     def base_laws(self, checked: Checked, motion: GroundMotion, delays) -> dict:
         """``{delay [s]: make_params' keywords}`` of the base law a residual corrects (or none)."""
 
+    def make_env(self, checked: Checked):
+        """The static env of the checked config (the linear faces': :func:`jaxrl_delay.envs.structural.make_env`)."""
+        return make_env(checked.plant, checked.env_config)
+
+    def make_params(self, checked: Checked, motion: GroundMotion, delay_s: float, **base_law):
+        """One delay's env params on ``motion`` with the base law's keywords (:meth:`base_laws`)."""
+        return make_params(checked.plant, motion, checked.env_config, delay_s, **base_law)
+
     def check_records(self, cfg: Config) -> None:
         """Raise RecordNotFound naming the key of the first record ``cfg`` needs that is missing:
         ``ground_motion.source`` (a file, not ``default`` or ``synthetic``), then the held-out ones."""
@@ -414,17 +422,17 @@ def check_records(cfg: Config) -> None:
     face_of(cfg).check_records(cfg)
 
 
-def build(cfg: Config) -> StructuralExperiment:
-    """Validate ``cfg``, read its held-out records and build every run; raises ConfigError/ValueError
-    naming the key."""
-    face = face_of(cfg)
+def build(cfg: Config, face: Face | None = None) -> StructuralExperiment:
+    """Validate ``cfg``, read its held-out records and build every run (``face``: default
+    :func:`face_of`); raises ConfigError/ValueError naming the key."""
+    face = face_of(cfg) if face is None else face
     checked = face.check(cfg)
     plant, env_config = checked.plant, checked.env_config
     motion = build_motion(cfg.ground_motion)
-    env = make_env(plant, env_config)
+    env = face.make_env(checked)
     delays = [float(d) for d in cfg.grid.delays]
     base_laws = face.base_laws(checked, motion, delays)
-    env_params = {d: make_params(plant, motion, env_config, d, **base_laws.get(d, {})) for d in delays}
+    env_params = {d: face.make_params(checked, motion, d, **base_laws.get(d, {})) for d in delays}
     filters = {}
     if "filtered" in cfg.methods.names:
         for d in delays:
