@@ -17,14 +17,21 @@ COUNT_CRITERIA = ("J15", "J16")
 
 def criteria_lines(cells: dict, labels: list[str], names: list[str]) -> list[str]:
     """A J table laid out as the benchmark's: criteria as rows, one column per record x intensity
-    (``cells[label][criterion]``) and the maximum over them."""
+    (``cells[label][criterion]``) and the maximum over them (over the defined ones: J8 and J9 are
+    nan where the uncontrolled frame stays elastic, shown as –)."""
     def cell(name, value):
+        if value != value:  # nan: J8, J9 where the uncontrolled frame stays elastic
+            return "–"
         return f"{int(round(value))}" if name in COUNT_CRITERIA else f"{value:#.3g}"
+
+    def largest(values):
+        finite = [v for v in values if v == v]
+        return max(finite) if finite else float("nan")
 
     lines = ["| criterion | " + " | ".join(labels) + " | max over records |", "|---|" + "---:|" * (len(labels) + 1)]
     for name in names:
         values = [cells[label][name] for label in labels]
-        lines.append(f"| {name} | " + " | ".join(cell(name, v) for v in values) + f" | {cell(name, max(values))} |")
+        lines.append(f"| {name} | " + " | ".join(cell(name, v) for v in values) + f" | {cell(name, largest(values))} |")
     return lines + [""]
 
 
@@ -66,6 +73,17 @@ def _margin_label(margin: float) -> str:
     return "never act" if math.isinf(margin) else f"{margin:g}"
 
 
+def _baselines_text(building: dict, baselines: dict) -> str:
+    """What the report says of the plant and of its model-based rows."""
+    if "plant" in building:  # the yielding frame: the sample controller is its only reference row
+        return (f"Plant: the {building['plant']}; the uncontrolled frame and the sample LQG are simulated in "
+                "float64 on the same frame (`jaxrl_delay.baselines.nonlinear_sample`: designed on the linear "
+                "preset, with the benchmark's sensor noise and 16-bit converters, its commands delayed by the run's "
+                "delay); J7-J10 are the frame's ductility, energy and plastic-connection criteria.")
+    return ("LQG and full-state LQR: `jaxrl_delay.baselines.lqg`, designed for each delay, noise-free; force "
+            f"price r = {baselines['lqg_r_weight']:.4g}.")
+
+
 def write_building_report(out_dir: Path, results: dict) -> dict:
     """A building's ``results.md``: the J criteria of the final policies (mean over seeds; with
     abstention, also of the abstaining ones) and of the LQG and full-state LQR baselines, per delay,
@@ -93,8 +111,7 @@ def write_building_report(out_dir: Path, results: dict) -> dict:
              "records below are held out (never trained or selected on). Criteria of Ohtori et al. (2004) "
              "(`jaxrl_delay.physics.criteria`), each structural criterion normalised by this project's "
              "uncontrolled simulation of the same record and intensity (so the uncontrolled J1-J6 are 1). "
-             "LQG and full-state LQR: `jaxrl_delay.baselines.lqg`, designed for each delay, noise-free; force "
-             f"price r = {crit['baselines']['lqg_r_weight']:.4g}.", ""]
+             + _baselines_text(b, crit["baselines"]), ""]
     calibration = next(iter(results["evaluations"].values()), {}).get("calibration")
     if calibration:
         times = calibration.get("validation_intensities", [1.0])

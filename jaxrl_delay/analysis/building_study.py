@@ -35,7 +35,8 @@ from .labels import BASES, REFERENCES, short
 from .tables import csv_text, interval, table_lines
 
 STUDY = "building_study"
-CRITERIA = ("J1", "J2", "J3", "J4", "J5", "J6", "J11", "J12", "J13", "J14")
+# J7-J10 exist only for a yielding plant (env=building_yielding); a table without them skips them.
+CRITERIA = ("J1", "J2", "J3", "J4", "J5", "J6", "J7", "J8", "J9", "J10", "J11", "J12", "J13", "J14")
 HEADLINE = ("J1", "J2")  # the goals' criteria: peak drift ratio, peak absolute acceleration
 SAMPLE = "sample_lqg"  # the benchmark's sample controller (baselines.sample_lqg), where the jobs scored it
 BASELINES = (SAMPLE, "lqg", "lqr_full_state", "lqr_hindsight")
@@ -54,8 +55,9 @@ def load(folder: Path) -> tuple:
 def maxima(rows, delay: float, policy: str = "final") -> dict[str, np.ndarray]:
     """Criterion -> each seed's maximum over the held-out columns (seeds in run order) at ``delay``."""
     held = F.select(rows[rows.learner != ""], delay=delay, policy=policy, protocol="held_out")
-    return {k: np.array([max(sel.value) for _, sel in held[held.metric == k].groupby("seed", sort=False)],
-                        dtype=np.float64) for k in CRITERIA}
+    # nanmax: J8 and J9 are nan where the uncontrolled frame stays elastic (nothing to normalise by).
+    return {k: np.array([np.nanmax(sel.value) for _, sel in held[held.metric == k].groupby("seed", sort=False)],
+                        dtype=np.float64) for k in CRITERIA if (held.metric == k).any()}
 
 
 def acting_text(rows, delay: float, base: str | None) -> str:
@@ -84,7 +86,8 @@ def rows(table, runs: dict) -> list[dict]:
                     seen.add((name, delay))
                     out += [dict(label=short(REFERENCES[name]), job=name, delay=delay, criterion=k, mean=v, low=v,
                                  high=v, worst=v, n=1)
-                            for k in CRITERIA if len(sel := base[base.metric == k]) for v in [float(max(sel.value))]]
+                            for k in CRITERIA if len(sel := base[base.metric == k])
+                            for v in [float(np.nanmax(sel.value))]]
             for policy in ("final", "abstaining"):
                 for k, per_seed in maxima(mine, delay, policy).items() if (mine.policy == policy).any() else ():
                     iv = stats.bootstrap_ci(per_seed, seed=0)
@@ -110,9 +113,10 @@ def criteria_table(all_rows: list[dict], delay: float) -> list[str]:
     """Criterion (rows) by learner or baseline (columns) at ``delay``."""
     here = [r for r in all_rows if r["delay"] == delay]
     labels = list(dict.fromkeys(r["label"] for r in here))
+    present = [k for k in CRITERIA if any(r["criterion"] == k for r in here)]
     return table_lines(["criterion (max over records)", *labels],
                        [[k, *(_cell(next((r for r in here if r["label"] == lab and r["criterion"] == k), None))
-                              for lab in labels)] for k in CRITERIA])
+                              for lab in labels)] for k in present])
 
 
 def reference_of(all_rows: list[dict]) -> str:
@@ -195,6 +199,20 @@ def goal_lines(table, runs: dict, all_rows: list[dict]) -> list[str]:
     return [matches_line(all_rows, reference, name, table, runs), *no_harm_lines(table, runs, reference, name)]
 
 
+def _rows_text(building: dict) -> str:
+    """What the report says of the plant and its reference rows."""
+    if "plant" in building:  # env=building_yielding
+        return (f"Plant: the benchmark's {building['plant']}; the learners train on it and are scored on it, the "
+                "uncontrolled frame and the benchmark's sample LQG are simulated in float64 on the same frame (the "
+                "sample LQG designed once on the linear preset, as the benchmark's, with its sensor noise and "
+                "converters, its commands delayed like every command). J7-J10 are the frame's ductility, energy "
+                "and plastic-connection criteria; J8 and J9 skip the cases where the uncontrolled frame stays "
+                "elastic.")
+    return ("The project's LQG and the full-state LQR are designed for each delay, noise-free; the benchmark's "
+            "sample LQG (where shown) is designed once, as the benchmark's, and runs with its sensor noise and "
+            "converters, its commands delayed like every command.")
+
+
 def write_report(folder: Path) -> Path:
     folder = Path(folder)
     table, runs = load(folder)
@@ -212,9 +230,7 @@ def write_report(folder: Path) -> Path:
              f"fresh synthetic motions, {first['n_seeds']} seeds each. Held out: {columns}. Each criterion is "
              "controlled / uncontrolled for the same record and intensity; a cell is its maximum over those columns, "
              "the benchmark's headline, per seed: the mean over seeds [95 % bootstrap interval] and the worst seed. "
-             "The project's LQG and the full-state LQR are designed for each delay, noise-free; the benchmark's "
-             "sample LQG (where shown) is designed once, as the benchmark's, and runs with its sensor noise and "
-             "converters, its commands delayed like every command.", "", "## The goals (held out)", "",
+             + _rows_text(b), "", "## The goals (held out)", "",
              *goal_lines(table, runs, all_rows), ""]
     for delay in sorted({r["delay"] for r in all_rows}):
         lines += [f"## {delay * 1000:g} ms", "", *criteria_table(all_rows, delay)]
