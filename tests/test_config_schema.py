@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 from jaxrl_delay import renamed
 from jaxrl_delay.envs import structural as env
 from jaxrl_delay.learn import registry
-from jaxrl_delay.run import config, gymnax_experiment, structural_experiment
+from jaxrl_delay.run import config, families, gymnax_experiment
 from jaxrl_delay.run.tracking import TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,11 +86,7 @@ def test_conf_agent_holds_one_file_per_learner():
 
 def validate(cfg):
     """The validation of ``cfg``'s env family; returns what it returns."""
-    if config.is_building(cfg):
-        return structural_experiment.validate_building(cfg)
-    if config.is_structural(cfg):
-        return config.validate(cfg)
-    return gymnax_experiment.validate(cfg)
+    return families.family_of(cfg).validate(cfg)
 
 
 def compose_quietly(hydra_compose, overrides):
@@ -264,7 +260,8 @@ def test_a_gymnax_env_refuses_what_needs_the_structure(hydra_compose, overrides,
 
 DQN_AGENTS = sorted(old for old, (learner, *_) in OLD_AGENTS.items() if learner == "dqn")
 CONTINUOUS_EXPERIMENTS = {"pendulum_delay", "continuous_curve", "continuous_curve_held_out", "benchmark",
-                          "benchmark_3story", "benchmark_8story", "benchmark_20story"}  # the benchmark*: env=building
+                          "benchmark_3story", "benchmark_8story", "benchmark_20story",
+                          "benchmark_20story_nonlinear"}  # the benchmark*: env=building, env=building_yielding
 
 
 @pytest.mark.parametrize("experiment", [None, *sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml")

@@ -12,8 +12,8 @@ from test_study import fake_results
 from test_study_configs import STUDIES
 
 from jaxrl_delay.analysis.sweep_table import SweepTable, collect
-from jaxrl_delay.run import gymnax_experiment, structural_experiment, yielding_experiment
-from jaxrl_delay.run.config import YieldingEnvConf, check_known_keys, is_building, is_structural, register, validate
+from jaxrl_delay.run import families
+from jaxrl_delay.run.config import check_known_keys, register
 
 ROOT = Path(__file__).resolve().parents[1]
 # The sweeps; the studies (sweeps/<study>.yaml, one job per file of sweeps/<study>_part/) are tested in
@@ -59,14 +59,7 @@ def test_every_swept_value_composes_and_validates(name):
             job = compose_sweep(name, [f"{key}={value}"], hydra_node=False)
             check_known_keys(job)
             typed = OmegaConf.to_object(job)
-            if is_structural(typed):
-                validate(typed)
-            elif isinstance(typed.env, YieldingEnvConf):
-                yielding_experiment.validate_yielding(typed)
-            elif is_building(typed):
-                structural_experiment.validate_building(typed)
-            else:
-                gymnax_experiment.validate(typed)
+            families.family_of(typed).validate(typed)
     if reference:
         for item in reference.split(";"):
             key, value = item.split("=", 1)

@@ -13,26 +13,31 @@ from typing import Callable, NamedTuple, Optional
 
 from . import gymnax_experiment, structural_experiment, yielding_experiment
 from .config import BuildingEnvConf, ConfigError, EnvConf, GymnaxEnvConf, YieldingEnvConf
+from .config import validate as validate_structural
 from .contract import Experiment
 
 
 class Family(NamedTuple):
     build: Callable[..., Experiment]  # build(cfg) -> Experiment; every check happens here, before any compile
     check_records: Optional[Callable] = None  # check_records(cfg): raise RecordNotFound naming the key
+    validate: Optional[Callable] = None  # validate(cfg): every check that reads no file (ConfigError naming the key)
 
 
 FAMILIES: dict[type, Family] = {
-    EnvConf: Family(structural_experiment.build, structural_experiment.check_records),
-    BuildingEnvConf: Family(structural_experiment.build, structural_experiment.check_records),
-    YieldingEnvConf: Family(yielding_experiment.build, yielding_experiment.check_records),
-    GymnaxEnvConf: Family(gymnax_experiment.build),
+    EnvConf: Family(structural_experiment.build, structural_experiment.check_records, validate_structural),
+    BuildingEnvConf: Family(structural_experiment.build, structural_experiment.check_records,
+                            structural_experiment.validate_building),
+    YieldingEnvConf: Family(yielding_experiment.build, yielding_experiment.check_records,
+                            yielding_experiment.validate_yielding),
+    GymnaxEnvConf: Family(gymnax_experiment.build, None, gymnax_experiment.validate),
 }
 
 
-def register_family(env_conf: type, build: Callable[..., Experiment], check_records: Callable | None = None) -> None:
+def register_family(env_conf: type, build: Callable[..., Experiment], check_records: Callable | None = None,
+                    validate: Callable | None = None) -> None:
     """Run every config whose ``env`` is an ``env_conf`` through ``build(cfg) -> Experiment`` (and
-    ``check_records(cfg)`` first, where given)."""
-    FAMILIES[env_conf] = Family(build, check_records)
+    ``check_records(cfg)`` first, where given; ``validate(cfg)``: its checks that read no file)."""
+    FAMILIES[env_conf] = Family(build, check_records, validate)
 
 
 def family_of(cfg) -> Family:
