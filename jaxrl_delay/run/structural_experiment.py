@@ -617,6 +617,24 @@ def building_env_config(cfg: Config, building: Plant) -> BuildingEnvConfig:
     return config
 
 
+def validate_building_protocol(cfg: Config, face: str):
+    """The checks every building face shares (``face``: its name in the messages): synthetic training
+    motions, the held-out records of env.records, no filtered method, the seeds and delays, and
+    the learner's and tracking's (:func:`~jaxrl_delay.run.config.validate_common`); returns the
+    learner's config and the TrackingConfig."""
+    require("filtered" not in cfg.methods.names, "methods.names", [str(m) for m in cfg.methods.names],
+            "the filtered method's response filter is probed on env=structural only")
+    require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
+            f"{face} trains on fresh synthetic motions (ground_motion=synthetic); "
+            "the benchmark records (env.records) are held out")
+    require(not cfg.eval.records, "eval.records", list(cfg.eval.records),
+            f"{face} scores the benchmark records of env.records")
+    validate_seeds(cfg.grid)
+    for d in cfg.grid.delays:
+        require(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
+    return validate_common(cfg)
+
+
 def validate_building(cfg: Config):
     """Every check of an env=building config that reads no file; returns ``(building,
     BuildingEnvConfig, the learner's config, TrackingConfig, budget in episodes, record specs)``."""
@@ -627,17 +645,7 @@ def validate_building(cfg: Config):
     require(cfg.residual in ("none", "lqg", "sample_lqg"), "residual", str(cfg.residual),
             "a building's residual corrects the project's LQG (lqg) or the benchmark's sample controller "
             "(sample_lqg); lqr_tuned is env=structural's")
-    require("filtered" not in cfg.methods.names, "methods.names", [str(m) for m in cfg.methods.names],
-            "the filtered method's response filter is probed on env=structural only")
-    require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
-            "env=building trains on fresh synthetic motions (ground_motion=synthetic); "
-            "the benchmark records (env.records) are held out")
-    require(not cfg.eval.records, "eval.records", list(cfg.eval.records),
-            "env=building scores the benchmark records of env.records")
-    validate_seeds(cfg.grid)
-    for d in cfg.grid.delays:
-        require(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
-    learner, tracking = validate_common(cfg)
+    learner, tracking = validate_building_protocol(cfg, "env=building")
     building = benchmark_plant(e)
     if cfg.residual == "sample_lqg":
         check_sample_layout(building)

@@ -33,12 +33,11 @@ from ..physics import nonlinear_frame as nf
 from ..physics.benchmark_model import TWENTY_STORY_DEVICES, TWENTY_STORY_HEIGHTS
 from ..physics.presets import benchmark_building
 from . import benchmark_criteria as bench
-from .config import (YIELDING_ENV_ID, Config, ConfigError, delay_line_steps, refuse_impossible_delays, require,
-                     validate_common, validate_seeds)
+from .config import YIELDING_ENV_ID, Config, ConfigError, delay_line_steps, refuse_impossible_delays, require
 from .contract import EvalSet, chosen_margins
 from .episodes import synthetic_episode_params, validation_sampler
 from . import structural_experiment
-from .structural_experiment import BenchmarkFace, Checked, StructuralExperiment
+from .structural_experiment import BenchmarkFace, Checked, StructuralExperiment, validate_building_protocol
 
 YIELDING_BUILDING = "ohtori_20story"
 
@@ -286,16 +285,7 @@ def validate_yielding(cfg: Config):
             "the yielding frame's residual corrects the benchmark's sample controller (sample_lqg)")
     require(cfg.observe in ("paper", "pending"), "observe", str(cfg.observe),
             "the yielding env observes its sensors (paper), optionally with the commands in flight (pending)")
-    require("filtered" not in cfg.methods.names, "methods.names", [str(m) for m in cfg.methods.names],
-            "the filtered method's response filter is probed on env=structural only")
-    require(cfg.ground_motion.source == "synthetic", "ground_motion.source", cfg.ground_motion.source,
-            "env=building_yielding trains on fresh synthetic motions (ground_motion=synthetic)")
-    require(not cfg.eval.records, "eval.records", list(cfg.eval.records),
-            "env=building_yielding scores the benchmark records of env.records")
-    validate_seeds(cfg.grid)
-    for d in cfg.grid.delays:
-        require(d >= 0, "grid.delays", d, "delays must be non-negative (seconds)")
-    learner, tracking = validate_common(cfg)
+    learner, tracking = validate_building_protocol(cfg, "env=building_yielding")
     env_config = yielding_env_config(cfg)
     require(env_config.episode_steps % learner.train_every == 0, "agent.train_every", learner.train_every,
             f"must divide env.episode_steps ({env_config.episode_steps})")
