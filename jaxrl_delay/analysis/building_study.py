@@ -70,8 +70,9 @@ def acting_text(rows, delay: float, base: str | None) -> str:
     if percent == 0:
         return (f"it never corrects the {base} (every run chose never to correct on validation, so it is the {base})"
                 if base else "it never commands a force (every run chose never to act on validation)")
-    return f"it corrects the {base} at {percent:.1f} % of the steps" if base else \
-        f"it commands a force at {percent:.1f} % of the steps"
+    share = f"{percent:.1f}" if percent >= 0.1 else f"{percent:.2g}"  # a rare action must not read as 0.0
+    return f"it corrects the {base} at {share} % of the steps" if base else \
+        f"it commands a force at {share} % of the steps"
 
 
 def rows(table, runs: dict) -> list[dict]:
