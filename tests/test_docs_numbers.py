@@ -411,6 +411,35 @@ def _sac_sample_harm():
     return percent, int(worst.seed), float(worst.value - ref)
 
 
+NONLINEAR = "benchmark_20story_nonlinear/building_study.csv"
+
+
+def _nl(job, delay, abstaining=False, criterion="J1"):
+    return float(building(job, delay, criterion, abstaining, rel=NONLINEAR)["mean"])
+
+
+def _nl_harm():
+    """The abstaining SAC residual on the yielding frame at 20 ms, from the job's results.csv: the
+    run with the largest J2 excess over the sample LQG (seed, its acting percentage on that case,
+    the case), its J2 and J1 excess there, and how many runs never correct at 20 ms."""
+    rows = pd.read_csv(ARCHIVE / "benchmark_20story_nonlinear" / "sac_sample_residual_safe" / "results.csv")
+    held = rows[(rows.protocol == "held_out") & np.isclose(rows.delay.astype(float), 0.02)]
+    mine = held[held.policy == "abstaining"]
+    ref = held[held.method == "sample_lqg"]
+    excess = {}
+    for k in ("J1", "J2"):
+        r = ref[ref.metric == k].set_index("record").value
+        m = mine[mine.metric == k]
+        excess[k] = (m.value.to_numpy() - r.loc[m.record].to_numpy(), m.seed.to_numpy(), m.record.to_numpy())
+    i = int(np.argmax(excess["J2"][0]))
+    seed, case = int(excess["J2"][1][i]), excess["J2"][2][i]
+    acting = mine[mine.metric == "acting_fraction"]
+    share = float(acting[(acting.seed == seed) & (acting.record == case)].value.iloc[0]) * 100
+    j1 = excess["J1"][0][(excess["J1"][1] == seed) & (excess["J1"][2] == case)][0]
+    silent = sum(int(sel.value.max() == 0) for _, sel in acting.groupby("seed"))
+    return seed, share, case.removeprefix("benchmark "), float(excess["J2"][0][i]), float(j1), silent
+
+
 CLAIMS += [
     # ---- the delay curve (DQN)
     Claim(F, "Held out, the tuned LQR falls from {:.1f} % at 0 s to {:.1f} % at 0.1 s and to {:.1f} % from 1 s on",
@@ -521,6 +550,21 @@ CLAIMS += [
             (lambda d: lambda: (d, *[ci(_pendulum(j, d)) for j in ("sac", "sac_augmented", "bpql")]))(d)) for d in (0, 1, 2, 4, 8)],
     Claim(F, "BPQL is above the augmented state by {:+.1f}, {:+.1f} and {:+.0f} at 2, 4 and 8 steps ({} after Holm over the delays 1–8)",
           _bpql_over_augmented),
+    # ---- the yielding 20-story frame
+    *[Claim(F, "| " + label + " | {:.3f} / {:.3f} | {:.3f} / {:.3f} | {:.3f} / {:.3f} |",
+            (lambda job, ab: lambda: [_nl(job, d, ab, k) for d in (0, 0.01, 0.02) for k in ("J1", "J2")])(job, ab))
+      for label, job, ab in (("the benchmark's sample LQG", "sample_lqg", False), ("TD3", "td3", False),
+                             ("SAC correcting the sample LQG (10 % reach)", "sac_sample_residual_safe", False),
+                             ("the same, abstaining to the sample LQG", "sac_sample_residual_safe", True))],
+    Claim(F, "TD3 also makes more connections yield than the uncontrolled frame (J9 {:.3f} at 0 ms)",
+          lambda: (_nl("td3", 0.0, criterion="J9"),)),
+    Claim(F, "One run (seed {}) corrects at {:.2f} % of the steps of {}, and there its J2 is above the sample "
+             "LQG's by {:.3f} (J1 by {:.4f}).", lambda: _nl_harm()[:5]),
+    Claim(F, "The other {} runs never correct at 20 ms.",
+          lambda: ({4: "four", 3: "three", 2: "two", 1: "one", 0: "zero"}[_nl_harm()[5]],)),
+    Claim(F, "Its J1 is {:.3f} at\n  0 ms, against {:.3f} on the linear preset, and its J9 (plastic connections) {:.3f}.",
+          lambda: (_nl("sample_lqg", 0.0), _b("sample_lqg", 0.0), _nl("sample_lqg", 0.0, criterion="J9"))),
+    Claim(R, "at 20 ms one run's rare corrections put its J2 {:.3f} above it", lambda: (_nl_harm()[3],)),
     # ---- the 20-story building
     *[Claim(F, "| " + label + " | {:.3f} | {:.3f} | {:.3f} | {:.3f} |",
             (lambda job, ab: lambda: [_b(job, d, ab) for d in (0, 0.01, 0.02, 0.05)])(job, ab))
