@@ -131,7 +131,7 @@ def test_a_learners_j1_matches_a_host_resimulation_of_its_forces(smoke):
         sensor_scale=reference.sensor_scale, reward_scale=reference.reward_scale)
     learner = jax.tree.map(lambda x: np.asarray(x)[index:index + 1], jax.device_get(training.state.learner.params))
     batch = jax.tree.map(lambda x: np.asarray(x)[None], params)
-    _, forces, _ = benchmark_criteria.make_history_rollout(env, exp.train_spec.learner.greedy)(learner, batch)
+    (_, forces), _, _ = benchmark_criteria.make_history_rollout(env, exp.train_spec.learner.greedy)(learner, batch)
     forces = np.asarray(forces)[0]
     assert np.abs(forces).max() > 0  # the policy acts, so the check is not trivially J1 = 1
     host = simulate_building(exp.plant, column.motion, _Replay(forces), dt)
