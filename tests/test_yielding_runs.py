@@ -100,14 +100,15 @@ def test_a_short_run_scores_every_policy_on_the_yielding_criteria(hydra_compose,
     sample = criteria["baselines"]["sample_lqg"]
     assert set(sample) == {"0.0", "0.02"}
     # The sample row is evaluate_ten_cases' (float64, noise seed EVAL_SEED, 16-bit converters); the
-    # grounds differ only in the record step after its end (test_the_ten_cases_are_the_benchmarks_grounds).
+    # grounds differ only in the record step after its end (test_the_ten_cases_are_the_benchmarks_grounds),
+    # which moves the free vibration after 50 s, so the normed criteria (J4-J6, J10) by about 1e-5.
     case = next(c for c in BENCHMARK_CASES if c.record == "El Centro" and c.intensity == 1.5)
     import jax
 
     with jax.enable_x64(True):
         reference = ns.evaluate_ten_cases(folder, cases=[case], seed=bench.EVAL_SEED)[0].criteria
     for name, value in reference.items():
-        assert sample["0.0"][0][name] == pytest.approx(value, rel=1e-6, abs=1e-12), name
+        assert sample["0.0"][0][name] == pytest.approx(value, rel=1e-4, abs=1e-12), name
     assert reference["J9"] > 0  # El Centro x1.5 yields the uncontrolled frame
     for block in ("final", "calibrated"):
         for row in criteria[block]:
