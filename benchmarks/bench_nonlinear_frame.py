@@ -285,6 +285,17 @@ def time_jax(grounds: np.ndarray, n_out: int, dtype, rounds: int, mode: str, per
     return result, iterations
 
 
+def _walls(call, rounds: int) -> list[float]:
+    """Wall times [s] of ``rounds`` calls of ``call`` (its result waited for), after the caller's warm-up."""
+
+    walls = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        jax.block_until_ready(call())
+        walls.append(time.perf_counter() - t0)
+    return walls
+
+
 def matvec_seconds(n: int, dtype, rounds: int, count: int = 2000) -> float:
     """Best time [s] of one dense (n, n) matvec in a chain of ``count`` (an orthogonal matrix, so the
     vector neither grows nor decays): the operation that bounds a step of the JAX frame."""
@@ -292,12 +303,7 @@ def matvec_seconds(n: int, dtype, rounds: int, count: int = 2000) -> float:
     a, y0 = jnp.asarray(q, dtype), jnp.ones(n, dtype)
     chain = jax.jit(lambda a, y: jax.lax.fori_loop(0, count, lambda _, y: a @ y, y)).lower(a, y0).compile()
     jax.block_until_ready(chain(a, y0))
-    walls = []
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        jax.block_until_ready(chain(a, y0))
-        walls.append(time.perf_counter() - t0)
-    return min(walls) / count
+    return min(_walls(lambda: chain(a, y0), rounds)) / count
 
 
 def _matvecs(rounds: int) -> tuple[int, dict]:
@@ -586,11 +592,7 @@ def time_training(folder: Path, episode_steps: int, rounds: int) -> dict:
     step_alone = jax.jit(jax.vmap(rollout)).lower(env_params, keys).compile()
     alone_compile_s = time.perf_counter() - t0
     jax.block_until_ready(step_alone(env_params, keys))
-    walls = []
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        jax.block_until_ready(step_alone(env_params, keys))
-        walls.append(time.perf_counter() - t0)
+    walls = _walls(lambda: step_alone(env_params, keys), rounds)
     return {"settings": {"runs": TRAIN_RUNS, "episode_steps": episode_steps, "dtype": "float32",
                          "record": case.label, "delays_steps": delays.tolist(),
                          "agent": {"name": "td3", "hidden": list(agent.hidden), "batch_size": agent.batch_size,
