@@ -177,47 +177,62 @@ def ten_case_criteria(exp: StructuralExperiment, frame32: nf.NonlinearFrame, pol
            "baselines": {bench.SAMPLE_LQG: base_rows, "n_sensors": {bench.SAMPLE_LQG: controller.n_sensors},
                          bench.DRIFT_PROFILE: {bench.SAMPLE_LQG: {str(d): [_profile(r.response) for r in runs]
                                                                   for d, runs in sample.items()}}}}
+    batches = _case_batches(exp, frame32, grounds)
     for block, (policy, params) in policies.items():
-        rows, profiles, acting = _policy_rows(exp, frame32, policy, params, grounds, uncontrolled, sample, base_rows)
+        rows, profiles, acting = _policy_rows(exp, frame32, policy, params, grounds, batches, uncontrolled, sample,
+                                              out)
         out[block], out[bench.DRIFT_PROFILE][block] = rows, profiles
         if block != "final":
             out.setdefault(bench.ACTING_FRACTION, {})[block] = acting
     return out
 
 
-def _policy_rows(exp, frame32, policy, policy_params, grounds, uncontrolled, sample, base_rows) -> tuple:
-    """``(J rows, drift profiles, acting fractions)``, each ``[[one per case] per run]``, of one policy
-    block on every case, rolled out in the float32 env (each case whole, the reference's scales)."""
+def _case_batches(exp, frame32, grounds) -> list:
+    """Each case's env params batched over the runs (float32, each run's delay, the reference's
+    scales: the policy must not see the test record's peaks), built once for every policy block."""
     n_runs = len(exp.runs)
-    params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(policy_params))
     reference = next(iter(exp.env_params.values()))
     compensator = next(iter(exp.base_laws.values()), {}).get("compensator")
+    delays = jnp.asarray([exp.env_config.delay_steps(r.delay) for r in exp.runs], jnp.int32)
+    out = []
+    for column, ground in zip(exp.held_out, grounds):
+        config = dataclasses.replace(exp.env_config, episode_steps=(ground.shape[0] - 1) // yielding.SUBSTEPS)
+        one = yielding.make_params(frame32, column.motion, config, 0.0, compensator=compensator).replace(
+            sensor_scale=reference.sensor_scale, reward_scale=reference.reward_scale)
+        if compensator is not None:
+            one = one.replace(compensator=one.compensator.replace(noise_scale=reference.compensator.noise_scale))
+        out.append(jax.tree.map(lambda x: jnp.broadcast_to(x, (n_runs,) + x.shape), one).replace(delay=delays))
+    return out
+
+
+def _policy_rows(exp, frame32, policy, policy_params, grounds, batches, uncontrolled, sample, scored) -> tuple:
+    """``(J rows, drift profiles, acting fractions)``, each ``[[one per case] per run]``, of one policy
+    block on every case, rolled out in the float32 env on :func:`_case_batches`' params (each case
+    whole), against ``uncontrolled`` (float64 responses per case). ``sample``: the sample controller's
+    runs per delay; ``scored``: :func:`ten_case_criteria`'s uncontrolled and ``sample_lqg`` rows and
+    profiles, which a run that applies no force, or a residual that never corrects, is scored as."""
+    n_runs = len(exp.runs)
+    params = jax.tree.map(lambda x: np.asarray(x)[:n_runs], jax.device_get(policy_params))
+    base_rows = scored["baselines"][bench.SAMPLE_LQG]
     rows, profiles, acting = ([[None] * len(grounds) for _ in range(n_runs)] for _ in range(3))
     for length, indices in _by_length(grounds).items():
-        steps = (length - 1) // yielding.SUBSTEPS
-        config = dataclasses.replace(exp.env_config, episode_steps=steps)
+        config = dataclasses.replace(exp.env_config, episode_steps=(length - 1) // yielding.SUBSTEPS)
         rollout = bench.make_history_rollout(yielding.make_env(frame32, config), policy, _frame_run_parts)
         for c in indices:
-            column = exp.held_out[c]
-            one = yielding.make_params(frame32, column.motion, config, 0.0, compensator=compensator).replace(
-                sensor_scale=reference.sensor_scale, reward_scale=reference.reward_scale)
-            if compensator is not None:
-                one = one.replace(compensator=one.compensator.replace(noise_scale=reference.compensator.noise_scale))
-            batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (n_runs,) + x.shape), one).replace(
-                delay=jnp.asarray([exp.env_config.delay_steps(r.delay) for r in exp.runs], jnp.int32))
-            (outputs, story), fractions, final = jax.device_get(rollout(params, batch))
-            first = nf.initial_state(frame32, jnp.asarray(grounds[c][0], jnp.float32))
+            (outputs, story), fractions, final = jax.device_get(rollout(params, batches[c]))
+            ground0 = jnp.asarray(grounds[c][0], jnp.float32)
+            first = nf.initial_state(frame32, ground0)
             for i, run in enumerate(exp.runs):
                 if not np.any(story[i]):
-                    values, profile = _json(ns.score_frame_run(uncontrolled[c], None, uncontrolled[c],
-                                                               _t_f(grounds[c]), 0)), _profile(uncontrolled[c])
+                    values = scored[bench.UNCONTROLLED][c]
+                    profile = scored[bench.DRIFT_PROFILE][bench.UNCONTROLLED][c]
                 elif fractions[i] == 0 and exp.env.residual:
                     values = base_rows[str(run.delay)][c]
                     profile = _profile(sample[run.delay][c].response)
                 else:
                     response = jax.device_get(nf.response_from(
-                        frame32, first, jnp.asarray(grounds[c][0], jnp.float32),
-                        jax.tree.map(lambda x: x[i], final.frame), jax.tree.map(lambda x: x[i], outputs)))
+                        frame32, first, ground0, jax.tree.map(lambda x: x[i], final.frame),
+                        jax.tree.map(lambda x: x[i], outputs)))
                     values = _json(ns.score_frame_run(response, story[i], uncontrolled[c], _t_f(grounds[c]),
                                                       int(exp.env.n_sensors)))
                     profile = _profile(response)
