@@ -1085,16 +1085,8 @@ def sample_law_from_controller(controller, plant: Plant, motion: GroundMotion, c
     ``2 full_scale / 2^bits`` V, 0.3 mV for 16 bits, is far below the sensor noise). ``noise_scale``: each
     accelerometer's uncontrolled peak [m/s^2] under ``motion`` (the reference motion), the scale of the
     env's noise rule. The controller runs at the env's step: design it at ``config.control_dt``."""
-    dt = float(getattr(controller, "dt"))
-    if abs(dt - config.control_dt) > 1e-12 * config.control_dt:
-        raise ValueError(f"sample_law: the controller samples every {dt} s, the env steps every {config.control_dt} s")
-    if np.any(np.asarray(controller.Dk) != 0):
-        raise ValueError("sample_law: the compensator must have no feedthrough (Dk = 0)")
     stories = device_stories(plant)
-    counts = tuple(int(np.count_nonzero(stories == i)) for i in range(plant.n_floors))
-    if counts != tuple(controller.devices_per_story):
-        raise ValueError(f"sample_law: {plant.name or 'the plant'} has devices per story {counts}, the controller "
-                         f"was designed for {tuple(controller.devices_per_story)}")
+    gains = compensator_gains(controller, config.control_dt, stories, plant.name or "the plant", "sample_law")
     floors = tuple(int(f) for f in controller.sensor_floors)
     own = dataclasses.replace(config, accelerometer_floors=floors, drift_stories=(), observe_ground=False,
                               full_state=False)
@@ -1103,11 +1095,30 @@ def sample_law_from_controller(controller, plant: Plant, motion: GroundMotion, c
     x = recurse(model.phi, windows @ model.gamma_g.T)
     ground = np.concatenate([windows[:, 0], windows[-1:, -1]])
     peaks = np.abs(x @ sensor_x.T + ground[:, None] * sensor_g).max(axis=0)
+    return {**gains, "sensor_x": sensor_x, "sensor_f": sensor_f, "sensor_g": sensor_g,
+            "noise_scale": np.where(peaks > 0, peaks, 1.0)}
+
+
+def compensator_gains(controller, control_dt: float, stories, plant_name: str, key: str) -> dict:
+    """The sample controller's gains in SI units, for the env that runs it at ``control_dt`` [s] with
+    device k in story ``stories[k]``: ``a = Ak``, ``b = Bk`` times the sensors' volts per m/s^2,
+    ``c = force_per_volt Ck`` per device (each device taking its story's command) and the A/D range
+    ``full_scale_volts / volts_per_acceleration`` [m/s^2] (float64). Refuses, naming ``key``, a
+    controller at another step, one with feedthrough, or one designed for another layout."""
+    dt = float(getattr(controller, "dt"))
+    if abs(dt - control_dt) > 1e-12 * control_dt:
+        raise ValueError(f"{key}: the controller samples every {dt} s, the env steps every {control_dt} s")
+    if np.any(np.asarray(controller.Dk) != 0):
+        raise ValueError(f"{key}: the compensator must have no feedthrough (Dk = 0)")
+    stories = np.asarray(stories)
+    counts = tuple(int(np.count_nonzero(stories == i)) for i in range(len(controller.devices_per_story)))
+    if counts != tuple(controller.devices_per_story) or stories.size != sum(counts):
+        raise ValueError(f"{key}: {plant_name} has devices per story {tuple(np.bincount(stories))}, the controller "
+                         f"was designed for {tuple(controller.devices_per_story)}")
     gain = float(controller.volts_per_acceleration)
     return {"a": np.asarray(controller.Ak, np.float64), "b": np.asarray(controller.Bk, np.float64) * gain,
             "c": float(controller.force_per_volt) * np.asarray(controller.Ck, np.float64)[stories],
-            "sensor_x": sensor_x, "sensor_f": sensor_f, "sensor_g": sensor_g,
-            "sensor_range": float(controller.full_scale_volts) / gain, "noise_scale": np.where(peaks > 0, peaks, 1.0)}
+            "sensor_range": float(controller.full_scale_volts) / gain}
 
 
 def stack_params(params: Sequence[EnvParams]) -> EnvParams:

@@ -60,7 +60,7 @@ from ..physics.ground_motion import GroundMotion
 from ..physics.response import ground_windows
 from . import delay as delay_line
 from .contract import is_whole
-from .structural import _Steps, clipped_command, stack_params  # noqa: F401  (stack_params re-exported)
+from .structural import _Steps, clipped_command, compensator_gains, stack_params  # noqa: F401  (stack_params re-exported)
 
 SUBSTEPS = int(round(nf.OUTPUT_DT / nf.DT))  # Newmark steps per control step (2)
 DEFAULT_ACCELEROMETERS = (3, 7, 11, 15, 19)  # 0-based floors: the benchmark's sensors on floors 4, 8, .., 20
@@ -423,20 +423,9 @@ def compensator_from_controller(controller, config: YieldingEnvConfig) -> dict:
     story) at the env's 0.01 s: the volt gains folded into its matrices (``b = Bk`` V per m/s^2,
     ``c = force_per_volt Ck`` per device, each device taking its story's command), its accelerometers
     (``sensor_floors``), the A/D range ``full_scale_volts / volts_per_acceleration`` [m/s^2]."""
-    if abs(float(controller.dt) - config.control_dt) > 1e-12:
-        raise ValueError(f"compensator: the controller samples every {controller.dt} s, the env steps every "
-                         f"{config.control_dt} s")
-    if np.any(np.asarray(controller.Dk) != 0):
-        raise ValueError("compensator: the compensator must have no feedthrough (Dk = 0)")
-    if tuple(controller.devices_per_story) != tuple(config.devices_per_story):
-        raise ValueError(f"compensator: the env has devices per story {tuple(config.devices_per_story)}, the "
-                         f"controller was designed for {tuple(controller.devices_per_story)}")
     stories = np.repeat(np.arange(len(config.devices_per_story)), config.devices_per_story)
-    gain = float(controller.volts_per_acceleration)
-    return {"a": np.asarray(controller.Ak, np.float64), "b": np.asarray(controller.Bk, np.float64) * gain,
-            "c": float(controller.force_per_volt) * np.asarray(controller.Ck, np.float64)[stories],
-            "floors": tuple(int(f) for f in controller.sensor_floors),
-            "sensor_range": float(controller.full_scale_volts) / gain}
+    gains = compensator_gains(controller, config.control_dt, stories, "the env", "compensator")
+    return {**gains, "floors": tuple(int(f) for f in controller.sensor_floors)}
 
 
 def without_base_law(params: YieldingParams) -> YieldingParams:
